@@ -1,0 +1,1 @@
+sinew_library(sinew_calibration DEPS sinew_core Ceres::ceres ${OpenCV_LIBS})

@@ -1,0 +1,1 @@
+sinew_library(sinew_capture DEPS sinew_calibration)

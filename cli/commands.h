@@ -1,0 +1,23 @@
+#pragma once
+// Registration of every subcommand; each lives in its own cli/<name>_command.cc.
+
+#include <CLI/CLI.hpp>
+
+namespace sinew::cli {
+
+// Thrown by a command callback to end with a given exit code (1: finished but flagged).
+struct ExitCode {
+  int code;
+};
+
+void AddInfoCommand(CLI::App& app);
+void AddSynthCommand(CLI::App& app);
+void AddDemoCommand(CLI::App& app);
+
+inline void AddAllCommands(CLI::App& app) {
+  AddInfoCommand(app);
+  AddSynthCommand(app);
+  AddDemoCommand(app);
+}
+
+}  // namespace sinew::cli

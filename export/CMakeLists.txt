@@ -1,0 +1,1 @@
+sinew_library(sinew_export DEPS sinew_review)

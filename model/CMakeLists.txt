@@ -1,0 +1,1 @@
+sinew_library(sinew_model DEPS sinew_capture)

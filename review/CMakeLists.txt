@@ -1,0 +1,1 @@
+sinew_library(sinew_review DEPS sinew_solver OpenEXR::OpenEXR)

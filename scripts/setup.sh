@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Installs the Debian packages sinew needs. Idempotent: does nothing when all are present.
+set -euo pipefail
+packages=(
+  build-essential cmake ninja-build pkg-config
+  libeigen3-dev libceres-dev libopencv-dev libopenmesh-dev libopenexr-dev
+  nlohmann-json3-dev libgtest-dev libgmock-dev libcli11-dev libtinygltf-dev libstb-dev
+)
+if [ "${SINEW_WITH_EXTRAS:-0}" = "1" ]; then
+  # Optional tools used by some tests (they skip cleanly without them).
+  packages+=(colmap opencv-doc)
+fi
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ "${#missing[@]}" -eq 0 ]; then
+  echo "setup: all ${#packages[@]} packages present"
+  exit 0
+fi
+echo "setup: installing ${missing[*]}"
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"

@@ -1,0 +1,1 @@
+sinew_library(sinew_solver DEPS sinew_model)

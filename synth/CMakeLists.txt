@@ -1,0 +1,1 @@
+sinew_library(sinew_synth DEPS sinew_export)

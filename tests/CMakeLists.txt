@@ -1,0 +1,24 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+file(GLOB testing_srcs CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/testing/*.cc")
+add_library(sinew_testing STATIC ${testing_srcs})
+target_link_libraries(sinew_testing PUBLIC sinew_synth GTest::gtest GTest::gmock)
+target_include_directories(sinew_testing PUBLIC ${SINEW_SOURCE_DIR})
+target_compile_definitions(sinew_testing PUBLIC
+  SINEW_SHARED_DATA_DIR="${SINEW_SOURCE_DIR}/../shared/data"
+  SINEW_BINARY="${CMAKE_BINARY_DIR}/sinew")
+
+# One test binary per library folder: tests/<folder>/*_test.cc.
+foreach(folder core calibration capture model solver review export synth e2e)
+  file(GLOB test_srcs CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cc")
+  if(test_srcs)
+    add_executable(${folder}_tests ${test_srcs})
+    target_link_libraries(${folder}_tests PRIVATE sinew_testing)
+    if(folder STREQUAL "e2e")
+      add_dependencies(${folder}_tests sinew)
+    endif()
+    gtest_discover_tests(${folder}_tests DISCOVERY_TIMEOUT 60
+                         PROPERTIES ENVIRONMENT "SINEW_TEST_TMP=${CMAKE_BINARY_DIR}/test_tmp")
+  endif()
+endforeach()

@@ -1,0 +1,71 @@
+#include "core/json.h"
+
+#include <gtest/gtest.h>
+
+#include "core/file.h"
+#include "tests/testing/testing.h"
+
+namespace sinew {
+namespace {
+
+std::string ErrorOf(const std::function<void()>& fn) {
+  try {
+    fn();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Json, Nominal) {
+  testing::TempDir tmp;
+  Json j = MakeJsonDocument("sinew.test", 2);
+  j["x"] = 1.5;
+  j["v"] = {1, 2, 3};
+  WriteJson(tmp.File("a.json"), j);
+  const Json r = ReadJsonFormat(tmp.File("a.json"), "sinew.test", 2);
+  EXPECT_EQ(r, j);
+  JsonReader reader(r, "a.json");
+  EXPECT_EQ(reader.Double("x"), 1.5);
+  EXPECT_EQ(reader.Ints("v", 3), (std::vector<int>{1, 2, 3}));
+  EXPECT_EQ(reader.Vector3("v"), Eigen::Vector3d(1, 2, 3));
+  EXPECT_EQ(reader.Double("missing", 7.0), 7.0);
+}
+
+TEST(Json, RejectsUnknownFormatAndNewerVersion) {
+  testing::TempDir tmp;
+  WriteJson(tmp.File("a.json"), MakeJsonDocument("sinew.other", 1));
+  EXPECT_NE(ErrorOf([&] { ReadJsonFormat(tmp.File("a.json"), "sinew.test", 1); })
+                .find("field 'format' is \"sinew.other\", expected \"sinew.test\""),
+            std::string::npos);
+  WriteJson(tmp.File("b.json"), MakeJsonDocument("sinew.test", 3));
+  EXPECT_NE(ErrorOf([&] { ReadJsonFormat(tmp.File("b.json"), "sinew.test", 2); })
+                .find("version 3 is not supported"),
+            std::string::npos);
+  WriteFileAtomic(tmp.File("c.json"), "{\"version\": 1}");
+  EXPECT_NE(ErrorOf([&] { ReadJsonFormat(tmp.File("c.json"), "sinew.test", 1); })
+                .find("missing field 'format'"),
+            std::string::npos);
+}
+
+TEST(Json, SyntaxErrorNamesLine) {
+  testing::TempDir tmp;
+  WriteFileAtomic(tmp.File("bad.json"), "{\n\"a\": 1,\n\"b\": ]\n}");
+  const std::string e = ErrorOf([&] { ReadJson(tmp.File("bad.json")); });
+  EXPECT_NE(e.find("bad.json:3: invalid JSON"), std::string::npos) << e;
+}
+
+TEST(Json, ReaderNamesFields) {
+  const Json j = Json::parse(R"({"muscles": [{"name": "a", "points": [1, "x"]}]})");
+  JsonReader r(j, "muscles.json");
+  EXPECT_EQ(ErrorOf([&] { r.At("muscles").At(0).Doubles("points"); }),
+            "muscles.json.muscles[0].points[1]: expected a number");
+  EXPECT_EQ(ErrorOf([&] { r.At("muscles").At(0).String("side"); }),
+            "muscles.json.muscles[0].side: missing field");
+  EXPECT_EQ(ErrorOf([&] { r.At("muscles").At(0).Int("name"); }),
+            "muscles.json.muscles[0].name: expected an integer");
+  EXPECT_EQ(ErrorOf([&] { r.At("muscles").At(3); }), "muscles.json.muscles[3]: expected an element");
+}
+
+}  // namespace
+}  // namespace sinew

@@ -1,0 +1,50 @@
+#include "tests/testing/testing.h"
+
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+
+namespace sinew::testing {
+
+TempDir::TempDir() {
+  const char* base = std::getenv("SINEW_TEST_TMP");
+  std::string root = base ? base : std::filesystem::temp_directory_path().string();
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  std::string name = info ? std::string(info->test_suite_name()) + "." + info->name() : "test";
+  for (char& c : name) {
+    if (c == '/') c = '_';
+  }
+  path_ = root + "/" + name + "-" + std::to_string(::getpid());
+  std::filesystem::remove_all(path_);
+  std::filesystem::create_directories(path_);
+}
+
+TempDir::~TempDir() {
+  std::error_code ec;
+  if (!std::getenv("SINEW_KEEP_TEST_TMP")) std::filesystem::remove_all(path_, ec);
+}
+
+std::string SharedDataDir() {
+  const std::string dir = SINEW_SHARED_DATA_DIR;
+  return std::filesystem::is_directory(dir) ? dir : "";
+}
+
+std::string SinewBinary() { return SINEW_BINARY; }
+
+int RunCommand(const std::string& command, std::string* output) {
+  FILE* pipe = ::popen((command + " 2>&1").c_str(), "r");
+  if (!pipe) return -1;
+  std::string text;
+  char buf[4096];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof(buf), pipe)) > 0) text.append(buf, n);
+  const int status = ::pclose(pipe);
+  if (output) *output = text;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128;
+}
+
+}  // namespace sinew::testing

@@ -1,0 +1,27 @@
+#pragma once
+// Test helpers: temporary directories, the shared sample-data folder, the sinew binary.
+
+#include <string>
+
+namespace sinew::testing {
+
+// A fresh, empty directory unique to the calling test; removed when the object dies.
+class TempDir {
+ public:
+  TempDir();
+  ~TempDir();
+  const std::string& path() const { return path_; }
+  std::string File(const std::string& name) const { return path_ + "/" + name; }
+
+ private:
+  std::string path_;
+};
+
+// The shared sample-data folder (../shared/data beside the checkout), or "" when absent.
+std::string SharedDataDir();
+// Path of the built `sinew` binary.
+std::string SinewBinary();
+// Runs a shell command, returns its exit status (0..255); stdout+stderr go to *output if given.
+int RunCommand(const std::string& command, std::string* output = nullptr);
+
+}  // namespace sinew::testing
