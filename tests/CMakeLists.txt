@@ -3,7 +3,7 @@ include(GoogleTest)
 
 file(GLOB testing_srcs CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/testing/*.cc")
 add_library(sinew_testing STATIC ${testing_srcs})
-target_link_libraries(sinew_testing PUBLIC sinew_synth GTest::gtest GTest::gmock)
+target_link_libraries(sinew_testing PUBLIC sinew_core GTest::gtest GTest::gmock)
 target_include_directories(sinew_testing PUBLIC ${SINEW_SOURCE_DIR})
 target_compile_definitions(sinew_testing PUBLIC
   SINEW_SHARED_DATA_DIR="${SINEW_SOURCE_DIR}/../shared/data"
@@ -14,7 +14,14 @@ foreach(folder core calibration capture model solver review export synth e2e)
   file(GLOB test_srcs CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cc")
   if(test_srcs)
     add_executable(${folder}_tests ${test_srcs})
-    target_link_libraries(${folder}_tests PRIVATE sinew_testing)
+    # Each folder's tests link only that folder's library (and what it uses), so a folder can be
+    # built and tested while others are in progress.
+    if(folder STREQUAL "e2e")
+      set(lib sinew_synth)
+    else()
+      set(lib sinew_${folder})
+    endif()
+    target_link_libraries(${folder}_tests PRIVATE ${lib} sinew_testing)
     if(folder STREQUAL "e2e")
       add_dependencies(${folder}_tests sinew)
     endif()
