@@ -1,0 +1,146 @@
+#include "model/dataset.h"
+
+#include <cstring>
+#include <set>
+
+#include "core/error.h"
+#include "core/file.h"
+#include "core/json.h"
+
+namespace sinew {
+
+PoseTrack ReadPoses(const std::string& path) {
+  const Json j = ReadJsonFormat(path, "sinew.poses", 1);
+  const JsonReader r(j, path);
+  PoseTrack p;
+  p.fps = r.Double("fps");
+  if (!(p.fps > 0)) r.Fail(path + ".fps", "a positive frame rate");
+  p.first_frame = r.Int("first_frame", 0);
+  const JsonReader frames = r.At("frames");
+  for (size_t i = 0; i < frames.Size(); ++i) {
+    const JsonReader f = frames.At(i);
+    FramePose pose;
+    pose.has_jaw_controls = f.Has("jaw_controls");
+    if (pose.has_jaw_controls) {
+      pose.jaw_controls = f.Vector3("jaw_controls");
+    }
+    const std::vector<double> t = f.Doubles("jaw_transform", 6);
+    for (int k = 0; k < 6; ++k) pose.jaw_transform[k] = t[k];
+    const std::vector<double> l = f.Doubles("eye_left", 2), rr = f.Doubles("eye_right", 2);
+    pose.eye_left = Eigen::Vector2d(l[0], l[1]);
+    pose.eye_right = Eigen::Vector2d(rr[0], rr[1]);
+    p.frames.push_back(pose);
+  }
+  return p;
+}
+
+void WritePoses(const std::string& path, const PoseTrack& poses) {
+  Json j = MakeJsonDocument("sinew.poses", 1);
+  j["fps"] = poses.fps;
+  j["first_frame"] = poses.first_frame;
+  Json frames = Json::array();
+  for (const FramePose& f : poses.frames) {
+    Json e;
+    if (f.has_jaw_controls) e["jaw_controls"] = ToJson(f.jaw_controls);
+    e["jaw_transform"] = std::vector<double>(f.jaw_transform.data(), f.jaw_transform.data() + 6);
+    e["eye_left"] = {f.eye_left.x(), f.eye_left.y()};
+    e["eye_right"] = {f.eye_right.x(), f.eye_right.y()};
+    frames.push_back(e);
+  }
+  j["frames"] = frames;
+  WriteJson(path, j, -1);
+}
+
+int DatasetIndex::TotalFrames() const {
+  int n = 0;
+  for (const ClipInfo& c : clips) n += c.num_frames;
+  return n;
+}
+
+DatasetIndex ReadDatasetIndex(const std::string& dir) {
+  const std::string path = JoinPath(dir, "dataset.json");
+  const Json j = ReadJsonFormat(path, "sinew.dataset", 1);
+  const JsonReader r(j, path);
+  DatasetIndex index;
+  index.num_vertices = r.Int("vertex_count");
+  const JsonReader clips = r.At("clips");
+  std::set<std::string> names;
+  for (size_t i = 0; i < clips.Size(); ++i) {
+    const JsonReader c = clips.At(i);
+    ClipInfo info;
+    info.name = c.String("name");
+    if (info.name.empty() || info.name.find('/') != std::string::npos || !names.insert(info.name).second) {
+      c.Fail(c.where() + ".name", "a unique clip name without '/'");
+    }
+    info.fps = c.Double("fps");
+    info.num_frames = c.Int("frames");
+    if (info.num_frames <= 0) c.Fail(c.where() + ".frames", "a positive frame count");
+    info.kind = c.String("kind", "");
+    index.clips.push_back(info);
+  }
+  return index;
+}
+
+void WriteDatasetIndex(const std::string& dir, const DatasetIndex& index) {
+  Json j = MakeJsonDocument("sinew.dataset", 1);
+  j["vertex_count"] = index.num_vertices;
+  Json clips = Json::array();
+  for (const ClipInfo& c : index.clips) {
+    clips.push_back({{"name", c.name}, {"fps", c.fps}, {"frames", c.num_frames}, {"kind", c.kind}});
+  }
+  j["clips"] = clips;
+  WriteJson(JoinPath(dir, "dataset.json"), j);
+}
+
+std::string ClipDir(const std::string& dataset_dir, const std::string& clip) {
+  return JoinPath(dataset_dir, "clips", clip);
+}
+
+Eigen::MatrixX3d ClipMeshes::Frame(int f) const {
+  SINEW_CHECK(f >= 0 && f < num_frames);
+  Eigen::MatrixX3d V(num_vertices, 3);
+  const float* p = data.data() + size_t(f) * num_vertices * 3;
+  for (int v = 0; v < num_vertices; ++v) {
+    V(v, 0) = p[3 * v];
+    V(v, 1) = p[3 * v + 1];
+    V(v, 2) = p[3 * v + 2];
+  }
+  return V;
+}
+
+void ClipMeshes::SetFrame(int f, const Eigen::MatrixX3d& V) {
+  SINEW_CHECK(f >= 0 && f < num_frames && V.rows() == num_vertices);
+  float* p = data.data() + size_t(f) * num_vertices * 3;
+  for (int v = 0; v < num_vertices; ++v) {
+    for (int k = 0; k < 3; ++k) p[3 * v + k] = float(V(v, k));
+  }
+}
+
+NpyArray ClipMeshes::ToNpy() const {
+  return MakeNpy({num_frames, num_vertices, 3}, data);
+}
+
+ClipMeshes ReadClipMeshes(const std::string& path, int expected_vertices, int expected_frames) {
+  const NpyArray a = ReadNpy(path);
+  CheckShape(a, {expected_frames, expected_vertices, 3}, path);
+  if (a.dtype != NpyDtype::kFloat32 && a.dtype != NpyDtype::kFloat64) {
+    SINEW_THROW_INPUT() << path << ": expected float32 or float64 meshes, got " << ToString(a.dtype);
+  }
+  CheckFinite(a, path);
+  ClipMeshes m;
+  m.num_frames = int(a.shape[0]);
+  m.num_vertices = int(a.shape[1]);
+  m.data.resize(a.size());
+  if (a.dtype == NpyDtype::kFloat32) {
+    std::memcpy(m.data.data(), a.bytes.data(), a.bytes.size());
+  } else {
+    for (int64_t i = 0; i < a.size(); ++i) m.data[i] = float(a.At(i));
+  }
+  return m;
+}
+
+void WriteClipMeshes(const std::string& path, const ClipMeshes& meshes) {
+  WriteNpy(path, meshes.ToNpy());
+}
+
+}  // namespace sinew

@@ -1,0 +1,104 @@
+#include "synth/face_surface.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace sinew::synth {
+namespace {
+
+double Gauss2(double dx, double dy, double sx, double sy) {
+  return std::exp(-0.5 * (dx * dx / (sx * sx) + dy * dy / (sy * sy)));
+}
+double Smoothstep(double e0, double e1, double x) {
+  const double t = std::clamp((x - e0) / (e1 - e0), 0.0, 1.0);
+  return t * t * (3 - 2 * t);
+}
+
+}  // namespace
+
+FaceSurface::FaceSurface(const FaceShape& shape) : shape_(shape) {}
+
+void FaceSurface::Base(double u, double v, Eigen::Vector3d* point, Eigen::Vector3d* normal) const {
+  const double phi = u * shape_.max_azimuth;
+  const double psi = v >= 0 ? v * shape_.max_elevation : -v * shape_.min_elevation;
+  const double a = shape_.half_width_mm, b = shape_.half_height_mm, c = shape_.depth_mm;
+  const Eigen::Vector3d p(a * std::sin(phi) * std::cos(psi), b * std::sin(psi),
+                          c * std::cos(phi) * std::cos(psi));
+  if (point) *point = p;
+  if (normal) {
+    *normal = Eigen::Vector3d(p.x() / (a * a), p.y() / (b * b), p.z() / (c * c)).normalized();
+  }
+}
+
+double FaceSurface::Displacement(double x, double y) const {
+  const FaceShape& s = shape_;
+  const double ax = std::abs(x);
+  double h = 0.0;
+  // Nose: a ridge from the bridge to the tip, widening and rising towards the tip.
+  {
+    const double bridge = s.eye_height_mm, tip = -8.0;
+    const double t = std::clamp((bridge - y) / (bridge - tip), 0.0, 1.0);
+    const double height = (4.0 + 18.0 * std::pow(t, 1.6)) * s.nose_scale;
+    const double sigma_x = 5.5 + 5.0 * t;
+    double envelope = 1.0;
+    if (y > bridge) envelope = std::exp(-0.5 * (y - bridge) * (y - bridge) / 64.0);
+    if (y < tip) envelope = std::exp(-0.5 * (y - tip) * (y - tip) / 12.0);
+    h += height * envelope * std::exp(-0.5 * x * x / (sigma_x * sigma_x));
+    // Alae (nostril wings).
+    h += 6.0 * s.nose_scale * Gauss2(ax - 13.0, y + 7.0, 5.0, 4.5);
+  }
+  // Eye sockets.
+  h -= 9.0 * Gauss2(ax - s.eye_spacing_mm, y - s.eye_height_mm, 15.0, 10.0);
+  // Brow ridge.
+  h += 5.0 * Gauss2(0, y - (s.eye_height_mm + 16.0), 1, 5.0) * Smoothstep(4.0, 14.0, ax) *
+       (1.0 - Smoothstep(48.0, 62.0, ax));
+  // Cheekbones and cheek hollows.
+  h += 7.0 * Gauss2(ax - 45.0, y - 6.0, 14.0, 11.0);
+  h -= 2.5 * Gauss2(ax - 40.0, y + 22.0, 10.0, 10.0);
+  // Lips (upper and lower) with a philtrum groove, and the mentolabial sulcus.
+  const double m = s.mouth_height_mm;
+  h += 7.0 * Gauss2(x, y - (m + 5.0), 19.0, 5.0);
+  h += 6.0 * Gauss2(x, y - (m - 6.0), 17.0, 5.0);
+  h -= 1.2 * Gauss2(x, y - (m + 12.0), 3.0, 5.0);
+  h -= 2.0 * Gauss2(x, y - (m - 17.0), 16.0, 4.0);
+  // Chin.
+  h += 8.0 * s.chin_scale * Gauss2(x, y - (m - 37.0), 18.0, 10.0);
+  return h;
+}
+
+Eigen::Vector3d FaceSurface::Point(double u, double v) const {
+  Eigen::Vector3d p, n;
+  Base(u, v, &p, &n);
+  return p + Displacement(p.x(), p.y()) * n;
+}
+
+bool FaceSurface::Invert(double x, double y, double* u, double* v) const {
+  const double b = shape_.half_height_mm;
+  if (std::abs(y) >= b) return false;
+  const double psi = std::asin(y / b);
+  const double r = shape_.half_width_mm * std::cos(psi);
+  if (std::abs(x) >= r) return false;
+  const double phi = std::asin(x / r);
+  *u = phi / shape_.max_azimuth;
+  *v = psi >= 0 ? psi / shape_.max_elevation : -psi / shape_.min_elevation;
+  return std::abs(*u) <= 1 && *v >= -1 && *v <= 1;
+}
+
+Eigen::Vector2d FaceSurface::EyeCenterXY(int side) const {
+  return Eigen::Vector2d(side == 0 ? shape_.eye_spacing_mm : -shape_.eye_spacing_mm,
+                         shape_.eye_height_mm);
+}
+
+double FaceSurface::EyeOpeningRadius(double x, double y, int* side) const {
+  const int s = x >= 0 ? 0 : 1;
+  if (side) *side = s;
+  const Eigen::Vector2d c = EyeCenterXY(s);
+  const double dx = (x - c.x()) / kEyeOpeningHalfWidth;
+  // Almond: the outer corner sits a little higher; the upper lid arcs more than the lower.
+  const double lateral = (s == 0 ? dx : -dx);
+  double dy = (y - c.y() - 1.2 * lateral) / kEyeOpeningHalfHeight;
+  if (dy < 0) dy *= 1.25;
+  return std::sqrt(dx * dx + dy * dy);
+}
+
+}  // namespace sinew::synth
