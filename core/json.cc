@@ -15,6 +15,9 @@ Json ReadJson(const std::string& path) {
     size_t line = 1;
     for (size_t i = 0; i < std::min<size_t>(e.byte, text.size()); ++i) line += text[i] == '\n';
     SINEW_THROW_INPUT() << path << ":" << line << ": invalid JSON (" << e.what() << ")";
+  } catch (const Json::exception& e) {
+    // Other parser failures, e.g. a number out of range (1e999).
+    SINEW_THROW_INPUT() << path << ": invalid JSON (" << e.what() << ")";
   }
 }
 

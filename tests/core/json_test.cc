@@ -69,3 +69,13 @@ TEST(Json, ReaderNamesFields) {
 
 }  // namespace
 }  // namespace sinew
+
+namespace sinew {
+namespace {
+TEST(Json, OutOfRangeNumberIsInputError) {
+  testing::TempDir tmp;
+  WriteFileAtomic(tmp.File("big.json"), "{\"x\": 1e999}");
+  EXPECT_THROW(ReadJson(tmp.File("big.json")), InputError);
+}
+}  // namespace
+}  // namespace sinew
