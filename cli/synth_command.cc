@@ -1,0 +1,66 @@
+// `sinew synth actor|shot`: the synthetic actor and shot generator (DESIGN §6).
+#include <cstdio>
+#include <memory>
+
+#include "cli/commands.h"
+#include "synth/synth_actor.h"
+#include "synth/synth_shot.h"
+
+namespace sinew::cli {
+
+void AddSynthCommand(CLI::App& app) {
+  auto* synth = app.add_subcommand("synth", "Generate the synthetic actor and shots with ground truth");
+  synth->require_subcommand(1);
+
+  auto* actor = synth->add_subcommand("actor", "Write a synthetic actor package and its dynamic-scan dataset");
+  auto a = std::make_shared<synth::SynthActorOptions>();
+  actor->add_option("--out", a->out_dir, "output directory (gets actor/ and dataset/)")->required();
+  actor->add_option("--vertices", a->face.vertices, "approximate skin vertex count")->capture_default_str();
+  actor->add_option("--muscles", a->face.muscles, "muscle curves")->capture_default_str();
+  actor->add_option("--markers", a->face.markers, "painted markers")->capture_default_str();
+  actor->add_option("--frames", a->frames, "dataset frames over all clips")->capture_default_str();
+  actor->add_option("--seed", a->face.seed, "random seed")->capture_default_str();
+  actor->add_option("--triangulation", a->face.triangulation,
+                    "grid cell split: 0 alternating, 1 uniform, 2 random")->capture_default_str();
+  actor->add_option("--nose-scale", a->face.shape.nose_scale, "face proportions: nose")->capture_default_str();
+  actor->add_option("--chin-scale", a->face.shape.chin_scale, "face proportions: chin")->capture_default_str();
+  actor->add_option("--face-width-mm", a->face.shape.half_width_mm, "half width of the head")->capture_default_str();
+  actor->add_option("--eye-spacing-mm", a->face.shape.eye_spacing_mm, "eye centre distance from the midline")->capture_default_str();
+  actor->add_option("--threads", a->threads, "worker threads (0: all cores)")->capture_default_str();
+  actor->callback([a] {
+    const synth::SynthActorSummary s = synth::RunSynthActor(*a);
+    std::printf("actor: %d vertices, %d triangles, %d muscle curves, %d markers (%d stable), %d actuators\n",
+                s.vertices, s.faces, s.muscles, s.markers, s.stable_markers, s.actuators);
+    std::printf("dataset: %d clips, %d frames in %.1f s\n", s.clips, s.frames, s.seconds);
+    std::printf("wrote %s/actor and %s/dataset\n", a->out_dir.c_str(), a->out_dir.c_str());
+  });
+
+  auto* shot = synth->add_subcommand("shot", "Write a held-out synthetic HMC shot with ground truth");
+  auto s = std::make_shared<synth::SynthShotOptions>();
+  shot->add_option("--actor", s->actor_dir, "synthetic actor (the synth actor --out directory)")->required();
+  shot->add_option("--out", s->out_dir, "output shot directory")->required();
+  shot->add_option("--frames", s->frames, "shot length")->capture_default_str();
+  shot->add_option("--cameras", s->cameras, "HMC cameras: 2 or 4")->capture_default_str();
+  shot->add_option("--noise-px", s->noise_px, "2D track noise (sigma, pixels)")->capture_default_str();
+  shot->add_option("--dropout", s->dropout, "fraction of visible samples dropped (bursts)")->capture_default_str();
+  shot->add_option("--outliers", s->outliers, "fraction of samples displaced 8-40 px")->capture_default_str();
+  shot->add_option("--swaps", s->swaps, "fraction of samples with swapped labels")->capture_default_str();
+  shot->add_option("--slip-mm", s->slip_mm, "helmet slip amplitude (mm)")->capture_default_str();
+  shot->add_option("--seed", s->seed, "random seed (use one unlike the actor's)")->capture_default_str();
+  shot->add_flag("--plates", s->plates, "render grayscale plates");
+  shot->add_option("--plate-format", s->plate_format, "png or exr")->capture_default_str();
+  shot->add_option("--width", s->width, "plate width (pixels)")->capture_default_str();
+  shot->add_option("--height", s->height, "plate height (pixels)")->capture_default_str();
+  shot->add_option("--threads", s->threads, "worker threads (0: all cores)")->capture_default_str();
+  shot->callback([s] {
+    const synth::SynthShotSummary r = synth::RunSynthShot(*s);
+    std::printf("shot: %d frames, %d cameras, %d markers; visible samples %.1f%%, dropped %.2f%%, "
+                "outliers %.2f%%, swapped %.2f%%\n",
+                r.frames, r.cameras, r.markers, 100.0 * r.visible_rate, 100.0 * r.dropout_rate,
+                100.0 * r.outlier_rate, 100.0 * r.swap_rate);
+    if (r.plates > 0) std::printf("plates: %d images\n", r.plates);
+    std::printf("wrote %s in %.1f s\n", s->out_dir.c_str(), r.seconds);
+  });
+}
+
+}  // namespace sinew::cli
