@@ -2,6 +2,7 @@
 
 #include <OpenMesh/Core/IO/MeshIO.hh>
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
+#include <OpenMesh/Core/System/omstream.hh>
 #include <cstdio>
 #include <filesystem>
 #include <unistd.h>
@@ -18,6 +19,17 @@ struct DoubleTraits : public OpenMesh::DefaultTraits {
 };
 using OmMesh = OpenMesh::TriMesh_ArrayKernelT<DoubleTraits>;
 
+// OpenMesh logs every read and write to stdout; libraries never print there.
+void SilenceOpenMesh() {
+  static const bool silenced = [] {
+    omlog().disable();
+    omout().disable();
+    omerr().disable();
+    return true;
+  }();
+  (void)silenced;
+}
+
 std::string Extension(const std::string& path) {
   std::string ext = std::filesystem::path(path).extension().string();
   for (char& c : ext) c = char(std::tolower(c));
@@ -27,6 +39,7 @@ std::string Extension(const std::string& path) {
 }  // namespace
 
 TriMesh ReadMesh(const std::string& path) {
+  SilenceOpenMesh();
   const std::string ext = Extension(path);
   if (ext != ".obj" && ext != ".ply" && ext != ".off") {
     SINEW_THROW_INPUT() << path << ": unsupported mesh format '" << ext << "' (expected .obj or .ply)";
@@ -59,6 +72,7 @@ TriMesh ReadMesh(const std::string& path) {
 }
 
 void WriteMesh(const std::string& path, const TriMesh& mesh) {
+  SilenceOpenMesh();
   const std::string ext = Extension(path);
   if (ext != ".obj" && ext != ".ply" && ext != ".off") {
     SINEW_THROW_INPUT() << path << ": unsupported mesh format '" << ext << "' (expected .obj or .ply)";

@@ -16,7 +16,15 @@ double Smoothstep(double e0, double e1, double x) {
 
 }  // namespace
 
-FaceSurface::FaceSurface(const FaceShape& shape) : shape_(shape) {}
+FaceSurface::FaceSurface(const FaceShape& shape) : shape_(shape) {
+  for (int side = 0; side < 2; ++side) {
+    const Eigen::Vector2d c = EyeCenterXY(side);
+    double u, v;
+    Invert(c.x(), c.y(), &u, &v);
+    // The cornea apex sits just behind the socket surface at the opening centre.
+    eyeball_center_[side] = UnwrappedPoint(u, v) - Eigen::Vector3d(0, 0, shape_.eyeball_radius_mm + 0.8);
+  }
+}
 
 void FaceSurface::Base(double u, double v, Eigen::Vector3d* point, Eigen::Vector3d* normal) const {
   const double phi = u * shape_.max_azimuth;
@@ -66,10 +74,33 @@ double FaceSurface::Displacement(double x, double y) const {
   return h;
 }
 
-Eigen::Vector3d FaceSurface::Point(double u, double v) const {
+Eigen::Vector3d FaceSurface::UnwrappedPoint(double u, double v) const {
   Eigen::Vector3d p, n;
   Base(u, v, &p, &n);
   return p + Displacement(p.x(), p.y()) * n;
+}
+
+Eigen::Vector3d FaceSurface::Point(double u, double v) const {
+  Eigen::Vector3d p, n;
+  Base(u, v, &p, &n);
+  double h = Displacement(p.x(), p.y());
+  // Around the eye openings the lids blend onto a shell just outside the eyeball, so the lid
+  // margins rest on the globe (no gap to see through at the corners).
+  int side;
+  const double rho = EyeOpeningRadius(p.x(), p.y(), &side);
+  const double w = rho < 1.0 ? 1.0 : std::exp(-std::pow((rho - 1.0) / 0.55, 2));
+  if (w > 1e-4) {
+    const Eigen::Vector3d b = p - eyeball_center_[side];
+    const double r = shape_.eyeball_radius_mm + 0.6;
+    const double bn = b.dot(n);
+    const double disc = bn * bn - b.squaredNorm() + r * r;
+    if (disc > 0) {
+      const double h_shell = -bn + std::sqrt(disc);
+      // Only pull the skin back onto the shell, never push it out.
+      if (h_shell < h) h = h + w * (h_shell - h);
+    }
+  }
+  return p + h * n;
 }
 
 bool FaceSurface::Invert(double x, double y, double* u, double* v) const {

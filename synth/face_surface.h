@@ -23,11 +23,12 @@ struct FaceShape {
   double mouth_height_mm = -35.5; // mouth line height
   double mouth_half_width_mm = 24.0;
   double chin_scale = 1.0;
+  double eyeball_radius_mm = 12.0;
 };
 
 // Eye opening (almond) semi-axes, mm.
-constexpr double kEyeOpeningHalfWidth = 13.5;
-constexpr double kEyeOpeningHalfHeight = 5.2;
+constexpr double kEyeOpeningHalfWidth = 11.5;
+constexpr double kEyeOpeningHalfHeight = 5.0;
 
 class FaceSurface {
  public:
@@ -46,9 +47,15 @@ class FaceSurface {
   // Eye opening test in base (x, y): < 1 inside the almond of either eye.
   double EyeOpeningRadius(double x, double y, int* side = nullptr) const;
   Eigen::Vector2d EyeCenterXY(int side) const;  // side 0 = left (+X), 1 = right (-X)
+  // Eyeball centre in head space; the lids wrap onto the eyeball around the opening.
+  const Eigen::Vector3d& EyeballCenter(int side) const { return eyeball_center_[side]; }
 
  private:
+  // Skin point before the lids wrap onto the eyeballs.
+  Eigen::Vector3d UnwrappedPoint(double u, double v) const;
+
   FaceShape shape_;
+  Eigen::Vector3d eyeball_center_[2];
 };
 
 }  // namespace sinew::synth

@@ -56,7 +56,8 @@ cv::Mat RenderPlate(const SynthFace& face,
     posed.push_back(joints[int(p.joint)].Apply(p.mesh.vertices));
     faces.push_back(&p.mesh.faces);
   }
-  FragmentBuffer buffer;
+  // One buffer per thread, reused: a 4x super-sampled portrait plate is ~3.7 M fragments.
+  thread_local FragmentBuffer buffer;
   buffer.Reset(W, H);
   for (size_t m = 0; m < posed.size(); ++m) {
     RasterizeMesh(ToScreen(posed[m], cam_from_head, camera, ss), *faces[m], int(m), CullMode::kBack, &buffer);
@@ -64,7 +65,9 @@ cv::Mat RenderPlate(const SynthFace& face,
   const Eigen::MatrixX3d skin_normals = VertexNormals(skin, actor.neutral.faces);
 
   // Shade every sample.
-  cv::Mat hi(H, W, CV_32F, cv::Scalar(options.background));
+  thread_local cv::Mat hi;
+  hi.create(H, W, CV_32F);
+  hi.setTo(cv::Scalar(options.background));
   std::vector<Eigen::Vector3d> eye_centers(2);
   for (int y = 0; y < H; ++y) {
     float* row = hi.ptr<float>(y);

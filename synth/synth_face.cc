@@ -280,17 +280,14 @@ void SynthFace::BuildParts() {
   // Eyeballs: the cornea apex sits just behind the lid surface at the opening centre.
   const int eye_segments = options_.vertices > 20000 ? 48 : 24;
   for (int side = 0; side < 2; ++side) {
-    const Eigen::Vector2d c = surface_.EyeCenterXY(side);
-    double u, v;
-    SINEW_CHECK(surface_.Invert(c.x(), c.y(), &u, &v));
-    const Eigen::Vector3d front = surface_.Point(u, v);
     RigidPart part;
     part.name = side == 0 ? "eye_left" : "eye_right";
     part.joint = side == 0 ? Joint::kEyeLeft : Joint::kEyeRight;
     part.file = "parts/" + part.name + ".obj";
     part.is_eye = true;
+    part.eye.eyeball_radius_mm = surface_.shape().eyeball_radius_mm;
     const double r = part.eye.eyeball_radius_mm;
-    const Eigen::Vector3d center(c.x(), c.y(), front.z() - r - 0.8);
+    const Eigen::Vector3d center = surface_.EyeballCenter(side);
     actor_.joint_rest_positions[int(part.joint)] = center;
     // UV sphere with poles on the gaze axis (+Z), so iris rings follow rows.
     const int rings = eye_segments / 2, segs = eye_segments;
@@ -423,13 +420,13 @@ void SynthFace::BuildActuators() {
       {"depressor_anguli_oris", T::kLinear, L, true, 38, m - 42, mw + 1, m - 3, 8, 6, 5.0, 0, 2, 3.5},
       {"depressor_labii_inferioris", T::kLinear, L, true, 18, m - 38, 10, m - 6, 8, 5, 5.0, 0, 2, 3},
       {"mentalis", T::kLinear, L, true, 6, m - 30, 6, m - 14, 8, 5, 4.0, 0, 2, 2.5},
-      {"platysma", T::kLinear, L, true, 56, m - 70, 32, m - 14, 6, 10, 4.0, 0, 3, 6},
+      {"platysma", T::kLinear, L, true, 26, m - 64, 30, m - 14, 6, 10, 4.0, 0, 3, 6},
       {"nasalis", T::kLinear, L, true, 6, 8, 14, -4, 6, 4, 2.0, 0, 1, 2},
       {"orbicularis_oris_upper", T::kSphincter, L, false, 0, m + 1, mw + 2, 12, 0, 0.35, 4.5, 5.0, 3, 3},
       {"orbicularis_oris_lower", T::kSphincter, L, false, 0, m - 1, mw + 2, 12, 0, 0.35, 4.5, 4.0, 3, 3},
       // Upper face.
       {"frontalis_medial", T::kLinear, U, true, 14, 98, 16, ey + 17, 8, 7, 8.0, 0, 2, 6},
-      {"frontalis_lateral", T::kLinear, U, true, 38, 96, 40, ey + 15, 8, 8, 7.0, 0, 2, 7},
+      {"frontalis_lateral", T::kLinear, U, true, 30, 94, 40, ey + 15, 8, 8, 7.0, 0, 2, 7},
       {"corrugator_supercilii", T::kLinear, U, true, 8, ey + 10, 28, ey + 17, 10, 4, 5.0, 0, 2, 3},
       {"depressor_supercilii", T::kLinear, U, true, 13, ey + 1, 15, ey + 14, 8, 3, 3.0, 0, 1, 2},
       {"orbicularis_oculi_orbital", T::kSphincter, U, true, ex, ey, 22, 15, 0, 0.3, 4.0, 0.0, 3, 3},
@@ -447,6 +444,11 @@ void SynthFace::BuildActuators() {
       a.region = d.region;
       a.side = d.bilateral ? (side == 0 ? MuscleSide::kLeft : MuscleSide::kRight) : MuscleSide::kCenter;
       a.attachment_xy = Eigen::Vector2d(sx * d.ax, d.ay);
+      // Keep linear attachments on the parameter domain (the head narrows towards the chin).
+      double u_tmp, v_tmp;
+      while (d.type == T::kLinear && !surface_.Invert(a.attachment_xy.x(), a.attachment_xy.y(), &u_tmp, &v_tmp)) {
+        a.attachment_xy *= 0.97;
+      }
       a.insertion_xy = d.type == T::kLinear ? Eigen::Vector2d(sx * d.ix, d.iy) : Eigen::Vector2d(d.ix, d.iy);
       a.attachment_depth_mm = d.depth;
       a.width_mm = d.width;
