@@ -12,11 +12,21 @@ struct ExitCode {
 
 void AddInfoCommand(CLI::App& app);
 void AddSynthCommand(CLI::App& app);
+void AddCalibrateCommand(CLI::App& app);
+void AddTracksCommand(CLI::App& app);
+void AddTrackCommand(CLI::App& app);
+void AddTriangulateCommand(CLI::App& app);
+void AddTrainCommand(CLI::App& app);
 void AddDemoCommand(CLI::App& app);
 
 inline void AddAllCommands(CLI::App& app) {
   AddInfoCommand(app);
   AddSynthCommand(app);
+  AddCalibrateCommand(app);
+  AddTracksCommand(app);
+  AddTrackCommand(app);
+  AddTriangulateCommand(app);
+  AddTrainCommand(app);
   AddDemoCommand(app);
 }
 

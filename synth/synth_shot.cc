@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstdio>
 
+#include "capture/shot.h"
+#include "capture/stabilization.h"
 #include "capture/tracks.h"
 #include "core/error.h"
 #include "core/file.h"
@@ -114,27 +116,6 @@ std::vector<Rigid3d> MakeHelmetSlip(int frames, double slip_mm, uint64_t seed) {
   return out;
 }
 
-namespace {
-
-Json HeadFromRigJson(const std::vector<Rigid3d>& poses, double fps) {
-  Json j = MakeJsonDocument("sinew.head_from_rig", 1);
-  j["fps"] = fps;
-  j["first_frame"] = 0;
-  Json frames = Json::array();
-  for (const Rigid3d& p : poses) {
-    double v[6];
-    p.ToVector6(v);
-    frames.push_back({{"axis_angle", {v[0], v[1], v[2]}},
-                      {"translation_mm", {v[3], v[4], v[5]}},
-                      {"rms_mm", 0.0},
-                      {"valid", true}});
-  }
-  j["frames"] = frames;
-  return j;
-}
-
-}  // namespace
-
 SynthShotSummary RunSynthShot(const SynthShotOptions& options) {
   options.Check();
   const auto start = std::chrono::steady_clock::now();
@@ -237,15 +218,11 @@ SynthShotSummary RunSynthShot(const SynthShotOptions& options) {
   MakeDirectories(JoinPath(out.path(), "truth/flags"));
   SynthShotSummary summary;
   long total = 0, n_visible = 0, n_dropped = 0, n_outlier = 0, n_swapped = 0;
-  Json shot = MakeJsonDocument("sinew.shot", 1);
-  shot["name"] = "synthetic_" + std::to_string(options.seed);
-  shot["fps"] = fps;
-  shot["first_frame"] = 0;
-  shot["frame_count"] = F;
-  shot["calibration"] = "calibration.json";
-  shot["markers"] = "markers.json";
-  shot["units"] = "mm";
-  Json track_files = Json::object(), plate_patterns = Json::object();
+  ShotInfo shot;
+  shot.name = "synthetic_" + std::to_string(options.seed);
+  shot.fps = fps;
+  shot.first_frame = 0;
+  shot.frame_count = F;
   const std::vector<std::string> names = actor.markers.Names();
   for (int c = 0; c < C; ++c) {
     const Camera& cam = calib.cameras[c];
@@ -320,10 +297,9 @@ SynthShotSummary RunSynthShot(const SynthShotOptions& options) {
     }
     const std::string rel = "tracks2d/" + cam.name + ".csv";
     WriteTracks2dCsv(JoinPath(out.path(), rel), tracks);
-    track_files[cam.name] = rel;
+    shot.tracks2d[cam.name] = rel;
     WriteNpy(JoinPath(out.path(), "truth/flags/" + cam.name + ".npy"), MakeNpy({F, M}, flags));
   }
-  shot["tracks2d"] = track_files;
   WriteCalibration(JoinPath(out.path(), "calibration.json"), calib);
   WriteMarkerLayout(JoinPath(out.path(), "markers.json"), actor.markers);
 
@@ -332,7 +308,14 @@ SynthShotSummary RunSynthShot(const SynthShotOptions& options) {
   WritePoses(JoinPath(out.path(), "truth/poses.json"), poses);
   WriteNpy(JoinPath(out.path(), "truth/strains.npy"), MakeNpy({F, S}, strains));
   WriteNpy(JoinPath(out.path(), "truth/markers3d.npy"), MakeNpy({F, M, 3}, markers_rig));
-  WriteJson(JoinPath(out.path(), "truth/head_from_rig.json"), HeadFromRigJson(head_from_rig, fps));
+  {
+    StabilizationResult truth_slip;
+    truth_slip.fps = fps;
+    truth_slip.first_frame = 0;
+    truth_slip.head_from_rig = head_from_rig;
+    truth_slip.rms_mm.assign(F, 0.0);
+    WriteHeadFromRig(JoinPath(out.path(), "truth/head_from_rig.json"), truth_slip);
+  }
   summary.frames = F;
   summary.cameras = C;
   summary.markers = M;
@@ -363,7 +346,7 @@ SynthShotSummary RunSynthShot(const SynthShotOptions& options) {
     for (int c = 0; c < C; ++c) {
       const Camera& cam = calib.cameras[c];
       const std::string rel = "plates/" + cam.name + "/%06d." + options.plate_format;
-      plate_patterns[cam.name] = rel;
+      shot.plates[cam.name] = rel;
       MakeDirectories(JoinPath(out.path(), "plates/" + cam.name));
     }
     ParallelFor(0, F, options.threads, [&](int f) {
@@ -381,9 +364,7 @@ SynthShotSummary RunSynthShot(const SynthShotOptions& options) {
     });
     summary.plates = F * C;
   }
-  shot["plates"] = plate_patterns;
-  shot["truth"] = "truth";
-  WriteJson(JoinPath(out.path(), "shot.json"), shot);
+  WriteShot(out.path(), shot);
   out.Commit();
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;
