@@ -3,6 +3,9 @@
 #include <memory>
 
 #include "cli/commands.h"
+#include "core/file.h"
+#include "review/image_io.h"
+#include "synth/plates.h"
 #include "synth/synth_actor.h"
 #include "synth/synth_shot.h"
 
@@ -33,6 +36,31 @@ void AddSynthCommand(CLI::App& app) {
                 s.vertices, s.faces, s.muscles, s.markers, s.stable_markers, s.actuators);
     std::printf("dataset: %d clips, %d frames in %.1f s\n", s.clips, s.frames, s.seconds);
     std::printf("wrote %s/actor and %s/dataset\n", a->out_dir.c_str(), a->out_dir.c_str());
+  });
+
+  auto* preview = synth->add_subcommand("preview", "Render frontal previews of a synthetic actor's expressions");
+  auto p_actor = std::make_shared<std::string>(), p_out = std::make_shared<std::string>();
+  auto p_size = std::make_shared<int>(640);
+  preview->add_option("--actor", *p_actor, "synthetic actor (the synth actor --out directory)")->required();
+  preview->add_option("--out", *p_out, "output directory for PNGs")->required();
+  preview->add_option("--size", *p_size, "image height in pixels")->capture_default_str();
+  preview->callback([p_actor, p_out, p_size] {
+    const synth::SynthFace face(synth::ReadSynthFaceOptions(JoinPath(synth::ResolveActorDir(*p_actor), "synth.json")));
+    MakeDirectories(*p_out);
+    const Camera front = synth::MakePreviewCamera(*p_size * 3 / 4, *p_size);
+    synth::PlateOptions plate;
+    plate.noise_sigma = 0;
+    std::vector<cv::Mat> images;
+    for (const std::string& name : synth::PreviewExpressionNames()) {
+      const synth::FaceState s = synth::PreviewExpression(face, name);
+      images.push_back(synth::RenderPlate(face, face.Evaluate(s), face.JointTransforms(s), Rigid3d(), front, plate, 0));
+      WritePlate(JoinPath(*p_out, name + ".png"), images.back());
+      std::printf("wrote %s\n", JoinPath(*p_out, name + ".png").c_str());
+    }
+    cv::Mat sheet;
+    cv::hconcat(images, sheet);
+    WritePlate(JoinPath(*p_out, "expressions.png"), sheet);
+    std::printf("wrote %s\n", JoinPath(*p_out, "expressions.png").c_str());
   });
 
   auto* shot = synth->add_subcommand("shot", "Write a held-out synthetic HMC shot with ground truth");

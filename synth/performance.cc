@@ -184,7 +184,8 @@ std::vector<FaceState> GenerateClip(const SynthFace& face, const ClipSpec& spec,
   if (spec.kind == "rom") {
     // Jaw range of motion (open, lateral, protrusion, combinations) and gaze sweeps.
     Channel open, lateral, protrusion, yaw, pitch;
-    const int phases = 6;
+    // Sweeps of at least ~20 frames (a third of a second) each.
+    const int phases = std::clamp(n / 20, 2, 6);
     for (int k = 0; k <= phases; ++k) {
       const double f = double(k) * (n - 1) / phases;
       const int which = (k + spec.variant) % 3;

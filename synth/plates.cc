@@ -5,6 +5,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "core/error.h"
 #include "core/random.h"
 #include "review/rasterizer.h"
 
@@ -154,6 +155,75 @@ cv::Mat RenderPlate(const SynthFace& face,
     }
   }
   return plate;
+}
+
+}  // namespace sinew::synth
+
+namespace sinew::synth {
+
+Camera MakePreviewCamera(int width, int height, double yaw_rad) {
+  Camera c;
+  c.name = "preview";
+  c.model = CameraModel::kPinhole;
+  c.width = width;
+  c.height = height;
+  c.fx = c.fy = 2.6 * height;
+  c.cx = (width - 1) / 2.0;
+  c.cy = (height - 1) / 2.0;
+  // Looks down -Z from 600 mm in front of the face, turned by yaw about the head's Y axis.
+  const Eigen::Vector3d target(0, -5, 60);
+  const Eigen::Vector3d pos = target + 600.0 * Eigen::Vector3d(std::sin(yaw_rad), 0.05, std::cos(yaw_rad));
+  const Eigen::Vector3d z = (target - pos).normalized();
+  Eigen::Vector3d y = Eigen::Vector3d(0, -1, 0) - z * z.dot(Eigen::Vector3d(0, -1, 0));
+  y.normalize();
+  const Eigen::Vector3d x = y.cross(z);
+  Eigen::Matrix3d R;
+  R.row(0) = x.transpose();
+  R.row(1) = y.transpose();
+  R.row(2) = z.transpose();
+  c.cam_from_rig = Rigid3d(R, -R * pos);
+  return c;
+}
+
+std::vector<std::string> PreviewExpressionNames() {
+  return {"neutral", "smile", "surprise", "jaw_open", "pucker", "anger", "blink_look_left"};
+}
+
+FaceState PreviewExpression(const SynthFace& face, const std::string& name) {
+  FaceState s = face.NeutralState();
+  auto set = [&](const std::string& base, double v) {
+    for (const char* suffix : {"_L", "_R", ""}) {
+      const int k = face.ActuatorIndex(base + suffix);
+      if (k >= 0) s.activation[k] = v;
+    }
+  };
+  if (name == "smile") {
+    set("zygomaticus_major", 1.0);
+    set("orbicularis_oculi_orbital", 0.5);
+    set("zygomaticus_minor", 0.4);
+  } else if (name == "surprise") {
+    set("frontalis_medial", 1.0);
+    set("frontalis_lateral", 1.0);
+    set("levator_palpebrae", 1.0);
+    s.jaw[0] = 0.5;
+  } else if (name == "jaw_open") {
+    s.jaw = Eigen::Vector3d(1.0, 0.0, 0.0);
+  } else if (name == "pucker") {
+    set("orbicularis_oris_upper", 1.0);
+    set("orbicularis_oris_lower", 1.0);
+  } else if (name == "anger") {
+    set("corrugator_supercilii", 1.0);
+    set("procerus", 0.8);
+    set("depressor_supercilii", 0.7);
+    set("levator_labii_alaeque_nasi", 0.5);
+    set("depressor_anguli_oris", 0.5);
+  } else if (name == "blink_look_left") {
+    set("orbicularis_oculi_palpebral", 0.8);
+    s.eye_left = s.eye_right = Eigen::Vector2d(0.35, -0.1);
+  } else if (name != "neutral") {
+    SINEW_THROW_INPUT() << "expression: unknown name '" << name << "'";
+  }
+  return s;
 }
 
 }  // namespace sinew::synth

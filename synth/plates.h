@@ -3,6 +3,8 @@
 // white teeth, sclera with dark iris and pupil, z-buffered (review/rasterizer.h).
 
 #include <opencv2/core.hpp>
+#include <string>
+#include <vector>
 
 #include "calibration/camera.h"
 #include "core/rigid.h"
@@ -27,5 +29,16 @@ cv::Mat RenderPlate(const SynthFace& face,
                     const Camera& camera,
                     const PlateOptions& options,
                     uint64_t noise_seed);
+
+}  // namespace sinew::synth
+
+namespace sinew::synth {
+
+// A frontal pinhole camera framing the whole face (for previews and README pictures).
+Camera MakePreviewCamera(int width, int height, double yaw_rad = 0.0);
+// Named expressions of the synthetic face for previews: "neutral", "smile", "surprise",
+// "jaw_open", "pucker", "anger", "blink_look_left".
+std::vector<std::string> PreviewExpressionNames();
+FaceState PreviewExpression(const SynthFace& face, const std::string& name);
 
 }  // namespace sinew::synth

@@ -889,9 +889,10 @@ Rigid3d SynthFace::JawTransform(const Eigen::Vector3d& controls) const {
   const Eigen::Vector3d c = ClampJaw(controls);
   const double theta = c[0] * kMaxOpenDeg * kDeg;
   // Condyle translation along the articular eminence after ~11° (smooth onset).
-  const double delta = 2.5 * kDeg;
+  const double delta = 1.2 * kDeg;
   const double onset = kCondyleOnsetDeg * kDeg;
-  const double slide = delta * std::log1p(std::exp((theta - onset) / delta));
+  // Softplus onset, shifted so the rest pose is exactly the identity.
+  const double slide = delta * (std::log1p(std::exp((theta - onset) / delta)) - std::log1p(std::exp(-onset / delta)));
   const double slide_mm = kCondyleSlideMm * slide / ((kMaxOpenDeg - kCondyleOnsetDeg) * kDeg);
   const Eigen::Vector3d eminence = Eigen::Vector3d(0, -0.45, 1).normalized();
   const double lateral = c[1] * 6.0 * kDeg;
@@ -1012,8 +1013,16 @@ Eigen::MatrixX3d SynthFace::Evaluate(const FaceState& state) const {
     const double dn = dv.dot(nv);
     const Eigen::Vector2d duv = tangent_pinv_[v] * (dv - dn * nv);
     const double a = duv.x(), b = duv.y();
-    x.row(v) = rest_.row(v) + a * tangent_u_.row(v) + b * tangent_v_.row(v) +
-               0.5 * (a * a * suu_.row(v) + 2 * a * b * suv_.row(v) + b * b * svv_.row(v)) + dn * nv.transpose();
+    if (dv.squaredNorm() > 0.25) {
+      // Large slides follow the skull surface exactly (lids over the eyeball, brows over the
+      // ridge); the rest-pose offset of the lip seam rides along.
+      const Eigen::Vector3d seam = rest_.row(v).transpose() - surface_.Point(uv_[v].x(), uv_[v].y());
+      x.row(v) = (surface_.Point(uv_[v].x() + a, uv_[v].y() + b) + seam + dn * nv).transpose();
+    } else {
+      x.row(v) = rest_.row(v) + a * tangent_u_.row(v) + b * tangent_v_.row(v) +
+                 0.5 * (a * a * suu_.row(v) + 2 * a * b * suv_.row(v) + b * b * svv_.row(v)) +
+                 dn * nv.transpose();
+    }
   }
   // 4. Volume-preserving bulge: compressed skin thickens outwards, stretched skin thins.
   {
@@ -1035,7 +1044,8 @@ Eigen::MatrixX3d SynthFace::Evaluate(const FaceState& state) const {
     if (w <= 0) continue;
     const Eigen::Matrix3d R = AxisAngleToRotation<double>(Eigen::Vector3d(w * aa));
     const Eigen::Vector3d p = x.row(v).transpose();
-    x.row(v) = (R * (p - kJawPivot) + kJawPivot + w * t).transpose() -
+    // Written as an offset so that the rest pose reproduces the neutral bit for bit.
+    x.row(v) = (p + (R - Eigen::Matrix3d::Identity()) * (p - kJawPivot) + w * t).transpose() -
                2.0 * thin_weight_[v] * open * normal_.row(v);
   }
   return x;
