@@ -7,7 +7,8 @@ target_link_libraries(sinew_testing PUBLIC sinew_core GTest::gtest GTest::gmock)
 target_include_directories(sinew_testing PUBLIC ${SINEW_SOURCE_DIR})
 target_compile_definitions(sinew_testing PUBLIC
   SINEW_SHARED_DATA_DIR="${SINEW_SOURCE_DIR}/../shared/data"
-  SINEW_BINARY="${CMAKE_BINARY_DIR}/sinew")
+  SINEW_BINARY="${CMAKE_BINARY_DIR}/sinew"
+  SINEW_SOURCE_ROOT="${SINEW_SOURCE_DIR}")
 
 # One test binary per library folder: tests/<folder>/*_test.cc.
 foreach(folder core calibration capture model solver review export synth e2e)
