@@ -8,6 +8,7 @@
 #include "capture/shot.h"
 #include "capture/stabilization.h"
 #include "capture/tracks.h"
+#include "review/image_io.h"
 #include "core/file.h"
 #include "core/npy.h"
 #include "model/actor.h"
@@ -374,6 +375,38 @@ TEST(SynthShot, ObservationRatesMatchOptions) {
     }
   }
   EXPECT_NEAR(std::sqrt(sum2 / n), 0.5, 0.03);
+}
+
+TEST(SynthShot, PlatesShowTheFaceInPngAndExr) {
+  testing::TempDir tmp;
+  SynthActorOptions o;
+  o.face = SmallFace();
+  o.frames = 48;
+  o.out_dir = tmp.path();
+  RunSynthActor(o);
+  for (const char* format : {"png", "exr"}) {
+    SynthShotOptions s;
+    s.actor_dir = tmp.path();
+    s.out_dir = tmp.File(std::string("shot_") + format);
+    s.frames = 2;
+    s.cameras = 2;
+    s.plates = true;
+    s.plate_format = format;
+    s.width = 180;
+    s.height = 320;
+    const SynthShotSummary r = RunSynthShot(s);
+    EXPECT_EQ(r.plates, 4);
+    const ShotInfo shot = ReadShot(s.out_dir);
+    const cv::Mat plate = ReadPlate(shot.PlatePath("cam_left", 1));
+    ASSERT_EQ(plate.rows, 320);
+    ASSERT_EQ(plate.cols, 180);
+    // Background is dark, skin mid-grey, dots black: the face fills a good part of the image.
+    double lo, hi;
+    cv::minMaxLoc(plate, &lo, &hi);
+    EXPECT_LT(lo, 0.06) << format;
+    EXPECT_GT(hi, 0.3) << format;
+    EXPECT_GT(cv::countNonZero(plate > 0.15), plate.total() / 5) << format;
+  }
 }
 
 TEST(SynthShot, BadOptionsAndInputs) {
