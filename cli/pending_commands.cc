@@ -2,10 +2,4 @@
 // in its own cli/<name>_command.cc, delete its line here.
 #include "cli/commands.h"
 
-namespace sinew::cli {
-void AddCalibrateCommand(CLI::App&) {}
-void AddTracksCommand(CLI::App&) {}
-void AddTrackCommand(CLI::App&) {}
-void AddTriangulateCommand(CLI::App&) {}
-void AddTrainCommand(CLI::App&) {}
-}  // namespace sinew::cli
+namespace sinew::cli {}  // namespace sinew::cli

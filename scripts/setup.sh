@@ -5,11 +5,9 @@ packages=(
   build-essential cmake ninja-build pkg-config
   libeigen3-dev libceres-dev libopencv-dev libopenmesh-dev libopenexr-dev
   nlohmann-json3-dev libgtest-dev libgmock-dev libcli11-dev libtinygltf-dev libstb-dev
+  # Used by the calibration tests: COLMAP (sinew calibrate colmap) and OpenCV's sample photos.
+  colmap opencv-doc
 )
-if [ "${SINEW_WITH_EXTRAS:-0}" = "1" ]; then
-  # Optional tools used by some tests (they skip cleanly without them).
-  packages+=(colmap opencv-doc)
-fi
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

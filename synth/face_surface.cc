@@ -46,13 +46,14 @@ double FaceSurface::Displacement(double x, double y) const {
   {
     const double bridge = s.eye_height_mm, tip = -8.0;
     const double t = std::clamp((bridge - y) / (bridge - tip), 0.0, 1.0);
-    const double height = (4.0 + 18.0 * std::pow(t, 1.6)) * s.nose_scale;
-    const double sigma_x = 5.5 + 5.0 * t;
+    const double height = (4.0 + 15.0 * std::pow(t, 1.6)) * s.nose_scale;
+    const double sigma_x = 4.5 + 3.5 * t;
     double envelope = 1.0;
     if (y > bridge) envelope = std::exp(-0.5 * (y - bridge) * (y - bridge) / 64.0);
     if (y < tip) envelope = std::exp(-0.5 * (y - tip) * (y - tip) / 12.0);
     h += height * envelope * std::exp(-0.5 * x * x / (sigma_x * sigma_x));
-    // Alae (nostril wings).
+    // Tip bulb and alae (nostril wings).
+    h += 4.0 * s.nose_scale * Gauss2(x, y - (tip + 3.0), 6.5, 5.0);
     h += 6.0 * s.nose_scale * Gauss2(ax - 13.0, y + 7.0, 5.0, 4.5);
   }
   // Eye sockets.

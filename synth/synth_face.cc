@@ -429,7 +429,7 @@ void SynthFace::BuildActuators() {
       {"frontalis_lateral", T::kLinear, U, true, 30, 94, 40, ey + 15, 8, 8, 7.0, 0, 2, 7},
       {"corrugator_supercilii", T::kLinear, U, true, 8, ey + 10, 28, ey + 17, 10, 4, 5.0, 0, 2, 3},
       {"depressor_supercilii", T::kLinear, U, true, 13, ey + 1, 15, ey + 14, 8, 3, 3.0, 0, 1, 2},
-      {"orbicularis_oculi_orbital", T::kSphincter, U, true, ex, ey, 22, 15, 0, 0.3, 4.0, 0.0, 3, 3},
+      {"orbicularis_oculi_orbital", T::kSphincter, U, true, ex, ey, 20, 14, 0, 0.22, 4.0, 0.0, 3, 3},
       {"orbicularis_oculi_palpebral", T::kLidClose, U, true, ex, ey, 14, 6, 0, 0.3, 5.0, 0.0, 3, 2},
       {"levator_palpebrae", T::kLidRaise, U, true, ex, ey, 14, 6, 0, 0.3, 2.5, 0.0, 1, 2},
       {"procerus", T::kLinear, U, false, 0, ey - 8, 0, ey + 16, 8, 5, 4.0, 0, 2, 4},
@@ -474,7 +474,7 @@ void SynthFace::BuildActuators() {
         const double t = (p - a.attachment_xy).dot(dir) / len;
         const double perp = std::abs((p - a.attachment_xy).dot(Eigen::Vector2d(-dir.y(), dir.x())));
         const double widen = a.width_mm * (0.6 + 0.6 * std::clamp(t, 0.0, 1.3));
-        w = Smoothstep(0.2, 0.85, t) * (1.0 - Smoothstep(1.08, 1.55, t)) *
+        w = Smoothstep(0.2, 0.85, t) * (1.0 - Smoothstep(1.05, 1.35, t)) *
             std::exp(-0.5 * perp * perp / (widen * widen));
         // Mouth muscles act on one lip only where the slit separates them.
         if (a.region == MuscleRegion::kLower && std::abs(p.x()) < surface_.shape().mouth_half_width_mm) {
@@ -756,20 +756,23 @@ void SynthFace::BuildMarkers() {
     MarkerDefinition d;
     d.name = name;
     if (!Locate(x, y, lower_side, &d.surface)) return false;
-    d.surface.depth_mm = 0.5;  // paint thickness
+    // Painted dots lie on the skin: the plates draw them there, so the marker is the dot's
+    // centre. (Offsets are for physical markers with a radius.)
+    d.surface.depth_mm = 0.0;
     d.stable = stable;
     d.region = stable ? "stable" : region_of(x, y);
     markers.push_back(d);
     return true;
   };
-  // Stable markers: nose bridge, upper forehead, temples.
+  // Stable markers: nose bridge and upper forehead, where no actuator, lid or jaw reaches (the
+  // temples of this face lie in the frontalis and orbicularis oculi falloffs).
   const double ey = s.eye_height_mm;
   const std::vector<std::pair<std::string, Eigen::Vector2d>> stable = {
-      {"stable_nose_bridge", {0, ey - 4}}, {"stable_forehead_C", {0, 86}},
-      {"stable_forehead_L", {22, 84}},     {"stable_forehead_R", {-22, 84}},
-      {"stable_temple_L", {64, ey + 18}},  {"stable_temple_R", {-64, ey + 18}}};
+      {"stable_nose_bridge", {0, ey - 12}}, {"stable_forehead_C", {0, 92}},
+      {"stable_forehead_L", {22, 90}},     {"stable_forehead_R", {-22, 90}},
+      {"stable_forehead_LL", {40, 84}},    {"stable_forehead_RR", {-40, 84}}};
   for (const auto& [name, p] : stable) {
-    if (int(markers.size()) < options_.markers) add(name, p.x(), p.y(), true, false);
+    if (int(markers.size()) < options_.markers) SINEW_CHECK(add(name, p.x(), p.y(), true, false)) << name;
   }
   // Candidates on a jittered grid inside the face mask, away from holes and the lip seam.
   std::vector<Eigen::Vector2d> cand;

@@ -3,7 +3,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <functional>
+#include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -292,6 +296,127 @@ TEST(Chessboard, ObjectPointsOrder) {
   EXPECT_EQ(points[1], Eigen::Vector3d(20, 0, 0));
   EXPECT_EQ(points[9], Eigen::Vector3d(0, 20, 0));
   EXPECT_EQ(points[53], Eigen::Vector3d(160, 100, 0));
+}
+
+// OpenCV's own sample photos (Debian opencv-doc), 9x6 inner corners. Reference: cv::calibrateCamera
+// with its default termination criteria, run here on exactly the corners CalibrateChessboard
+// detected and accepted; sinew's RMS (measured with ProjectPoint) and fx, fy, cx, cy must agree
+// within 1 %. Measured: all 13 photos accepted, RMS 0.1954 px, fx 532.83, fy 532.95, cx 342.49,
+// cy 233.86 on both sides (agreement to the printed digits).
+TEST(Chessboard, OpenCvSamplePhotosMatchCalibrateCamera) {
+  const std::string dir = "/usr/share/doc/opencv-doc/examples/data";
+  std::vector<std::string> paths;
+  for (int i = 1; i <= 14; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof name, "/left%02d.jpg", i);
+    if (std::ifstream(dir + name)) paths.push_back(dir + name);
+  }
+  if (paths.empty()) GTEST_SKIP() << "OpenCV sample photos absent (apt-get install opencv-doc)";
+  {
+    const double max_view_rms_px = 1.0;
+    ChessboardOptions options;
+    options.inner_corners_x = 9;
+    options.inner_corners_y = 6;
+    options.square_size_mm = 25;
+    options.max_view_rms_px = max_view_rms_px;
+    const ChessboardResult result = CalibrateChessboard(options, paths);
+    std::vector<std::vector<cv::Point3f>> object;
+    std::vector<std::vector<cv::Point2f>> image;
+    const std::vector<Eigen::Vector3d> board = ChessboardObjectPoints(options);
+    int found = 0;
+    for (const ChessboardView& view : result.views) {
+      found += view.found;
+      if (!view.accepted) continue;
+      object.emplace_back();
+      image.emplace_back();
+      for (size_t k = 0; k < board.size(); ++k) {
+        object.back().emplace_back(float(board[k].x()), float(board[k].y()), 0.f);
+        image.back().emplace_back(float(view.corners_px[k].x()), float(view.corners_px[k].y()));
+      }
+    }
+    EXPECT_GE(found, 12) << "of " << paths.size() << " photos";
+    ASSERT_EQ(int(object.size()), result.num_accepted);
+    cv::Mat K, D;
+    std::vector<cv::Mat> rvecs, tvecs;
+    const double rms = cv::calibrateCamera(object, image, cv::Size(640, 480), K, D, rvecs, tvecs);
+    const Camera& c = result.camera;
+    std::printf("[ measured ] max_view_rms_px %g: %d views; sinew RMS %.4f px fx %.3f fy %.3f cx %.3f "
+                "cy %.3f; cv::calibrateCamera RMS %.4f fx %.3f fy %.3f cx %.3f cy %.3f\n",
+                max_view_rms_px, result.num_accepted, result.rms_px, c.fx, c.fy, c.cx, c.cy, rms,
+                K.at<double>(0, 0), K.at<double>(1, 1), K.at<double>(0, 2), K.at<double>(1, 2));
+    EXPECT_NEAR(result.rms_px, rms, 0.01 * rms);
+    EXPECT_NEAR(c.fx, K.at<double>(0, 0), 0.01 * K.at<double>(0, 0));
+    EXPECT_NEAR(c.fy, K.at<double>(1, 1), 0.01 * K.at<double>(1, 1));
+    EXPECT_NEAR(c.cx, K.at<double>(0, 2), 0.01 * K.at<double>(0, 2));
+    EXPECT_NEAR(c.cy, K.at<double>(1, 2), 0.01 * K.at<double>(1, 2));
+    // And near OpenCV's published result for these photos (left_intrinsics.yml, fixed aspect
+    // ratio: fx = fy = 535.9, cx 342.3, cy 235.6, RMS 0.39 px).
+    EXPECT_NEAR(c.fx, 535.9, 0.02 * 535.9);
+    EXPECT_NEAR(c.cx, 342.3, 5);
+    EXPECT_NEAR(c.cy, 235.6, 5);
+    EXPECT_LT(result.rms_px, 0.5);
+  }
+}
+
+// `sinew calibrate chessboard` with two cameras seeing the board at once (left/viewNN.png and
+// right/viewNN.png): intrinsics of both, and right's cam_from_rig with left as the rig.
+TEST(Chessboard, CliCalibratesAStereoRig) {
+  const std::string sinew = testing::SinewBinary();
+  if (!std::ifstream(sinew)) GTEST_SKIP() << "sinew binary not built: " << sinew;
+  testing::TempDir tmp;
+  const ChessboardOptions options = SmallBoard();
+  Camera left = TrueCamera(CameraModel::kOpenCV);
+  Camera right = left;
+  right.fx = 575;
+  right.fy = 572;
+  right.cx = 318.1;
+  const Rigid3d right_from_left =
+      Rigid3d::FromAxisAngle(Eigen::Vector3d(0.01, 0.15, 0.02), Eigen::Vector3d(-60, 1, 5));
+  const BoardRenderer render_left(left, options), render_right(right, options);
+  Random random(9);
+  std::filesystem::create_directories(tmp.File("left"));
+  std::filesystem::create_directories(tmp.File("right"));
+  int v = 0;
+  for (const Rigid3d& pose : BoardPoses(options, 12, 23)) {
+    char name[32];
+    std::snprintf(name, sizeof name, "view%02d.png", v++);
+    cv::imwrite(tmp.File(std::string("left/") + name), render_left.Render(pose, &random));
+    cv::imwrite(tmp.File(std::string("right/") + name), render_right.Render(right_from_left * pose, &random));
+  }
+  std::string out;
+  const int rc = testing::RunCommand(sinew + " calibrate chessboard --images '" + tmp.File("left/*.png") +
+                                         "' --images '" + tmp.File("right/*.png") +
+                                         "' --board 9x6 --square-mm 20 --out " + tmp.File("cal.json"),
+                                     &out);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_NE(out.find("camera left: 12 images"), std::string::npos) << out;
+  EXPECT_NE(out.find("right from left:"), std::string::npos) << out;
+  const Calibration cal = ReadCalibration(tmp.File("cal.json"));
+  ASSERT_EQ(cal.cameras.size(), 2u);
+  EXPECT_EQ(cal.cameras[0].name, "left");
+  EXPECT_EQ(cal.cameras[0].cam_from_rig.translation, Eigen::Vector3d::Zero());
+  const Camera& got = cal.Get("right");
+  EXPECT_NEAR(got.fx, right.fx, 0.005 * right.fx);
+  const double rotation = RotationAngleBetween(got.cam_from_rig.rotation, right_from_left.rotation);
+  const double translation = (got.cam_from_rig.translation - right_from_left.translation).norm();
+  std::printf("[ measured ] stereo rig from shared board poses: rotation error %.5f rad, "
+              "translation error %.3f mm\n",
+              rotation, translation);
+  // Measured 0.0017 rad and 0.20 mm (12 views, 60 mm baseline, boards at 330-420 mm).
+  EXPECT_LT(rotation, 0.005);
+  EXPECT_LT(translation, 1.5);
+
+  // Bad input exits 2 with a message.
+  EXPECT_EQ(testing::RunCommand(sinew + " calibrate chessboard --images '" + tmp.File("none/*.png") +
+                                    "' --board 9x6 --out " + tmp.File("x.json"),
+                                &out),
+            2);
+  EXPECT_NE(out.find("no files match"), std::string::npos) << out;
+  EXPECT_EQ(testing::RunCommand(sinew + " calibrate chessboard --images '" + tmp.File("left/*.png") +
+                                    "' --board 9by6 --out " + tmp.File("x.json"),
+                                &out),
+            2);
+  EXPECT_NE(out.find("--board: expected inner corners as COLSxROWS"), std::string::npos) << out;
 }
 
 }  // namespace

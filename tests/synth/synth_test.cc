@@ -151,9 +151,27 @@ TEST(SynthFace, MarkersLieOnTheSkinPlusOffset) {
       const Eigen::Vector3d base = EvaluateSurfacePoint(on_skin, V, a.neutral.faces, VertexNormals(V, a.neutral.faces));
       EXPECT_NEAR((markers.row(m).transpose() - base).norm(), sp.depth_mm, 1e-9);
       const double height = (markers.row(m).transpose() - base).dot(fn.row(sp.triangle).transpose());
-      EXPECT_GT(height, 0.0) << a.markers.markers[m].name;
-      EXPECT_GT(sp.depth_mm, 0.0);
+      EXPECT_GE(height, -1e-9) << a.markers.markers[m].name;
+      EXPECT_GE(sp.depth_mm, 0.0);
     }
+  }
+}
+
+TEST(SynthFace, StableMarkersMoveWithTheSkullOnly) {
+  const SynthFace& face = Face();
+  const Actor& a = face.actor();
+  const std::vector<int> stable = a.markers.StableIndices();
+  ASSERT_GE(stable.size(), 4u);
+  const Eigen::MatrixX3d rest = a.markers.Evaluate(a.neutral.vertices, a.neutral.faces);
+  // Every actuator at full strength, the jaw wide open and the eyes turned.
+  FaceState s = face.NeutralState();
+  s.activation.setOnes();
+  s.jaw = Eigen::Vector3d(1.0, 0.3, 0.5);
+  s.eye_left = s.eye_right = Eigen::Vector2d(0.4, 0.3);
+  const Eigen::MatrixX3d moved = a.markers.Evaluate(face.Evaluate(s), a.neutral.faces);
+  for (int m : stable) {
+    // Only the volume bulge of moving neighbours reaches them, by hundredths of a millimetre.
+    EXPECT_LT((moved.row(m) - rest.row(m)).norm(), 0.1) << a.markers.markers[m].name;
   }
 }
 

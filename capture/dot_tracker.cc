@@ -1,0 +1,658 @@
+#include "capture/dot_tracker.h"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+
+#include "core/error.h"
+#include "core/logging.h"
+#include "core/progress.h"
+
+namespace sinew {
+namespace {
+
+bool Positive(double v) { return std::isfinite(v) && v > 0; }
+
+// Single-channel linear float view of a plate.
+cv::Mat ToGrayFloat(const cv::Mat& image) {
+  cv::Mat gray;
+  if (image.type() == CV_32FC1) return image;
+  if (image.type() == CV_8UC1) {
+    image.convertTo(gray, CV_32F, 1.0 / 255.0);
+  } else if (image.type() == CV_32FC3) {
+    cv::transform(image, gray, cv::Matx13f(1.f / 3, 1.f / 3, 1.f / 3));
+  } else {
+    SINEW_THROW_INPUT() << "DetectDots: expected a CV_32FC1, CV_32FC3 or CV_8UC1 image, got type "
+                        << image.type();
+  }
+  return gray;
+}
+
+// 8-bit image for Lucas–Kanade; a square-root tone curve keeps the dark dots' edges steep.
+cv::Mat ToLkImage(const cv::Mat& gray) {
+  cv::Mat clamped = cv::min(cv::max(gray, 0.0), 1.0), root, out;
+  cv::sqrt(clamped, root);
+  root.convertTo(out, CV_8U, 255.0);
+  return out;
+}
+
+double WeightedMedian(std::vector<std::pair<double, double>>* values) {
+  std::sort(values->begin(), values->end());
+  double total = 0;
+  for (const auto& v : *values) total += v.second;
+  double acc = 0;
+  for (const auto& v : *values) {
+    acc += v.second;
+    if (acc >= 0.5 * total) return v.first;
+  }
+  return values->back().first;
+}
+
+// Union-find over the nodes of the gating graph.
+int FindRoot(std::vector<int>* parent, int i) {
+  while ((*parent)[i] != i) {
+    (*parent)[i] = (*parent)[(*parent)[i]];
+    i = (*parent)[i];
+  }
+  return i;
+}
+
+using AllowedFn = std::function<bool(int prediction, int detection)>;
+
+std::vector<int> GatedAssignmentImpl(const std::vector<Eigen::Vector2d>& predicted,
+                                     const std::vector<bool>& active,
+                                     const std::vector<double>& gate_px,
+                                     const std::vector<Eigen::Vector2d>& detections,
+                                     const AllowedFn& allowed) {
+  const int n = int(predicted.size()), m = int(detections.size());
+  SINEW_CHECK_EQ(int(active.size()), n);
+  SINEW_CHECK_EQ(int(gate_px.size()), n);
+  struct Edge {
+    int row, col;
+    double cost;
+  };
+  std::vector<Edge> edges;
+  std::vector<int> parent(n + m);
+  std::iota(parent.begin(), parent.end(), 0);
+  for (int i = 0; i < n; ++i) {
+    if (!active[i]) continue;
+    const double g2 = gate_px[i] * gate_px[i];
+    for (int j = 0; j < m; ++j) {
+      const double d2 = (detections[j] - predicted[i]).squaredNorm();
+      if (d2 > g2 || (allowed && !allowed(i, j))) continue;
+      edges.push_back({i, j, d2});
+      const int a = FindRoot(&parent, i), b = FindRoot(&parent, n + j);
+      if (a != b) parent[a] = b;
+    }
+  }
+  std::vector<int> result(n, -1);
+  // Group rows and columns by component.
+  std::vector<int> component(n + m, -1), row_index(n, -1), col_index(m, -1);
+  std::vector<std::vector<int>> rows, cols;
+  std::vector<std::vector<Edge>> comp_edges;
+  for (const Edge& e : edges) {
+    const int root = FindRoot(&parent, e.row);
+    if (component[root] < 0) {
+      component[root] = int(rows.size());
+      rows.emplace_back();
+      cols.emplace_back();
+      comp_edges.emplace_back();
+    }
+    const int c = component[root];
+    if (row_index[e.row] < 0) {
+      row_index[e.row] = int(rows[c].size());
+      rows[c].push_back(e.row);
+    }
+    if (col_index[e.col] < 0) {
+      col_index[e.col] = int(cols[c].size());
+      cols[c].push_back(e.col);
+    }
+    comp_edges[c].push_back(e);
+  }
+  for (size_t c = 0; c < rows.size(); ++c) {
+    const int k = int(rows[c].size()), l = int(cols[c].size());
+    if (k == 1 && l == 1) {
+      result[rows[c][0]] = cols[c][0];
+      continue;
+    }
+    // Rows: predictions. Columns: detections, then one "unassigned" column per row costing
+    // gate^2 (forbidden pairs cost more than any feasible total).
+    double big = 1.0;
+    for (int r = 0; r < k; ++r) big += gate_px[rows[c][r]] * gate_px[rows[c][r]];
+    big *= 4.0;
+    Eigen::MatrixXd cost = Eigen::MatrixXd::Constant(k, l + k, big);
+    for (int r = 0; r < k; ++r) cost(r, l + r) = gate_px[rows[c][r]] * gate_px[rows[c][r]];
+    for (const Edge& e : comp_edges[c]) cost(row_index[e.row], col_index[e.col]) = e.cost;
+    const std::vector<int> a = SolveAssignment(cost);
+    for (int r = 0; r < k; ++r) {
+      if (a[r] >= 0 && a[r] < l && cost(r, a[r]) < big) result[rows[c][r]] = cols[c][a[r]];
+    }
+  }
+  return result;
+}
+
+// Row-minimal assignment for rows <= cols (1-based potentials, shortest augmenting paths).
+std::vector<int> SolveAssignmentRowsLeCols(const Eigen::MatrixXd& a) {
+  const int n = int(a.rows()), m = int(a.cols());
+  const double inf = std::numeric_limits<double>::infinity();
+  std::vector<double> u(n + 1, 0.0), v(m + 1, 0.0);
+  std::vector<int> p(m + 1, 0), way(m + 1, 0);  // p[j]: row matched to column j (0 = none)
+  for (int i = 1; i <= n; ++i) {
+    p[0] = i;
+    int j0 = 0;
+    std::vector<double> minv(m + 1, inf);
+    std::vector<bool> used(m + 1, false);
+    do {
+      used[j0] = true;
+      const int i0 = p[j0];
+      double delta = inf;
+      int j1 = 0;
+      for (int j = 1; j <= m; ++j) {
+        if (used[j]) continue;
+        const double cur = a(i0 - 1, j - 1) - u[i0] - v[j];
+        if (cur < minv[j]) {
+          minv[j] = cur;
+          way[j] = j0;
+        }
+        if (minv[j] < delta) {
+          delta = minv[j];
+          j1 = j;
+        }
+      }
+      for (int j = 0; j <= m; ++j) {
+        if (used[j]) {
+          u[p[j]] += delta;
+          v[j] -= delta;
+        } else {
+          minv[j] -= delta;
+        }
+      }
+      j0 = j1;
+    } while (p[j0] != 0);
+    // Augment along the path back to the virtual column 0.
+    do {
+      const int j1 = way[j0];
+      p[j0] = p[j1];
+      j0 = j1;
+    } while (j0 != 0);
+  }
+  std::vector<int> result(n, -1);
+  for (int j = 1; j <= m; ++j) {
+    if (p[j] > 0) result[p[j] - 1] = j - 1;
+  }
+  return result;
+}
+
+}  // namespace
+
+void DotDetectionOptions::Check() const {
+  if (!Positive(min_radius_px)) {
+    SINEW_THROW_INPUT() << "DotDetectionOptions.min_radius_px: expected a positive number, got "
+                        << min_radius_px;
+  }
+  if (!(max_radius_px >= min_radius_px) || !std::isfinite(max_radius_px) || max_radius_px > 200) {
+    SINEW_THROW_INPUT() << "DotDetectionOptions.max_radius_px: expected min_radius_px.."
+                        << "200, got " << max_radius_px;
+  }
+  if (!(min_contrast >= 0 && min_contrast < 1)) {
+    SINEW_THROW_INPUT() << "DotDetectionOptions.min_contrast: expected [0, 1), got " << min_contrast;
+  }
+  if (!(relative_contrast >= 0 && relative_contrast < 1)) {
+    SINEW_THROW_INPUT() << "DotDetectionOptions.relative_contrast: expected [0, 1), got "
+                        << relative_contrast;
+  }
+  if (!(min_axis_ratio >= 0 && min_axis_ratio <= 1)) {
+    SINEW_THROW_INPUT() << "DotDetectionOptions.min_axis_ratio: expected [0, 1], got "
+                        << min_axis_ratio;
+  }
+  if (rim_px < 0 || rim_px > 10) {
+    SINEW_THROW_INPUT() << "DotDetectionOptions.rim_px: expected 0..10, got " << rim_px;
+  }
+}
+
+std::vector<Dot> DetectDots(const DotDetectionOptions& options, const cv::Mat& image) {
+  options.Check();
+  if (image.empty()) SINEW_THROW_INPUT() << "DetectDots: empty image";
+  const cv::Mat gray = ToGrayFloat(image);
+  const int k = 2 * int(std::ceil(options.max_radius_px)) + 3;
+  cv::Mat background;
+  cv::morphologyEx(gray, background, cv::MORPH_CLOSE,
+                   cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k)));
+  const cv::Mat dark = background - gray;
+  const double max_area = 4.0 * M_PI * options.max_radius_px * options.max_radius_px;
+  const double min_area = 0.25 * M_PI * options.min_radius_px * options.min_radius_px;
+  const int r = options.rim_px;
+  std::vector<Dot> dots;
+  // Thresholds from loose to strict: a dot merged with a dark neighbour (iris, lid crease) at a
+  // loose level separates at a stricter one. A blob is kept at the first level where it passes
+  // the gates; later levels skip blobs whose centre is inside an accepted dot.
+  std::vector<double> levels = {options.relative_contrast};
+  for (double l : {0.55, 0.75}) {
+    if (l > options.relative_contrast) levels.push_back(l);
+  }
+  for (const double level_fraction : levels) {
+  const cv::Mat threshold = cv::max(background * level_fraction, options.min_contrast);
+  const cv::Mat mask = dark > threshold;  // CV_8U, 255 where dark enough
+  cv::Mat labels, stats, centroids;
+  const int count = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+  const size_t accepted_before = dots.size();
+  for (int c = 1; c < count; ++c) {
+    {
+      const Eigen::Vector2d cc(centroids.at<double>(c, 0), centroids.at<double>(c, 1));
+      bool seen = false;
+      for (size_t k = 0; k < accepted_before && !seen; ++k) {
+        seen = (dots[k].center_px - cc).norm() < dots[k].radius_px + 1.0;
+      }
+      if (seen) continue;
+    }
+    const int area = stats.at<int>(c, cv::CC_STAT_AREA);
+    if (area < min_area || area > max_area) continue;
+    const int x0 = stats.at<int>(c, cv::CC_STAT_LEFT), y0 = stats.at<int>(c, cv::CC_STAT_TOP);
+    const int w = stats.at<int>(c, cv::CC_STAT_WIDTH), h = stats.at<int>(c, cv::CC_STAT_HEIGHT);
+    if (x0 == 0 || y0 == 0 || x0 + w == gray.cols || y0 + h == gray.rows) continue;
+    // Window with the rim; pixels of other blobs are excluded.
+    const cv::Rect window = cv::Rect(x0 - r, y0 - r, w + 2 * r, h + 2 * r) &
+                            cv::Rect(0, 0, gray.cols, gray.rows);
+    cv::Mat own = labels(window) == c;
+    cv::Mat near;
+    if (r > 0) {
+      cv::dilate(own, near, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * r + 1, 2 * r + 1)));
+    } else {
+      near = own;
+    }
+    // Dot level: mean value of the blob's core (darkness >= 70% of its maximum).
+    double max_dark = 0;
+    for (int y = 0; y < window.height; ++y) {
+      for (int x = 0; x < window.width; ++x) {
+        if (own.at<uint8_t>(y, x)) {
+          max_dark = std::max(max_dark, double(dark.at<float>(window.y + y, window.x + x)));
+        }
+      }
+    }
+    double core_sum = 0, core_bg = 0;
+    int core_n = 0;
+    for (int y = 0; y < window.height; ++y) {
+      for (int x = 0; x < window.width; ++x) {
+        if (!own.at<uint8_t>(y, x)) continue;
+        const double d = dark.at<float>(window.y + y, window.x + x);
+        if (d >= 0.7 * max_dark) {
+          core_sum += gray.at<float>(window.y + y, window.x + x);
+          core_bg += background.at<float>(window.y + y, window.x + x);
+          ++core_n;
+        }
+      }
+    }
+    if (core_n == 0) continue;
+    const double level = core_sum / core_n;
+    const double contrast = core_bg / core_n - level;
+    if (!(contrast >= options.min_contrast) || contrast <= 0) continue;
+    // Coverage-weighted moments.
+    double s = 0, sx = 0, sy = 0, sxx = 0, syy = 0, sxy = 0;
+    for (int y = 0; y < window.height; ++y) {
+      for (int x = 0; x < window.width; ++x) {
+        if (!near.at<uint8_t>(y, x)) continue;
+        const int gx = window.x + x, gy = window.y + y;
+        const int lab = labels.at<int>(gy, gx);
+        if (lab != 0 && lab != c) continue;
+        const double b = background.at<float>(gy, gx);
+        const double denom = std::max(1e-6, b - level);
+        const double cov = std::clamp((b - gray.at<float>(gy, gx)) / denom, 0.0, 1.0);
+        if (cov <= 0) continue;
+        s += cov;
+        sx += cov * gx;
+        sy += cov * gy;
+        sxx += cov * double(gx) * gx;
+        syy += cov * double(gy) * gy;
+        sxy += cov * double(gx) * gy;
+      }
+    }
+    if (s <= 0) continue;
+    Dot dot;
+    dot.center_px = Eigen::Vector2d(sx / s, sy / s);
+    Eigen::Matrix2d cov2;
+    cov2(0, 0) = sxx / s - dot.center_px.x() * dot.center_px.x();
+    cov2(1, 1) = syy / s - dot.center_px.y() * dot.center_px.y();
+    cov2(0, 1) = cov2(1, 0) = sxy / s - dot.center_px.x() * dot.center_px.y();
+    const Eigen::Vector2d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(cov2).eigenvalues();
+    dot.axis_ratio = ev[1] > 0 ? std::sqrt(std::max(0.0, ev[0]) / ev[1]) : 0.0;
+    dot.radius_px = std::sqrt(s / M_PI);
+    dot.contrast = contrast;
+    if (dot.radius_px < options.min_radius_px || dot.radius_px > options.max_radius_px) continue;
+    if (dot.axis_ratio < options.min_axis_ratio) continue;
+    dots.push_back(dot);
+  }
+  }
+  std::sort(dots.begin(), dots.end(), [](const Dot& a, const Dot& b) {
+    return a.center_px.y() != b.center_px.y() ? a.center_px.y() < b.center_px.y()
+                                              : a.center_px.x() < b.center_px.x();
+  });
+  return dots;
+}
+
+std::vector<int> SolveAssignment(const Eigen::MatrixXd& cost) {
+  SINEW_CHECK(cost.allFinite()) << "SolveAssignment: costs must be finite";
+  if (cost.rows() == 0 || cost.cols() == 0) return std::vector<int>(cost.rows(), -1);
+  if (cost.rows() <= cost.cols()) return SolveAssignmentRowsLeCols(cost);
+  const std::vector<int> by_col = SolveAssignmentRowsLeCols(cost.transpose());
+  std::vector<int> result(cost.rows(), -1);
+  for (int j = 0; j < int(by_col.size()); ++j) {
+    if (by_col[j] >= 0) result[by_col[j]] = j;
+  }
+  return result;
+}
+
+std::vector<int> GatedAssignment(const std::vector<Eigen::Vector2d>& predicted_px,
+                                 const std::vector<bool>& active,
+                                 const std::vector<double>& gate_px,
+                                 const std::vector<Eigen::Vector2d>& detections_px) {
+  return GatedAssignmentImpl(predicted_px, active, gate_px, detections_px, nullptr);
+}
+
+MarkerPrior MakeMarkerPrior(const MarkerLayout& layout, const TriMesh& neutral) {
+  MarkerPrior prior;
+  prior.names = layout.Names();
+  prior.position_in_head = layout.Evaluate(neutral.vertices, neutral.faces);
+  const Eigen::MatrixX3d normals = VertexNormals(neutral.vertices, neutral.faces);
+  prior.normal_in_head.resize(layout.size(), 3);
+  for (int i = 0; i < layout.size(); ++i) {
+    const SurfacePoint& sp = layout.markers[i].surface;
+    Eigen::Vector3d n = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 3; ++k) {
+      n += sp.barycentric[k] * normals.row(neutral.faces(sp.triangle, k)).transpose();
+    }
+    prior.normal_in_head.row(i) = n.normalized().transpose();
+  }
+  return prior;
+}
+
+void DotTrackerOptions::Check() const {
+  detection.Check();
+  auto positive = [](const char* name, double v) {
+    if (!Positive(v)) {
+      SINEW_THROW_INPUT() << "DotTrackerOptions." << name << ": expected a positive number, got " << v;
+    }
+  };
+  positive("dot_radius_mm", dot_radius_mm);
+  positive("min_size_factor", min_size_factor);
+  positive("initial_gate_mm", initial_gate_mm);
+  positive("label_gate_mm", label_gate_mm);
+  positive("field_sigma_mm", field_sigma_mm);
+  positive("reacquire_gate_mm", reacquire_gate_mm);
+  positive("max_forward_backward_px", max_forward_backward_px);
+  positive("snap_radius_px", snap_radius_px);
+  if (!(max_size_factor >= min_size_factor) || !std::isfinite(max_size_factor)) {
+    SINEW_THROW_INPUT() << "DotTrackerOptions.max_size_factor: expected >= min_size_factor ("
+                        << min_size_factor << "), got " << max_size_factor;
+  }
+  if (!(min_facing >= -1 && min_facing <= 1)) {
+    SINEW_THROW_INPUT() << "DotTrackerOptions.min_facing: expected a cosine in [-1, 1], got " << min_facing;
+  }
+  if (!(image_margin_px >= 0) || !std::isfinite(image_margin_px)) {
+    SINEW_THROW_INPUT() << "DotTrackerOptions.image_margin_px: expected >= 0, got " << image_margin_px;
+  }
+  if (!(initial_gate_mm >= label_gate_mm)) {
+    SINEW_THROW_INPUT() << "DotTrackerOptions.initial_gate_mm: expected >= label_gate_mm ("
+                        << label_gate_mm << "), got " << initial_gate_mm;
+  }
+  if (label_rounds < 1 || label_rounds > 50) {
+    SINEW_THROW_INPUT() << "DotTrackerOptions.label_rounds: expected 1..50, got " << label_rounds;
+  }
+  if (lk_window_px < 5 || lk_window_px > 101 || lk_window_px % 2 == 0) {
+    SINEW_THROW_INPUT() << "DotTrackerOptions.lk_window_px: expected an odd size 5..101, got "
+                        << lk_window_px;
+  }
+  if (lk_levels < 0 || lk_levels > 8) {
+    SINEW_THROW_INPUT() << "DotTrackerOptions.lk_levels: expected 0..8, got " << lk_levels;
+  }
+}
+
+namespace {
+
+// Per-camera tracking state and the labelling rounds.
+class CameraTracker {
+ public:
+  CameraTracker(const DotTrackerOptions& options,
+                const Camera& camera,
+                const MarkerPrior& prior,
+                const Rigid3d& head_from_rig)
+      : options_(options), camera_(camera), prior_(prior) {
+    const int M = int(prior.names.size());
+    proj_.assign(M, Eigen::Vector2d::Zero());
+    px_per_mm_.assign(M, 0.0);
+    visible_.assign(M, false);
+    const Rigid3d cam_from_head = camera.cam_from_rig * head_from_rig.Inverse();
+    const Eigen::Vector3d camera_in_head = cam_from_head.Inverse().translation;
+    for (int m = 0; m < M; ++m) {
+      const Eigen::Vector3d x = prior.position_in_head.row(m).transpose();
+      const Eigen::Vector3d xc = cam_from_head * x;
+      Eigen::Vector2d px;
+      if (!camera.ProjectFromCamera(xc, &px)) continue;
+      proj_[m] = px;
+      px_per_mm_[m] = camera.fx / xc.z();
+      bool ok = camera.InImage(px, options.image_margin_px);
+      if (ok && prior.normal_in_head.rows() == M) {
+        const Eigen::Vector3d n = prior.normal_in_head.row(m).transpose();
+        ok = n.dot((camera_in_head - x).normalized()) >= options.min_facing;
+      }
+      visible_[m] = ok;
+    }
+    // Neighbours in head space within 3 sigma of the widest field.
+    const double reach = 6.0 * options.field_sigma_mm;
+    neighbours_.resize(M);
+    for (int m = 0; m < M; ++m) {
+      for (int n = 0; n < M; ++n) {
+        if (n == m) continue;
+        const double d2 = (prior.position_in_head.row(m) - prior.position_in_head.row(n)).squaredNorm();
+        if (d2 < reach * reach) neighbours_[m].push_back({n, d2});
+      }
+    }
+    last_offset_.assign(M, Eigen::Vector2d::Zero());
+    has_offset_.assign(M, false);
+    tracked_.assign(M, false);
+    position_.assign(M, Eigen::Vector2d::Zero());
+  }
+
+  // Processes one frame; returns the detection index per marker (-1 = none).
+  std::vector<int> Frame(const cv::Mat& gray, bool first, DotTrackerSummary* summary) {
+    const int M = int(prior_.names.size());
+    dots_ = DetectDots(options_.detection, gray);
+    summary->detections += long(dots_.size());
+    std::vector<Eigen::Vector2d> det(dots_.size());
+    for (size_t j = 0; j < dots_.size(); ++j) det[j] = dots_[j].center_px;
+    const cv::Mat lk = ToLkImage(gray);
+    std::vector<int> label(M, -1);
+    std::vector<bool> used(dots_.size(), false);
+
+    if (!first) {
+      // Lucas–Kanade forward and backward, then snapping onto the detections.
+      std::vector<int> ids;
+      std::vector<cv::Point2f> prev_pts, next_pts, back_pts;
+      for (int m = 0; m < M; ++m) {
+        if (!tracked_[m]) continue;
+        ids.push_back(m);
+        prev_pts.emplace_back(float(position_[m].x()), float(position_[m].y()));
+      }
+      if (!ids.empty()) {
+        std::vector<uint8_t> status, back_status;
+        std::vector<float> error;
+        const cv::Size window(options_.lk_window_px, options_.lk_window_px);
+        const cv::TermCriteria criteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01);
+        cv::calcOpticalFlowPyrLK(prev_lk_, lk, prev_pts, next_pts, status, error, window,
+                                 options_.lk_levels, criteria);
+        back_pts = prev_pts;
+        cv::calcOpticalFlowPyrLK(lk, prev_lk_, next_pts, back_pts, back_status, error, window,
+                                 options_.lk_levels, criteria);
+        std::vector<Eigen::Vector2d> predicted(ids.size());
+        std::vector<bool> active(ids.size());
+        std::vector<double> gate(ids.size(), options_.snap_radius_px);
+        for (size_t i = 0; i < ids.size(); ++i) {
+          predicted[i] = Eigen::Vector2d(next_pts[i].x, next_pts[i].y);
+          const double fb = std::hypot(back_pts[i].x - prev_pts[i].x, back_pts[i].y - prev_pts[i].y);
+          active[i] = status[i] && back_status[i] && fb <= options_.max_forward_backward_px &&
+                      predicted[i].allFinite() && camera_.InImage(predicted[i]);
+        }
+        const std::vector<int> a = GatedAssignmentImpl(
+            predicted, active, gate, det, [&](int i, int j) { return SizeOk(ids[i], j); });
+        for (size_t i = 0; i < ids.size(); ++i) {
+          if (a[i] >= 0) {
+            label[ids[i]] = a[i];
+            used[a[i]] = true;
+            ++summary->tracked;
+          } else {
+            ++summary->dropped;
+          }
+        }
+      }
+    }
+
+    // Labelling of every predicted marker that is not carried by LK.
+    std::vector<int> candidates;
+    for (int m = 0; m < M; ++m) {
+      if (label[m] < 0 && visible_[m]) candidates.push_back(m);
+    }
+    if (!candidates.empty()) {
+      const int rounds = first ? options_.label_rounds : 2;
+      for (int r = 0; r < rounds; ++r) {
+        const double t = rounds > 1 ? double(r) / (rounds - 1) : 1.0;
+        const double gate_mm =
+            first ? options_.initial_gate_mm * std::pow(options_.label_gate_mm / options_.initial_gate_mm, t)
+                  : options_.reacquire_gate_mm;
+        const double sigma_mm = first ? options_.field_sigma_mm * (2.0 - t) : options_.field_sigma_mm;
+        std::vector<Eigen::Vector2d> predicted(candidates.size());
+        std::vector<bool> active(candidates.size(), true);
+        std::vector<double> gate(candidates.size());
+        for (size_t i = 0; i < candidates.size(); ++i) {
+          const int m = candidates[i];
+          predicted[i] = proj_[m] + Field(m, label, sigma_mm);
+          gate[i] = gate_mm * px_per_mm_[m];
+        }
+        // Detections taken by tracked markers are unavailable.
+        const std::vector<int> a = GatedAssignmentImpl(
+            predicted, active, gate, det, [&](int i, int j) { return !used[j] && SizeOk(candidates[i], j); });
+        for (size_t i = 0; i < candidates.size(); ++i) label[candidates[i]] = a[i];
+      }
+      for (int m : candidates) {
+        if (label[m] < 0) continue;
+        if (first) {
+          ++summary->labelled_first_frame;
+        } else {
+          ++summary->reacquired;
+        }
+      }
+    }
+
+    for (int m = 0; m < M; ++m) {
+      tracked_[m] = label[m] >= 0;
+      if (tracked_[m]) {
+        position_[m] = det[label[m]];
+        last_offset_[m] = position_[m] - proj_[m];
+        has_offset_[m] = true;
+      }
+    }
+    prev_lk_ = lk;
+    return label;
+  }
+
+  const std::vector<Dot>& dots() const { return dots_; }
+
+ private:
+  bool SizeOk(int m, int j) const {
+    if (px_per_mm_[m] <= 0) return true;
+    const double expected = options_.dot_radius_mm * px_per_mm_[m];
+    const double r = dots_[j].radius_px;
+    return r >= options_.min_size_factor * expected && r <= options_.max_size_factor * expected;
+  }
+
+  // Displacement (pixels) of marker m from its layout projection, interpolated from the labelled
+  // neighbours (leave-one-out weighted median); the last seen offset when none are near.
+  Eigen::Vector2d Field(int m, const std::vector<int>& label, double sigma_mm) const {
+    std::vector<std::pair<double, double>> xs, ys;
+    double total = 0;
+    const double cutoff2 = 9.0 * sigma_mm * sigma_mm;
+    for (const auto& [n, d2] : neighbours_[m]) {
+      if (label[n] < 0 || d2 > cutoff2) continue;
+      const double w = std::exp(-0.5 * d2 / (sigma_mm * sigma_mm));
+      const Eigen::Vector2d e = dots_[label[n]].center_px - proj_[n];
+      xs.push_back({e.x(), w});
+      ys.push_back({e.y(), w});
+      total += w;
+    }
+    if (total < 0.05) return has_offset_[m] ? last_offset_[m] : Eigen::Vector2d::Zero();
+    return Eigen::Vector2d(WeightedMedian(&xs), WeightedMedian(&ys));
+  }
+
+  const DotTrackerOptions& options_;
+  const Camera& camera_;
+  const MarkerPrior& prior_;
+  std::vector<Eigen::Vector2d> proj_;
+  std::vector<double> px_per_mm_;
+  std::vector<bool> visible_;
+  std::vector<std::vector<std::pair<int, double>>> neighbours_;
+  std::vector<Eigen::Vector2d> last_offset_, position_;
+  std::vector<bool> has_offset_, tracked_;
+  std::vector<Dot> dots_;
+  cv::Mat prev_lk_;
+};
+
+}  // namespace
+
+Tracks2d TrackDots(const DotTrackerOptions& options,
+                   const Camera& camera,
+                   const MarkerPrior& prior,
+                   const Rigid3d& head_from_rig,
+                   int first_frame,
+                   int num_frames,
+                   double fps,
+                   const PlateLoader& load_plate,
+                   DotTrackerSummary* summary) {
+  options.Check();
+  camera.Check();
+  const int M = int(prior.names.size());
+  if (M == 0) SINEW_THROW_INPUT() << "TrackDots: the marker layout is empty";
+  if (prior.position_in_head.rows() != M) {
+    SINEW_THROW_INPUT() << "TrackDots: " << M << " marker names but " << prior.position_in_head.rows()
+                        << " positions";
+  }
+  if (num_frames < 1) SINEW_THROW_INPUT() << "TrackDots: expected at least one frame, got " << num_frames;
+  if (!Positive(fps)) SINEW_THROW_INPUT() << "TrackDots: fps: expected a positive rate, got " << fps;
+  DotTrackerSummary local;
+  DotTrackerSummary* s = summary ? summary : &local;
+  *s = DotTrackerSummary();
+  s->camera = camera.name;
+  Tracks2d tracks;
+  tracks.camera = camera.name;
+  tracks.fps = fps;
+  tracks.first_frame = first_frame;
+  tracks.Resize(num_frames, prior.names);
+  CameraTracker tracker(options, camera, prior, head_from_rig);
+  Progress progress("track " + camera.name, num_frames, "frames");
+  for (int f = 0; f < num_frames; ++f) {
+    const cv::Mat image = load_plate(first_frame + f);
+    if (image.cols != camera.width || image.rows != camera.height) {
+      SINEW_THROW_INPUT() << "TrackDots: camera " << camera.name << " frame " << first_frame + f
+                          << ": plate is " << image.cols << "x" << image.rows << ", calibration says "
+                          << camera.width << "x" << camera.height;
+    }
+    const std::vector<int> label = tracker.Frame(ToGrayFloat(image), f == 0, s);
+    for (int m = 0; m < M; ++m) {
+      if (label[m] < 0) continue;
+      const Eigen::Vector2d& p = tracker.dots()[label[m]].center_px;
+      tracks.x_px(f, m) = p.x();
+      tracks.y_px(f, m) = p.y();
+      tracks.weight(f, m) = 1.0;
+      ++s->samples;
+    }
+    ++s->frames;
+    progress.Advance();
+  }
+  progress.Finish();
+  SINEW_LOG(Debug) << "track " << camera.name << ": " << s->samples << " samples, " << s->tracked
+                   << " tracked, " << s->dropped << " dropped, " << s->reacquired << " re-acquired";
+  return tracks;
+}
+
+}  // namespace sinew

@@ -1,0 +1,155 @@
+#pragma once
+// Painted-dot tracking on plates (DESIGN §5.10, issue 4): dark-dot detection with sub-pixel
+// centroids, labelling against the projected marker layout by gated Hungarian assignment,
+// pyramidal Lucas–Kanade from frame to frame snapped onto detections, dropping on occlusion and
+// re-acquisition against the layout. Output: one Tracks2d per camera. See docs/tracking.md.
+//
+// Images are single-channel linear intensities (CV_32FC1, nominally [0, 1]; CV_8UC1 is taken as
+// value / 255 and CV_32FC3 is averaged); dots are darker than the skin around them. Pixel
+// centres are at integer coordinates (OpenCV / calibration convention).
+
+#include <Eigen/Core>
+#include <functional>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "calibration/camera.h"
+#include "capture/marker_layout.h"
+#include "capture/tracks.h"
+#include "core/mesh.h"
+#include "core/rigid.h"
+
+namespace sinew {
+
+// One detected dark blob.
+struct Dot {
+  // Coverage-weighted centroid, pixels.
+  Eigen::Vector2d center_px = Eigen::Vector2d::Zero();
+  // Equivalent radius sqrt(coverage area / pi), pixels.
+  double radius_px = 0;
+  // Minor / major axis of the second moments, (0, 1]; 1 for a disc.
+  double axis_ratio = 1;
+  // Background minus dot intensity (linear units).
+  double contrast = 0;
+};
+
+struct DotDetectionOptions {
+  // Blob equivalent-radius range, pixels. Also sets the background filter size.
+  double min_radius_px = 1.5;
+  double max_radius_px = 12.0;
+  // A pixel belongs to a dot when background - value exceeds both of these: an absolute floor
+  // (linear units, well above sensor noise) and a fraction of the local background. Blobs that
+  // fail the gates are tried again at the stricter fractions 0.55 and 0.75 (dots touching an iris
+  // or a crease separate there).
+  double min_contrast = 0.02;
+  double relative_contrast = 0.35;
+  // Minimum minor/major axis ratio (rejects streaks, lid creases and strongly tilted dots).
+  double min_axis_ratio = 0.25;
+  // Pixels around the thresholded blob included in the centroid (anti-aliased rim).
+  int rim_px = 2;
+
+  void Check() const;  // Throws InputError naming the bad field.
+};
+
+// Detects dark dots. Background: morphological closing of the image (removes structures smaller
+// than the largest dot); a blob's centroid weights each pixel by its dot coverage
+// (background - value) / (background - dot level), so anti-aliased rims count in proportion.
+// Blobs touching the image border are skipped. Sorted by y then x.
+std::vector<Dot> DetectDots(const DotDetectionOptions& options, const cv::Mat& image);
+
+// Minimum-cost assignment (Hungarian / Kuhn–Munkres with potentials, O(n^2 m)). cost is
+// rows x cols, finite. Returns, for each row, its column, or -1 for rows left over when
+// rows > cols. Every column is used at most once.
+std::vector<int> SolveAssignment(const Eigen::MatrixXd& cost);
+
+// Gated assignment of predictions to detections: pairs farther apart than gate_px[i] are not
+// allowed; among the rest, the assignment minimises the sum of squared distances plus
+// gate_px[i]^2 for each prediction left unassigned (so a match inside the gate is always
+// preferred to none). Predictions with active[i] false are skipped. Solved per connected
+// component of the gating graph. Returns, per prediction, a detection index or -1.
+std::vector<int> GatedAssignment(const std::vector<Eigen::Vector2d>& predicted_px,
+                                 const std::vector<bool>& active,
+                                 const std::vector<double>& gate_px,
+                                 const std::vector<Eigen::Vector2d>& detections_px);
+
+// The marker layout as the tracker sees it: neutral head-space positions and outward normals.
+struct MarkerPrior {
+  std::vector<std::string> names;
+  Eigen::MatrixX3d position_in_head;  // #markers x 3, mm
+  Eigen::MatrixX3d normal_in_head;    // #markers x 3, unit; empty = no facing test
+};
+// Markers evaluated on the neutral mesh (MarkerLayout::Evaluate) with interpolated normals.
+MarkerPrior MakeMarkerPrior(const MarkerLayout& layout, const TriMesh& neutral);
+
+struct DotTrackerOptions {
+  DotDetectionOptions detection;
+  // Painted dot radius, mm: with a marker's depth it predicts the dot's size in the image.
+  double dot_radius_mm = 1.2;
+  // A detection may take a label only when its radius is within these factors of the predicted
+  // one (the lower bound allows for foreshortening: an inclined disc looks smaller).
+  double min_size_factor = 0.3;
+  double max_size_factor = 1.6;
+  // Markers whose normal faces away from the camera (cosine below this) are not predicted.
+  double min_facing = 0.1;
+  // Margin inside the image for predicted markers, pixels.
+  double image_margin_px = 3.0;
+
+  // Labelling (first frame, and re-acquisition): gated Hungarian rounds against the projected
+  // layout plus a smooth displacement field interpolated from the labelled neighbours (leave-one-
+  // out weighted median, Gaussian in head space). The gate shrinks geometrically from
+  // initial_gate_mm to label_gate_mm (on the face, converted to pixels at each marker's depth);
+  // the field's sigma from 2 x field_sigma_mm to field_sigma_mm.
+  double initial_gate_mm = 6.0;
+  double label_gate_mm = 1.5;
+  double field_sigma_mm = 8.0;
+  int label_rounds = 5;
+  // Re-acquisition gate (mm on the face) for markers that are not tracked.
+  double reacquire_gate_mm = 1.5;
+
+  // Pyramidal Lucas–Kanade (cv::calcOpticalFlowPyrLK) window (pixels, odd) and pyramid levels.
+  int lk_window_px = 21;
+  int lk_levels = 3;
+  // A track is dropped when the forward-backward LK error exceeds this, pixels.
+  double max_forward_backward_px = 1.0;
+  // LK prediction -> nearest detection within this radius (pixels), else the dot is occluded
+  // and the track dropped.
+  double snap_radius_px = 3.0;
+
+  void Check() const;  // Throws InputError naming the bad field.
+};
+
+struct DotTrackerSummary {
+  std::string camera;
+  int frames = 0;
+  // Dots detected over all frames, and labelled samples written.
+  long detections = 0;
+  long samples = 0;
+  // Markers labelled on the first frame.
+  int labelled_first_frame = 0;
+  // Samples carried by LK + snapping, tracks dropped (occlusion, LK or forward-backward failure),
+  // and samples re-acquired by re-labelling.
+  long tracked = 0;
+  long dropped = 0;
+  long reacquired = 0;
+};
+
+// Supplies the image of a frame number (first_frame based); throws InputError if unreadable.
+using PlateLoader = std::function<cv::Mat(int frame)>;
+
+// Tracks the dots of one camera over frames [first_frame, first_frame + num_frames). The layout is
+// projected with `head_from_rig` (x_in_head = head_from_rig * x_in_rig; identity when the rig
+// starts at the head's rest pose) for the first frame; later predictions follow the tracked
+// markers. Returns Tracks2d (camera name, fps, first_frame, prior.names; weight 1 for labelled
+// samples). Progress on stderr ("track <camera>: 12/30 frames"). `summary` may be null.
+Tracks2d TrackDots(const DotTrackerOptions& options,
+                   const Camera& camera,
+                   const MarkerPrior& prior,
+                   const Rigid3d& head_from_rig,
+                   int first_frame,
+                   int num_frames,
+                   double fps,
+                   const PlateLoader& load_plate,
+                   DotTrackerSummary* summary = nullptr);
+
+}  // namespace sinew

@@ -1,0 +1,35 @@
+// `sinew train`: builds a puppet from an actor package and its dynamic scans (DESIGN §5.4).
+#include <cstdio>
+#include <memory>
+
+#include "cli/commands.h"
+#include "model/training.h"
+
+namespace sinew::cli {
+
+void AddTrainCommand(CLI::App& app) {
+  auto* cmd = app.add_subcommand("train", "Train a puppet (face model) from an actor and its dataset");
+  auto o = std::make_shared<TrainOptions>();
+  cmd->add_option("--actor", o->actor_dir, "actor package directory (actor.json)")->required()->check(CLI::ExistingDirectory);
+  cmd->add_option("--dataset", o->dataset_dir, "dataset directory (dataset.json)")->required()->check(CLI::ExistingDirectory);
+  cmd->add_option("--out", o->out_dir, "output puppet directory")->required();
+  cmd->add_option("--holdout-clips", o->holdout_clips, "clips held out for validation")->capture_default_str();
+  cmd->add_option("--threads", o->num_threads, "worker threads (0: all cores)")->capture_default_str();
+  cmd->add_option("--ae-epochs", o->autoencoder.epochs, "autoencoder training epochs")->capture_default_str();
+  cmd->add_option("--locality-radius-mm", o->locality_radius_mm, "strain-basis locality radius (mm)")->capture_default_str();
+  cmd->add_option("--strain-alternations", o->strain_alternations, "strain-basis solves (E / γ alternation)")->capture_default_str();
+  cmd->add_option("--prior-rank", o->prior_rank, "pseudo-inverse PCA rank")->capture_default_str();
+  cmd->add_option("--facs-shapes", o->facs_shapes, "FACS-baseline shapes")->capture_default_str();
+  cmd->callback([o] {
+    o->Check();
+    const TrainSummary s = RunTrain(*o);
+    for (const StageReport& st : s.stages) {
+      std::printf("%-28s train %.3f / %.3f mm  held-out %.3f / %.3f mm  (%.1f s)\n", st.name.c_str(),
+                  st.train.mean_mm(), st.train.max_mm, st.holdout.mean_mm(), st.holdout.max_mm, st.seconds);
+    }
+    std::printf("wrote %s (%d training, %d held-out frames) in %.1f s\n", o->out_dir.c_str(), s.train_frames,
+                s.holdout_frames, s.seconds);
+  });
+}
+
+}  // namespace sinew::cli

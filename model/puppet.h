@@ -1,0 +1,186 @@
+#pragma once
+// The trained face model ("puppet", paper §5, DESIGN §4, §5.2) and its evaluation
+//
+//   M(θ, γ) = LBS(T + B_P(θ) + E · AE'(γ, θ), θ)
+//
+// θ = [c (3 jaw controls: open, lateral, protrusion), eye_left (yaw, pitch), eye_right (yaw,
+// pitch)] (7, `kNumPoseParameters`). The jaw transform is the RBF proxy χ (§5.5), taken relative
+// to the rest controls c* so that the rest pose θ* = [c*, 0, 0, 0, 0] gives the identity exactly:
+// jaw6(c) = χ(c) − χ(c*) = [axis-angle (rad), translation (mm)] about the jaw pivot
+// (x' = R (x − pivot) + pivot + t). Eyes rotate about their centres by YawPitchToRotation.
+// B_P = P (R(θ) − R(θ*)) with the 30 pose features of model/pose_features.h. AE'(γ, θ) =
+// AE(γ, θ) − AE(0, θ) per partition (lower muscles conditioned on c, upper on the four eye
+// angles), scattered back into muscle order, so AE'(0, θ) = 0 exactly and M(θ*, 0) = T exactly.
+//
+// Every evaluation runs on a vertex subset through `PuppetRows` (row blocks of T, W, P, E) or on
+// the full mesh, with analytic Jacobians w.r.t. θ (7) and γ (S): the chain rule through LBS,
+// the features (rotations differentiated with ceres::Jet), ∂χ/∂c (closed form, JawRbf) and
+// ∂AE'/∂γ, ∂AE'/∂θ (closed form, StrainAutoencoder). Stacked vectors are 3m (x0 y0 z0 x1 …).
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "core/mesh.h"
+#include "core/rigid.h"
+#include "model/actor.h"
+#include "model/autoencoder.h"
+#include "model/dataset.h"
+#include "model/jaw_rbf.h"
+#include "model/muscles.h"
+#include "model/pose_features.h"
+
+namespace sinew {
+
+constexpr int kNumPoseParameters = 7;
+// Offsets into θ.
+constexpr int kThetaJaw = 0;       // 3 jaw controls
+constexpr int kThetaEyeLeft = 3;   // yaw, pitch (rad)
+constexpr int kThetaEyeRight = 5;  // yaw, pitch (rad)
+using PoseParameters = Eigen::Matrix<double, kNumPoseParameters, 1>;
+
+PoseParameters MakePoseParameters(const Eigen::Vector3d& jaw_controls,
+                                  const Eigen::Vector2d& eye_left,
+                                  const Eigen::Vector2d& eye_right);
+// θ of a dataset frame (its jaw controls and eye angles).
+PoseParameters PoseParametersFromFrame(const FramePose& pose);
+
+// How γ reaches the strain basis: through AE' (the rig, §5.4) or directly (E alone, for
+// comparisons and for a puppet without autoencoders).
+enum class StrainMapping { kAutoencoder, kLinear };
+
+// The marker-to-mesh prior of DESIGN §5.5: training meshes X ≈ mean + basis c, c ~ N(0, diag(variances)).
+struct PcaPrior {
+  Eigen::VectorXd mean;       // 3N, head space (mm)
+  Eigen::MatrixXd basis;      // 3N x r, orthonormal columns
+  Eigen::VectorXd variances;  // r, mm², descending
+  int rank() const { return int(variances.size()); }
+};
+
+// Ranges seen in training (for solver bounds and plausibility).
+struct TrainingRanges {
+  Eigen::VectorXd strain_min, strain_max;  // S
+  Eigen::Vector3d jaw_controls_min = Eigen::Vector3d::Zero(), jaw_controls_max = Eigen::Vector3d::Zero();
+  // [yaw_l, pitch_l, yaw_r, pitch_r], rad.
+  Eigen::Vector4d eye_min = Eigen::Vector4d::Zero(), eye_max = Eigen::Vector4d::Zero();
+};
+
+struct PuppetMuscle {
+  std::string name;
+  MuscleRegion region = MuscleRegion::kLower;
+  MuscleSide side = MuscleSide::kCenter;
+  std::string mirror;  // "" if none
+};
+
+// Joint transforms at θ and, on request, their derivatives.
+struct PoseEvaluation {
+  PoseParameters theta = PoseParameters::Zero();
+  Eigen::Matrix<double, 6, 1> jaw6 = Eigen::Matrix<double, 6, 1>::Zero();  // χ(c) − χ(c*)
+  std::vector<Rigid3d> joint_from_rest = std::vector<Rigid3d>(kNumJoints);  // Joint order
+  PoseFeatureVector features = PoseFeatureVector::Zero();                   // R(θ)
+  bool has_derivatives = false;
+  // ∂[R_j | t_j] (row-major 3x4 as 12) / ∂θ per joint, and ∂R(θ)/∂θ.
+  std::vector<Eigen::Matrix<double, 12, kNumPoseParameters>> d_transform =
+      std::vector<Eigen::Matrix<double, 12, kNumPoseParameters>>(kNumJoints,
+          Eigen::Matrix<double, 12, kNumPoseParameters>::Zero());
+  Eigen::Matrix<double, kNumPoseFeatures, kNumPoseParameters> d_features =
+      Eigen::Matrix<double, kNumPoseFeatures, kNumPoseParameters>::Zero();
+};
+
+// Row blocks of the model for a vertex subset (markers, solve vertices), precomputed once.
+struct PuppetRows {
+  std::vector<int> vertex_ids;       // m ids into the full mesh
+  Eigen::VectorXd neutral;           // 3m, T
+  Eigen::MatrixXd lbs_weights;       // m x 4, W
+  Eigen::MatrixXd pose_correctives;  // 3m x 30, P
+  Eigen::MatrixXd strain_basis;      // 3m x S, E
+  int size() const { return int(vertex_ids.size()); }
+};
+
+// ∂M/∂θ (3m x 7) and ∂M/∂γ (3m x S).
+struct PuppetJacobians {
+  Eigen::MatrixXd d_theta;
+  Eigen::MatrixXd d_gamma;
+};
+
+class Puppet {
+ public:
+  // ---- Data (public: the trainer fills it, the reader validates it). ----
+  std::string name = "actor";
+  Eigen::MatrixX3d neutral;  // N x 3, T (mm, head space)
+  FaceMatrix faces;          // skin topology
+  std::vector<int> face_mask;
+  std::vector<PuppetMuscle> muscles;  // S, strain order
+  std::vector<Eigen::Vector3d> joint_rest_positions = std::vector<Eigen::Vector3d>(kNumJoints, Eigen::Vector3d::Zero());
+  std::vector<ControlRange> jaw_controls;  // 3
+  ControlRange eye_yaw{"yaw", -0.6, 0.6}, eye_pitch{"pitch", -0.5, 0.4};
+  Eigen::Vector3d rest_jaw_controls = Eigen::Vector3d::Zero();  // c*
+  TrainingRanges training_ranges;
+  Eigen::MatrixXd lbs_weights;       // N x 4
+  Eigen::MatrixXd pose_correctives;  // 3N x 30
+  Eigen::MatrixXd strain_basis;      // 3N x S
+  StrainAutoencoder ae_lower, ae_upper;  // may be empty: AE' is then the identity
+  JawRbf jaw_rbf;
+  PcaPrior prior;
+  Eigen::MatrixXd facs_shapes;  // 3N x K unposed delta shapes (§5.9)
+  std::string content_hash;     // set by WritePuppet / ReadPuppet
+
+  int num_vertices() const { return int(neutral.rows()); }
+  int num_strains() const { return int(muscles.size()); }
+  // Muscle indices of each partition, in muscle order (computed from `muscles`).
+  std::vector<int> PartitionIndices(MuscleRegion region) const;
+  // Throws InputError naming the field when sizes are inconsistent or values non-finite.
+  void Validate(const std::string& name) const;
+
+  // ---- Evaluation. ----
+  // Joint transforms (joint_from_rest, head = identity) at θ; derivatives on request.
+  PoseEvaluation EvaluatePose(const PoseParameters& theta, bool derivatives = false) const;
+  std::vector<Rigid3d> JointTransforms(const PoseParameters& theta) const;
+  // The rigid motion of a part (teeth_lower: jaw, eyes: their rotation, others: identity).
+  Rigid3d PartTransform(const RigidPart& part, const PoseParameters& theta) const;
+  // The jaw transform χ(c) − χ(c*) as [axis-angle, translation] about the pivot.
+  Eigen::Matrix<double, 6, 1> JawTransform6(const Eigen::Vector3d& controls) const;
+
+  // AE'(γ, θ) in muscle order (S); optional ∂/∂γ (S x S) and ∂/∂θ (S x 7).
+  Eigen::VectorXd ProjectStrains(const Eigen::VectorXd& gamma,
+                                 const PoseParameters& theta,
+                                 Eigen::MatrixXd* d_gamma = nullptr,
+                                 Eigen::MatrixXd* d_theta = nullptr) const;
+
+  PuppetRows Rows(const std::vector<int>& vertex_ids) const;
+  // M(θ, γ) on the rows, 3m stacked; Jacobians when `jacobians` is non-null.
+  Eigen::VectorXd Evaluate(const PuppetRows& rows,
+                           const PoseParameters& theta,
+                           const Eigen::VectorXd& gamma,
+                           PuppetJacobians* jacobians = nullptr,
+                           StrainMapping mapping = StrainMapping::kAutoencoder) const;
+  // M(θ, γ) on the full mesh (no row copies), N x 3; Jacobians (3N rows) on request.
+  Eigen::MatrixX3d EvaluateMesh(const PoseParameters& theta,
+                                const Eigen::VectorXd& gamma,
+                                PuppetJacobians* jacobians = nullptr,
+                                StrainMapping mapping = StrainMapping::kAutoencoder) const;
+
+  // ---- The unposed strain path (DESIGN §5.7). ----
+  // T + B_P(θ) + E · g on the rows, g = AE'(γ, θ) or γ (3m).
+  Eigen::VectorXd EvaluateUnposed(const PuppetRows& rows,
+                                  const PoseParameters& theta,
+                                  const Eigen::VectorXd& gamma,
+                                  StrainMapping mapping = StrainMapping::kAutoencoder) const;
+  // Inverse skinning of posed rows (3m) at θ minus T + B_P(θ): the target y of E g ≈ y.
+  Eigen::VectorXd UnposedStrainTarget(const PuppetRows& rows,
+                                      const PoseParameters& theta,
+                                      const Eigen::VectorXd& posed) const;
+};
+
+// G = EᵀE (S x S) of the rows; with b = Eᵀ y the strain cost is gᵀ G g − 2 gᵀ b + yᵀ y.
+Eigen::MatrixXd StrainGram(const PuppetRows& rows);
+
+// ---- Files (DESIGN §4): puppet.json (format "sinew.puppet", version 1) plus NPY arrays. ----
+// Writes into `dir` (created); large arrays float32 (the neutral float64 so M(θ*, 0) stays
+// exact); sets puppet->content_hash. Existing files of the same name are replaced.
+void WritePuppet(const std::string& dir, Puppet* puppet);
+// Reads and validates format/version, shapes, finiteness and the content hash; throws
+// InputError naming the file.
+Puppet ReadPuppet(const std::string& dir);
+
+}  // namespace sinew

@@ -1,0 +1,120 @@
+#pragma once
+// Training the puppet from an actor package and its dynamic scans (paper §6, DESIGN §5.4), in
+// the paper's order, each stage reporting mean and max vertex error (mm, face mask) on training
+// and held-out clips:
+//   1. LBS weights W on the simplex (candidate joints per vertex, model/lbs.h FitLbsWeights);
+//   2. pose correctives P: ridge regression of the unposed residual W⁻¹(V) − T on
+//      R(θ) − R(θ*), per vertex on the features of the joints that influence it (plus a
+//      geodesic falloff band);
+//   3. strain basis E: per-vertex ridge with the locality penalty λ (dist(v, curve_i)/radius)²,
+//      alternating with per-frame ridge refinement of γ_t towards the measured strains;
+//   4. one strain autoencoder per partition, validated on the held-out clips;
+//   5. the jaw RBF χ on (controls → jaw_transform);
+//   6. the PCA pseudo-inverse prior (§5.5) and the FACS-baseline shapes (§5.9).
+// Clips are streamed one at a time (chunks of frames, float32 meshes); normal equations are
+// accumulated, so memory is O(N S) and never O(frames × N) in doubles.
+
+#include <string>
+#include <vector>
+
+#include "core/json.h"
+#include "model/autoencoder.h"
+#include "model/jaw_rbf.h"
+#include "model/puppet.h"
+
+namespace sinew {
+
+struct TrainOptions {
+  std::string actor_dir;    // actor package (actor.json)
+  std::string dataset_dir;  // dataset (dataset.json)
+  std::string out_dir;      // puppet directory written by RunTrain
+  // Clips held out for validation and the report, spread evenly over the clip list (never the
+  // first clip, usually the range of motion). 0: none (held-out errors are then absent).
+  int holdout_clips = 2;
+  // Worker threads (0: all cores). Results do not depend on it.
+  int num_threads = 0;
+  // Frames per processing chunk (memory: chunk × 3N doubles).
+  int chunk_frames = 64;
+  // Training-set errors are measured on at most this many evenly strided frames.
+  int report_max_frames = 600;
+
+  // Stage 1. At most this many evenly strided training frames are held for the LBS fit.
+  int lbs_max_frames = 300;
+  double lbs_ridge = 1e-6;
+  // Jaw candidates: vertices below the eye centres whose jaw-only least-squares weight is at
+  // least this (the data says the jaw moves them).
+  double jaw_candidate_min_weight = 0.05;
+  // Eye candidates: vertices within this distance of an eye centre (mm).
+  double eye_candidate_radius_mm = 16.0;
+
+  // Stage 2. Ridge on standardised features (× number of frames); band width (mm, geodesic)
+  // over which the correctives fade out beyond the jaw/eye-influenced vertices.
+  double pose_ridge = 1e-2;
+  double pose_band_mm = 10.0;
+
+  // Stage 3. Penalty on E_{v,i}: ḡ (ridge + locality_weight (dist(v, curve_i) / radius)²),
+  // ḡ = trace(ΓᵀΓ) / S; entries beyond locality_cutoff × radius are zero. Radius 40 mm measured
+  // better than 20 mm on the synthetic actor (held-out 0.150 vs 0.197 mm with measured strains).
+  double strain_ridge = 1e-4;
+  double locality_weight = 1.0;
+  double locality_radius_mm = 40.0;
+  double locality_cutoff = 3.0;
+  // Number of E solves: the first against the measured strains, each next one after a per-frame
+  // refinement γ_t = argmin ‖E γ − y_t‖² + μ ‖γ − γ̂_t‖², μ = strain_refine_weight × trace(EᵀE)/S.
+  int strain_alternations = 3;
+  double strain_refine_weight = 0.1;
+
+  // Stage 4.
+  AutoencoderTrainOptions autoencoder;
+  // Stage 5 (at most rbf_max_samples evenly strided training frames).
+  JawRbfOptions jaw_rbf;
+  int rbf_max_samples = 1500;
+
+  // Stage 6.
+  int prior_rank = 80;
+  int prior_max_frames = 1000;
+  int facs_shapes = 200;
+
+  void Check() const;  // Throws InputError naming the bad field.
+};
+
+// Vertex errors (mm) over face-mask vertices and frames.
+struct VertexErrorStats {
+  double sum_mm = 0.0, max_mm = 0.0;
+  long count = 0;
+  void Add(double e) {
+    sum_mm += e;
+    max_mm = e > max_mm ? e : max_mm;
+    ++count;
+  }
+  void Merge(const VertexErrorStats& o) {
+    sum_mm += o.sum_mm;
+    max_mm = o.max_mm > max_mm ? o.max_mm : max_mm;
+    count += o.count;
+  }
+  double mean_mm() const { return count > 0 ? sum_mm / count : 0.0; }
+};
+
+struct StageReport {
+  std::string name;
+  VertexErrorStats train, holdout;
+  double seconds = 0.0;
+};
+
+struct TrainSummary {
+  std::vector<StageReport> stages;
+  int train_frames = 0, holdout_frames = 0;
+  std::vector<std::string> train_clips, holdout_clips;
+  double seconds = 0.0;
+  // The whole train_report.json document (stages, AE, RBF, prior, timings).
+  Json report;
+  const StageReport* Find(const std::string& name) const;
+};
+
+// Trains a puppet in memory (reads the actor and dataset; validates them before work).
+TrainSummary TrainPuppet(const TrainOptions& options, Puppet* puppet);
+// TrainPuppet, then writes the puppet and train_report.json into options.out_dir (staged:
+// the directory appears only when complete).
+TrainSummary RunTrain(const TrainOptions& options);
+
+}  // namespace sinew

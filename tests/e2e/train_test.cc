@@ -1,0 +1,53 @@
+// End to end: synthetic actor -> sinew train -> puppet, with held-out accuracy thresholds.
+#include <gtest/gtest.h>
+
+#include "core/file.h"
+#include "core/json.h"
+#include "model/puppet.h"
+#include "model/training.h"
+#include "synth/synth_actor.h"
+#include "tests/testing/testing.h"
+
+namespace sinew {
+namespace {
+
+TEST(TrainEndToEnd, SyntheticActor) {
+  testing::TempDir tmp;
+  synth::SynthActorOptions so;
+  so.out_dir = tmp.path();
+  so.face.vertices = 2000;
+  so.frames = 400;
+  so.threads = 2;
+  synth::RunSynthActor(so);
+  TrainOptions o;
+  o.actor_dir = JoinPath(tmp.path(), "actor");
+  o.dataset_dir = JoinPath(tmp.path(), "dataset");
+  o.out_dir = JoinPath(tmp.path(), "puppet");
+  o.num_threads = 2;
+  o.autoencoder.epochs = 60;
+  const TrainSummary s = RunTrain(o);
+  // Measured (2002 vertices, 178 curves, 16 clips / 400 frames, 2 held out, 100 AE epochs):
+  // held-out mean vertex error lbs 0.33 mm, pose correctives 0.32, strain basis with measured
+  // strains 0.15, full model E alone (χ jaw) 0.15, with AE' 0.23; incisor (χ) 0.006 mm.
+  const StageReport* lbs = s.Find("lbs");
+  const StageReport* strain = s.Find("strain_basis");
+  const StageReport* linear = s.Find("full_model_linear");
+  const StageReport* full = s.Find("full_model");
+  const StageReport* rbf = s.Find("jaw_rbf");
+  ASSERT_TRUE(lbs && strain && linear && full && rbf);
+  EXPECT_LT(lbs->holdout.mean_mm(), 0.5);
+  EXPECT_LT(strain->holdout.mean_mm(), 0.22);
+  EXPECT_LT(strain->holdout.mean_mm(), 0.7 * lbs->holdout.mean_mm());
+  EXPECT_LT(linear->holdout.mean_mm(), 0.22);
+  EXPECT_LT(full->holdout.mean_mm(), 0.35);
+  EXPECT_LT(rbf->holdout.mean_mm(), 0.1);
+  const Puppet p = ReadPuppet(o.out_dir);
+  EXPECT_EQ(p.num_strains(), 178);
+  EXPECT_EQ(p.facs_shapes.cols(), 200);
+  EXPECT_TRUE((p.EvaluateMesh(PoseParameters::Zero(), Eigen::VectorXd::Zero(178)).array() == p.neutral.array()).all());
+  const Json report = ReadJson(JoinPath(o.out_dir, "train_report.json"));
+  EXPECT_TRUE(report.contains("full_model_vs_linear"));
+}
+
+}  // namespace
+}  // namespace sinew
