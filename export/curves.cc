@@ -18,9 +18,14 @@ constexpr char kCurvesFormat[] = "sinew.curves";
 constexpr int kCurvesVersion = 1;
 constexpr double kPi = 3.14159265358979323846;
 
+// The shortest of %.15g / %.16g / %.17g that reads back as the same double (0.1, not
+// 0.10000000000000001), so text files stay readable and round-trip exactly.
 std::string FormatDouble(double v) {
   char buf[40];
-  std::snprintf(buf, sizeof(buf), "%.17g", v);
+  for (const int digits : {15, 16, 17}) {
+    std::snprintf(buf, sizeof(buf), "%.*g", digits, v);
+    if (std::strtod(buf, nullptr) == v) break;
+  }
   return buf;
 }
 

@@ -51,8 +51,8 @@ void WriteCurvesJson(const std::string& path, const Curves& curves);
 Curves ReadCurvesJson(const std::string& path);
 
 // curves.csv: header `frame,<channel>,...`, then one row per frame with the frame number and
-// values (17 significant digits, so a round trip is exact). CSV carries no frame rate: the reader
-// takes it. Frames must be consecutive integers.
+// values (the fewest of 15-17 significant digits that read back exactly, so a round trip is
+// exact). CSV carries no frame rate: the reader takes it. Frames must be consecutive integers.
 void WriteCurvesCsv(const std::string& path, const Curves& curves);
 Curves ReadCurvesCsv(const std::string& path, double fps);
 

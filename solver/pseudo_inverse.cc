@@ -12,24 +12,24 @@
 
 namespace sinew {
 
-void PcaPrior::Check() const {
+void PseudoInversePrior::Check() const {
   if (mean.size() == 0 || mean.size() % 3 != 0) {
-    SINEW_THROW_INPUT() << "PcaPrior.mean: expected 3N values (N >= 1), got " << mean.size();
+    SINEW_THROW_INPUT() << "PseudoInversePrior.mean: expected 3N values (N >= 1), got " << mean.size();
   }
   if (basis.rows() != mean.size()) {
-    SINEW_THROW_INPUT() << "PcaPrior.basis: expected " << mean.size() << " rows (3N), got "
+    SINEW_THROW_INPUT() << "PseudoInversePrior.basis: expected " << mean.size() << " rows (3N), got "
                         << basis.rows();
   }
-  if (basis.cols() < 1) SINEW_THROW_INPUT() << "PcaPrior.basis: expected at least one component";
+  if (basis.cols() < 1) SINEW_THROW_INPUT() << "PseudoInversePrior.basis: expected at least one component";
   if (variances.size() != basis.cols()) {
-    SINEW_THROW_INPUT() << "PcaPrior.variances: expected " << basis.cols()
+    SINEW_THROW_INPUT() << "PseudoInversePrior.variances: expected " << basis.cols()
                         << " values (one per basis column), got " << variances.size();
   }
-  if (!mean.allFinite()) SINEW_THROW_INPUT() << "PcaPrior.mean: expected finite values";
-  if (!basis.allFinite()) SINEW_THROW_INPUT() << "PcaPrior.basis: expected finite values";
+  if (!mean.allFinite()) SINEW_THROW_INPUT() << "PseudoInversePrior.mean: expected finite values";
+  if (!basis.allFinite()) SINEW_THROW_INPUT() << "PseudoInversePrior.basis: expected finite values";
   for (int i = 0; i < variances.size(); ++i) {
     if (!std::isfinite(variances[i]) || variances[i] <= 0) {
-      SINEW_THROW_INPUT() << "PcaPrior.variances[" << i << "]: expected a finite value > 0, got "
+      SINEW_THROW_INPUT() << "PseudoInversePrior.variances[" << i << "]: expected a finite value > 0, got "
                           << variances[i];
     }
   }
@@ -152,7 +152,7 @@ class PseudoInverse::Cache {
 };
 
 PseudoInverse::PseudoInverse(const PseudoInverseOptions& options,
-                             PcaPrior prior,
+                             PseudoInversePrior prior,
                              const std::vector<MarkerEmbedding>& markers)
     : options_(options), prior_(std::move(prior)) {
   options_.Check();
@@ -164,7 +164,7 @@ PseudoInverse::PseudoInverse(const PseudoInverseOptions& options,
 }
 
 PseudoInverse::PseudoInverse(const PseudoInverseOptions& options,
-                             PcaPrior prior,
+                             PseudoInversePrior prior,
                              const Eigen::SparseMatrix<double>& selection,
                              const Eigen::VectorXd& offsets_mm)
     : options_(options), prior_(std::move(prior)) {

@@ -27,8 +27,10 @@ struct MarkerEmbedding {
   Eigen::Vector3d offset_mm = Eigen::Vector3d::Zero();
 };
 
-// The PCA prior X = X̄ + U c, c ~ N(0, diag(variances)).
-struct PcaPrior {
+// The PCA prior X = X̄ + U c, c ~ N(0, diag(variances)). Same fields as model/puppet.h's PcaPrior
+// (kept separate so the solver builds while the puppet is in progress):
+// PseudoInversePrior{puppet.prior.mean, puppet.prior.basis, puppet.prior.variances}.
+struct PseudoInversePrior {
   Eigen::VectorXd mean;       // 3N, mm.
   Eigen::MatrixXd basis;      // 3N × r, columns in mm per unit coefficient.
   Eigen::VectorXd variances;  // r, > 0 (mm² per unit basis column when U is orthonormal).
@@ -80,11 +82,11 @@ class PseudoInverse {
  public:
   // From per-marker embeddings; the offsets are the embeddings' offset_mm.
   PseudoInverse(const PseudoInverseOptions& options,
-                PcaPrior prior,
+                PseudoInversePrior prior,
                 const std::vector<MarkerEmbedding>& markers);
   // From a sparse selection S (3M × 3N) and offsets (3M, mm).
   PseudoInverse(const PseudoInverseOptions& options,
-                PcaPrior prior,
+                PseudoInversePrior prior,
                 const Eigen::SparseMatrix<double>& selection,
                 const Eigen::VectorXd& offsets_mm);
   ~PseudoInverse();
@@ -94,7 +96,7 @@ class PseudoInverse {
   int num_markers() const { return num_markers_; }
   int num_components() const { return prior_.num_components(); }
   int num_vertices() const { return prior_.num_vertices(); }
-  const PcaPrior& prior() const { return prior_; }
+  const PseudoInversePrior& prior() const { return prior_; }
   const PseudoInverseOptions& options() const { return options_; }
 
   // One frame. `markers` 3M stacked (mm, head space); `visible` M flags. Values of invisible
@@ -130,7 +132,7 @@ class PseudoInverse {
                                           PseudoInverseSummary* stats) const;
 
   PseudoInverseOptions options_;
-  PcaPrior prior_;
+  PseudoInversePrior prior_;
   int num_markers_ = 0;
   Eigen::MatrixXd marker_basis_;   // S U, 3M × r.
   Eigen::VectorXd marker_mean_;    // S X̄ + o, 3M.

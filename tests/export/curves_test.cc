@@ -210,7 +210,7 @@ TEST(Curves, CsvRoundTrip) {
   EXPECT_EQ(r.fps, 48);
   EXPECT_EQ(r.first_frame, -4);
   EXPECT_EQ(r.channels, c.channels);
-  EXPECT_EQ(r.values, c.values);  // %.17g is exact.
+  EXPECT_EQ(r.values, c.values);  // Shortest exact text form.
   // CRLF line endings and a trailing blank line are accepted.
   std::string crlf;
   for (char ch : text) crlf += ch == '\n' ? std::string("\r\n") : std::string(1, ch);

@@ -16,7 +16,7 @@ namespace {
 // A random PCA prior over N vertices with r orthonormal components and decaying variances, and M
 // markers embedded on random vertex triples with small offsets.
 struct Scene {
-  PcaPrior prior;
+  PseudoInversePrior prior;
   std::vector<MarkerEmbedding> markers;
 };
 
@@ -42,7 +42,7 @@ Scene MakeScene(int num_vertices, int r, int num_markers, uint64_t seed) {
   return s;
 }
 
-Eigen::VectorXd SampleCoefficients(const PcaPrior& prior, Random* rng) {
+Eigen::VectorXd SampleCoefficients(const PseudoInversePrior& prior, Random* rng) {
   Eigen::VectorXd c(prior.num_components());
   for (int i = 0; i < c.size(); ++i) c[i] = rng->Normal(0, std::sqrt(prior.variances[i]));
   return c;
@@ -298,7 +298,7 @@ TEST(PseudoInverse, BadInputs) {
     EXPECT_THROW(PseudoInverse(o, s.prior, s.markers), InputError);
   }
   {
-    PcaPrior p = s.prior;
+    PseudoInversePrior p = s.prior;
     p.variances[1] = 0;
     EXPECT_THROW(PseudoInverse(options, p, s.markers), InputError);
     p = s.prior;
