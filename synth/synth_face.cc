@@ -769,8 +769,8 @@ void SynthFace::BuildMarkers() {
   const double ey = s.eye_height_mm;
   const std::vector<std::pair<std::string, Eigen::Vector2d>> stable = {
       {"stable_nose_bridge", {0, ey - 12}}, {"stable_forehead_C", {0, 92}},
-      {"stable_forehead_L", {22, 90}},     {"stable_forehead_R", {-22, 90}},
-      {"stable_forehead_LL", {40, 84}},    {"stable_forehead_RR", {-40, 84}}};
+      {"stable_forehead_L", {18, 90}},     {"stable_forehead_R", {-18, 90}},
+      {"stable_forehead_LL", {34, 86}},    {"stable_forehead_RR", {-34, 86}}};
   for (const auto& [name, p] : stable) {
     if (int(markers.size()) < options_.markers) SINEW_CHECK(add(name, p.x(), p.y(), true, false)) << name;
   }

@@ -56,8 +56,8 @@ Calibration MakeHmcRig(const SynthFace& face, int cameras, int width, int height
   };
   std::vector<Placement> placements;
   if (cameras == 4) {
-    placements = {{"cam_upper_left", {38, 42, 200}, {0, 18, 85}},
-                  {"cam_upper_right", {-38, 42, 200}, {0, 18, 85}},
+    placements = {{"cam_upper_left", {32, 52, 200}, {0, 28, 82}},
+                  {"cam_upper_right", {-32, 52, 200}, {0, 28, 82}},
                   {"cam_lower_left", {36, -62, 192}, {0, -38, 88}},
                   {"cam_lower_right", {-36, -62, 192}, {0, -38, 88}}};
   } else {
