@@ -17,14 +17,7 @@
 namespace sinew {
 namespace {
 
-std::string ErrorOf(const std::function<void()>& fn) {
-  try {
-    fn();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "";
-}
+using testing::ErrorOf;
 
 Camera TrueCamera(CameraModel model) {
   Camera c;

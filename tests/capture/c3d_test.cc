@@ -15,15 +15,7 @@
 namespace sinew {
 namespace {
 
-// The InputError message of `fn`, or "" when it does not throw one.
-std::string ErrorOf(const std::function<void()>& fn) {
-  try {
-    fn();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "";
-}
+using testing::ErrorOf;
 
 // Random tracks with ~15% invalid samples; positions are float-representable (exact through float
 // storage) and residuals multiples of `residual_step`.

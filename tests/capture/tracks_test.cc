@@ -15,14 +15,7 @@
 namespace sinew {
 namespace {
 
-std::string ErrorOf(const std::function<void()>& fn) {
-  try {
-    fn();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "";
-}
+using testing::ErrorOf;
 
 // Expects an InputError whose message names `path` and contains `what`.
 void ExpectError(const std::function<void()>& fn,

@@ -9,26 +9,13 @@
 #include <memory>
 
 #include "core/random.h"
+#include "tests/testing/testing.h"
 
 namespace sinew {
 namespace {
 
-std::string ErrorOf(const std::function<void()>& fn) {
-  try {
-    fn();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "";
-}
+using testing::ErrorOf;
 
-#define EXPECT_INPUT_ERROR(statement, substring)                           \
-  do {                                                                     \
-    const std::string error_ = ErrorOf([&] { statement; });                \
-    EXPECT_FALSE(error_.empty()) << "no InputError from " #statement;      \
-    EXPECT_NE(error_.find(substring), std::string::npos)                   \
-        << "message \"" << error_ << "\" lacks \"" << (substring) << "\""; \
-  } while (0)
 
 // An OpenCV-model camera at `center` (rig space, mm) looking at `target`, image y down.
 Camera LookAtCamera(const std::string& name,

@@ -8,14 +8,7 @@
 namespace sinew {
 namespace {
 
-std::string ErrorOf(const std::function<void()>& fn) {
-  try {
-    fn();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "";
-}
+using testing::ErrorOf;
 
 TEST(Json, Nominal) {
   testing::TempDir tmp;

@@ -14,14 +14,7 @@
 namespace sinew {
 namespace {
 
-std::string ErrorOf(const std::function<void()>& fn) {
-  try {
-    fn();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "";
-}
+using testing::ErrorOf;
 
 // A tiny actor: a 4x4 vertex grid with two curves and three markers.
 Actor TinyActor() {

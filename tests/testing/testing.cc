@@ -28,6 +28,15 @@ TempDir::~TempDir() {
   if (!std::getenv("SINEW_KEEP_TEST_TMP")) std::filesystem::remove_all(path_, ec);
 }
 
+std::string ErrorOf(const std::function<void()>& fn) {
+  try {
+    fn();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
 std::string SharedDataDir() {
   const std::string dir = SINEW_SHARED_DATA_DIR;
   return std::filesystem::is_directory(dir) ? dir : "";

@@ -1,9 +1,15 @@
 #pragma once
 // Test helpers: temporary directories, the shared sample-data folder, the sinew binary.
 
+#include <functional>
 #include <string>
 
+#include "core/error.h"
+
 namespace sinew::testing {
+
+// The InputError message of `fn`, or "" when it does not throw one.
+std::string ErrorOf(const std::function<void()>& fn);
 
 // A fresh, empty directory unique to the calling test; removed when the object dies.
 class TempDir {
@@ -25,3 +31,12 @@ std::string SinewBinary();
 int RunCommand(const std::string& command, std::string* output = nullptr);
 
 }  // namespace sinew::testing
+
+// Expects `statement` to throw an InputError whose message contains `substring`.
+#define EXPECT_INPUT_ERROR(statement, substring)                                             \
+  do {                                                                                       \
+    const std::string error_ = ::sinew::testing::ErrorOf([&] { statement; });               \
+    EXPECT_FALSE(error_.empty()) << "no InputError from " #statement;                        \
+    EXPECT_NE(error_.find(substring), std::string::npos)                                     \
+        << "message \"" << error_ << "\" lacks \"" << (substring) << "\"";                   \
+  } while (0)
