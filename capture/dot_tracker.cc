@@ -378,6 +378,11 @@ void DotTrackerOptions::Check() const {
   };
   positive("dot_radius_mm", dot_radius_mm);
   positive("min_size_factor", min_size_factor);
+  positive("foreshortened_min_radius_px", foreshortened_min_radius_px);
+  if (!(foreshortened_min_axis_ratio >= 0 && foreshortened_min_axis_ratio <= 1)) {
+    SINEW_THROW_INPUT() << "DotTrackerOptions.foreshortened_min_axis_ratio: expected [0, 1], got "
+                        << foreshortened_min_axis_ratio;
+  }
   positive("initial_gate_mm", initial_gate_mm);
   positive("label_gate_mm", label_gate_mm);
   positive("field_sigma_mm", field_sigma_mm);
@@ -424,6 +429,7 @@ class CameraTracker {
     proj_.assign(M, Eigen::Vector2d::Zero());
     px_per_mm_.assign(M, 0.0);
     visible_.assign(M, false);
+    facing_.assign(M, 1.0);
     const Rigid3d cam_from_head = camera.cam_from_rig * head_from_rig.Inverse();
     const Eigen::Vector3d camera_in_head = cam_from_head.Inverse().translation;
     for (int m = 0; m < M; ++m) {
@@ -436,7 +442,8 @@ class CameraTracker {
       bool ok = camera.InImage(px, options.image_margin_px);
       if (ok && prior.normal_in_head.rows() == M) {
         const Eigen::Vector3d n = prior.normal_in_head.row(m).transpose();
-        ok = n.dot((camera_in_head - x).normalized()) >= options.min_facing;
+        facing_[m] = n.dot((camera_in_head - x).normalized());
+        ok = facing_[m] >= options.min_facing;
       }
       visible_[m] = ok;
     }
@@ -454,12 +461,34 @@ class CameraTracker {
     has_offset_.assign(M, false);
     tracked_.assign(M, false);
     position_.assign(M, Eigen::Vector2d::Zero());
+    next_prediction_ = proj_;
   }
 
   // Processes one frame; returns the detection index per marker (-1 = none).
   std::vector<int> Frame(const cv::Mat& gray, bool first, DotTrackerSummary* summary) {
     const int M = int(prior_.names.size());
+    // Detection with the gates relaxed for foreshortened dots; each marker then gates the blobs
+    // against its own predicted size and shape (ShapeOk).
+    // The relaxed pass only adds blobs away from the ordinary ones (a relaxed blob may be a dot
+    // merged with a neighbour that the ordinary pass separates at a stricter level).
     dots_ = DetectDots(options_.detection, gray);
+    {
+      DotDetectionOptions relaxed = options_.detection;
+      relaxed.min_radius_px = std::min(relaxed.min_radius_px, options_.foreshortened_min_radius_px);
+      relaxed.min_axis_ratio = std::min(relaxed.min_axis_ratio, options_.foreshortened_min_axis_ratio);
+      // Stricter darkness: a foreshortened dot still covers most of its core pixels.
+      relaxed.relative_contrast = std::max(relaxed.relative_contrast, 0.5);
+      relaxed.min_contrast = std::max(relaxed.min_contrast, 2.5 * options_.detection.min_contrast);
+      const size_t ordinary = dots_.size();
+      ordinary_ = int(ordinary);
+      for (const Dot& d : DetectDots(relaxed, gray)) {
+        bool near = false;
+        for (size_t k = 0; k < ordinary && !near; ++k) {
+          near = (dots_[k].center_px - d.center_px).norm() < dots_[k].radius_px + d.radius_px + 1.0;
+        }
+        if (!near) dots_.push_back(d);
+      }
+    }
     summary->detections += long(dots_.size());
     std::vector<Eigen::Vector2d> det(dots_.size());
     for (size_t j = 0; j < dots_.size(); ++j) det[j] = dots_[j].center_px;
@@ -494,6 +523,13 @@ class CameraTracker {
           const double fb = std::hypot(back_pts[i].x - prev_pts[i].x, back_pts[i].y - prev_pts[i].y);
           active[i] = status[i] && back_status[i] && fb <= options_.max_forward_backward_px &&
                       predicted[i].allFinite() && camera_.InImage(predicted[i]);
+          if (active[i]) next_prediction_[ids[i]] = predicted[i];
+        }
+        // Where the layout is compressed (foreshortening), the snap gate is at most half the
+        // distance to the nearest other predicted marker, so a track whose dot vanishes does not
+        // take a neighbour's dot.
+        for (size_t i = 0; i < ids.size(); ++i) {
+          if (active[i]) gate[i] = std::min(gate[i], 0.5 * NearestPrediction(ids[i], predicted[i]));
         }
         const std::vector<int> a = GatedAssignmentImpl(
             predicted, active, gate, det, [&](int i, int j) { return SizeOk(ids[i], j); });
@@ -529,10 +565,15 @@ class CameraTracker {
           const int m = candidates[i];
           predicted[i] = proj_[m] + Field(m, label, sigma_mm);
           gate[i] = gate_mm * px_per_mm_[m];
+          if (!first) gate[i] = std::min(gate[i], 0.5 * NearestPrediction(m, predicted[i]));
         }
         // Detections taken by tracked markers are unavailable.
-        const std::vector<int> a = GatedAssignmentImpl(
-            predicted, active, gate, det, [&](int i, int j) { return !used[j] && SizeOk(candidates[i], j); });
+        // Blobs of the relaxed pass only in the last round, with the narrowest gate (in the wide
+        // rounds they shift whole rows of labels along a lip line).
+        const bool last = r == rounds - 1;
+        const std::vector<int> a = GatedAssignmentImpl(predicted, active, gate, det, [&](int i, int j) {
+          return !used[j] && (last || j < ordinary_) && SizeOk(candidates[i], j);
+        });
         for (size_t i = 0; i < candidates.size(); ++i) label[candidates[i]] = a[i];
       }
       for (int m : candidates) {
@@ -553,6 +594,11 @@ class CameraTracker {
         has_offset_[m] = true;
       }
     }
+    // Predictions for the next frame's gates: the position of the labelled markers (replaced by
+    // their LK prediction), the neighbour field for the others.
+    for (int m = 0; m < M; ++m) {
+      next_prediction_[m] = tracked_[m] ? position_[m] : proj_[m] + Field(m, label, options_.field_sigma_mm);
+    }
     prev_lk_ = lk;
     return label;
   }
@@ -560,11 +606,35 @@ class CameraTracker {
   const std::vector<Dot>& dots() const { return dots_; }
 
  private:
+  // Distance from p (marker m's prediction) to the nearest prediction of another visible marker
+  // among its head-space neighbours.
+  double NearestPrediction(int m, const Eigen::Vector2d& p) const {
+    double best = std::numeric_limits<double>::infinity();
+    for (const auto& [n, d2] : neighbours_[m]) {
+      if (visible_[n]) best = std::min(best, (next_prediction_[n] - p).norm());
+    }
+    return best;
+  }
+
+  // Size and shape of blob j against marker m's predicted dot: a disc of radius R seen at a
+  // facing cosine c is an ellipse of equivalent radius R sqrt(c) and axis ratio ~c (widened by
+  // the pixel footprint). Expressions turn the skin, so the facing is taken with a margin.
   bool SizeOk(int m, int j) const {
     if (px_per_mm_[m] <= 0) return true;
-    const double expected = options_.dot_radius_mm * px_per_mm_[m];
-    const double r = dots_[j].radius_px;
-    return r >= options_.min_size_factor * expected && r <= options_.max_size_factor * expected;
+    const Dot& d = dots_[j];
+    const DotDetectionOptions& det = options_.detection;
+    const double R = options_.dot_radius_mm * px_per_mm_[m];
+    const double c = std::clamp(facing_[m], 0.05, 1.0);
+    const double c_lo = std::max(0.05, c - 0.25), c_hi = std::min(1.0, c + 0.35);
+    const double r = d.radius_px;
+    if (r > options_.max_size_factor * R * std::sqrt(c_hi)) return false;
+    const bool regular = r >= det.min_radius_px && d.axis_ratio >= det.min_axis_ratio;
+    if (regular) return r >= options_.min_size_factor * R;
+    // A blob below the ordinary gates: only for a marker predicted to be foreshortened.
+    const double pixel = 1.0 / 12.0;
+    const double ar_lo = std::sqrt((0.25 * R * R * c_lo * c_lo + pixel) / (0.25 * R * R + pixel));
+    return r >= 0.6 * R * std::sqrt(c_lo) && d.axis_ratio >= 0.7 * ar_lo &&
+           d.axis_ratio <= std::sqrt((0.25 * R * R * c_hi * c_hi + pixel) / (0.25 * R * R + pixel)) + 0.2;
   }
 
   // Displacement (pixels) of marker m from its layout projection, interpolated from the labelled
@@ -591,10 +661,12 @@ class CameraTracker {
   std::vector<Eigen::Vector2d> proj_;
   std::vector<double> px_per_mm_;
   std::vector<bool> visible_;
+  std::vector<double> facing_;
   std::vector<std::vector<std::pair<int, double>>> neighbours_;
-  std::vector<Eigen::Vector2d> last_offset_, position_;
+  std::vector<Eigen::Vector2d> last_offset_, position_, next_prediction_;
   std::vector<bool> has_offset_, tracked_;
   std::vector<Dot> dots_;
+  int ordinary_ = 0;  // dots_[0, ordinary_) passed the ordinary detection gates
   cv::Mat prev_lk_;
 };
 

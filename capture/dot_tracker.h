@@ -90,6 +90,11 @@ struct DotTrackerOptions {
   // one (the lower bound allows for foreshortening: an inclined disc looks smaller).
   double min_size_factor = 0.3;
   double max_size_factor = 1.6;
+  // Blobs below the detection gates (min_radius_px, min_axis_ratio) down to these are kept for
+  // markers predicted to be strongly foreshortened (normal nearly across the view), gated
+  // against the predicted ellipse.
+  double foreshortened_min_radius_px = 0.6;
+  double foreshortened_min_axis_ratio = 0.08;
   // Markers whose normal faces away from the camera (cosine below this) are not predicted.
   double min_facing = 0.1;
   // Margin inside the image for predicted markers, pixels.
