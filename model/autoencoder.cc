@@ -197,6 +197,16 @@ void AutoencoderTrainOptions::Check() const {
   if (!(mask_fraction >= 0.0 && mask_fraction < 1.0)) {
     SINEW_THROW_INPUT() << "autoencoder: mask_fraction must be in [0, 1)";
   }
+  if (!(pair_fraction >= 0.0 && pair_fraction <= 1.0)) {
+    SINEW_THROW_INPUT() << "autoencoder: pair_fraction must be in [0, 1]";
+  }
+  for (const auto& pr : mirror_pairs) {
+    if (pr.first < 0 || pr.second < 0 || pr.first == pr.second) {
+      SINEW_THROW_INPUT() << "autoencoder: mirror_pairs need two distinct non-negative indices";
+    }
+  }
+  if (early_stopping_patience < 0)
+    SINEW_THROW_INPUT() << "autoencoder: early_stopping_patience must be >= 0";
   if (!positive(learning_rate_decay))
     SINEW_THROW_INPUT() << "autoencoder: learning_rate_decay must be > 0";
   if (max_monitor_samples < 0)
@@ -455,6 +465,12 @@ AutoencoderTrainSummary StrainAutoencoder::Train(const AutoencoderTrainOptions& 
     SINEW_THROW_INPUT() << "autoencoder: non-finite training or validation data";
   }
 
+  for (const auto& pr : options.mirror_pairs) {
+    if (pr.first >= n || pr.second >= n) {
+      SINEW_THROW_INPUT() << "autoencoder: mirror pair (" << pr.first << ", " << pr.second
+                          << ") out of range for " << n << " strains";
+    }
+  }
   *this = Initialize(options.layout, n, c, options.seed);
 
   // Normalisation: per-muscle std (about the mean) with a floor; conditions by mean and std.
@@ -559,6 +575,15 @@ AutoencoderTrainSummary StrainAutoencoder::Train(const AutoencoderTrainOptions& 
           if (random.Uniform() < options.mask_fraction) x_noisy.data()[i] = 0.0;
         }
       }
+      if (options.pair_fraction > 0.0 && !options.mirror_pairs.empty()) {
+        const int num_pairs = static_cast<int>(options.mirror_pairs.size());
+        for (int i = 0; i < bsize; ++i) {
+          if (random.Uniform() >= options.pair_fraction) continue;
+          const auto& pr = options.mirror_pairs[random.UniformInt(num_pairs)];
+          const int j = random.UniformInt(2) == 0 ? pr.first : pr.second;
+          x_noisy(j, i) = x_clean(j, i) * random.Uniform(-0.5, 0.5);
+        }
+      }
       if (options.float32_training) {
         LossAndGradient(ToNet<float>(layers_), Mat<float>(x_noisy.cast<float>()),
                         Mat<float>(x_clean.cast<float>()), Mat<float>(cb.cast<float>()), &grads_f);
@@ -600,17 +625,152 @@ AutoencoderTrainSummary StrainAutoencoder::Train(const AutoencoderTrainOptions& 
         best = layers_;
         summary.best_epoch = epoch;
       }
+      if (options.early_stopping_patience > 0 &&
+          epoch - summary.best_epoch >= options.early_stopping_patience) {
+        break;
+      }
     }
   }
   if (num_val > 0 && options.keep_best_validation && summary.best_epoch >= 0) {
     layers_ = best;
   } else {
-    summary.best_epoch = options.epochs - 1;
+    summary.best_epoch = static_cast<int>(summary.train_rmse.size()) - 1;
   }
   summary.final_train_rmse = rmse_impl(double(0), monitor_gammas, monitor_conds);
   summary.final_validation_rmse = rmse_impl(double(0), val_gammas, val_conds);
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;
+}
+
+namespace {
+
+// Distance (normalised units) from each column of q (n x K) to the nearest column of ref (n x R).
+Eigen::VectorXd NearestDistances(const Eigen::MatrixXd& q, const Eigen::MatrixXd& ref) {
+  Eigen::VectorXd best =
+      Eigen::VectorXd::Constant(q.cols(), std::numeric_limits<double>::infinity());
+  if (ref.cols() == 0) return best;
+  const Eigen::RowVectorXd q2 = q.colwise().squaredNorm();
+  for (int64_t r0 = 0; r0 < ref.cols(); r0 += 1024) {
+    const int cols = static_cast<int>(std::min<int64_t>(1024, ref.cols() - r0));
+    const Eigen::MatrixXd r = ref.middleCols(r0, cols);
+    // ‖a − b‖² = ‖a‖² + ‖b‖² − 2 a·b, R x K.
+    Eigen::MatrixXd d = -2.0 * (r.transpose() * q);
+    d.colwise() += r.colwise().squaredNorm().transpose();
+    d.rowwise() += q2;
+    best = best.cwiseMin(d.colwise().minCoeff().transpose());
+  }
+  return best.cwiseMax(0.0).cwiseSqrt();
+}
+
+double MedianOf(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const size_t m = v.size() / 2;
+  return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
+}
+
+}  // namespace
+
+AutoencoderPlausibility EvaluatePlausibility(const StrainAutoencoder& ae,
+                                             const Eigen::MatrixXd& gammas,
+                                             const Eigen::MatrixXd& conds,
+                                             const Eigen::MatrixXd& reference,
+                                             const std::vector<std::pair<int, int>>& pairs,
+                                             const PlausibilityOptions& options) {
+  SINEW_CHECK(!ae.empty()) << "autoencoder not trained";
+  const int n = ae.input_size();
+  SINEW_CHECK_EQ(gammas.cols(), n);
+  SINEW_CHECK_EQ(reference.cols(), n);
+  SINEW_CHECK_EQ(conds.rows(), gammas.rows());
+  AutoencoderPlausibility out;
+  out.strain_rms = std::sqrt(gammas.squaredNorm() / std::max<double>(1.0, gammas.size()));
+  out.noise_std = options.noise_fraction * out.strain_rms;
+  // Evaluation rows: evenly strided, non-zero.
+  std::vector<int> rows;
+  {
+    const int count = options.max_samples > 0
+                          ? std::min<int>(static_cast<int>(gammas.rows()), options.max_samples)
+                          : static_cast<int>(gammas.rows());
+    for (int i = 0; i < count; ++i) {
+      const int r = static_cast<int>(static_cast<int64_t>(i) * gammas.rows() / count);
+      if (gammas.row(r).norm() > 1e-12) rows.push_back(r);
+    }
+  }
+  const int k = static_cast<int>(rows.size());
+  if (k == 0) return out;
+  Eigen::MatrixXd g(k, n), cc(k, conds.cols());
+  for (int i = 0; i < k; ++i) {
+    g.row(i) = gammas.row(rows[i]);
+    cc.row(i) = conds.row(rows[i]);
+  }
+  Random random(options.seed);
+  Eigen::MatrixXd noisy = g;
+  for (int i = 0; i < k; ++i) {
+    for (int j = 0; j < n; ++j) noisy(i, j) += out.noise_std * random.Normal();
+  }
+  // One-of-a-pair inputs (only rows where a pair is active on both sides).
+  std::vector<int> pair_rows;
+  Eigen::MatrixXd one(k, n);
+  for (int i = 0; i < k; ++i) {
+    int best = -1;
+    double best_v = 0.0;
+    for (size_t p = 0; p < pairs.size(); ++p) {
+      const double v = std::min(std::abs(g(i, pairs[p].first)), std::abs(g(i, pairs[p].second)));
+      if (v > best_v) {
+        best_v = v;
+        best = static_cast<int>(p);
+      }
+    }
+    if (best >= 0 && best_v > options.min_pair_fraction * out.strain_rms) {
+      one.row(pair_rows.size()) = g.row(i);
+      one(pair_rows.size(), pairs[best].second) = 0.0;
+      pair_rows.push_back(i);
+    }
+  }
+  one.conservativeResize(static_cast<int>(pair_rows.size()), n);
+
+  const Eigen::VectorXd inv_scale = ae.gamma_scale().cwiseInverse();
+  const Eigen::MatrixXd ref = inv_scale.asDiagonal() * reference.transpose();
+  auto relative_change = [](const Eigen::MatrixXd& in, const Eigen::MatrixXd& outm,
+                            PlausibilityStats* st) {
+    std::vector<double> v;
+    for (int i = 0; i < in.rows(); ++i) {
+      v.push_back((outm.row(i) - in.row(i)).norm() / std::max(in.row(i).norm(), 1e-300));
+    }
+    st->samples = static_cast<int>(v.size());
+    st->mean_relative_change =
+        v.empty() ? 0.0 : std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
+    st->median_relative_change = MedianOf(v);
+  };
+  auto implausible = [&](const Eigen::MatrixXd& in, const Eigen::MatrixXd& src,
+                         const Eigen::MatrixXd& cond, PlausibilityStats* st) {
+    if (in.rows() == 0) return;
+    const Eigen::MatrixXd p = ae.ProjectBatch(in, cond);
+    relative_change(in, p, st);
+    const Eigen::VectorXd before = NearestDistances(inv_scale.asDiagonal() * in.transpose(), ref);
+    const Eigen::VectorXd after = NearestDistances(inv_scale.asDiagonal() * p.transpose(), ref);
+    double source = 0.0, manifold = 0.0;
+    int closer = 0;
+    for (int i = 0; i < in.rows(); ++i) {
+      source += (p.row(i) - src.row(i)).norm() / std::max((in.row(i) - src.row(i)).norm(), 1e-300);
+      manifold += after[i] / std::max(before[i], 1e-300);
+      closer += after[i] < before[i];
+    }
+    st->mean_source_distance_ratio = source / in.rows();
+    st->mean_manifold_distance_ratio = manifold / in.rows();
+    st->fraction_moved_closer = static_cast<double>(closer) / in.rows();
+  };
+  relative_change(g, ae.ProjectBatch(g, cc), &out.plausible);
+  implausible(noisy, g, cc, &out.noise);
+  if (!pair_rows.empty()) {
+    Eigen::MatrixXd src(pair_rows.size(), n), pc(pair_rows.size(), cc.cols());
+    for (size_t i = 0; i < pair_rows.size(); ++i) {
+      src.row(i) = g.row(pair_rows[i]);
+      pc.row(i) = cc.row(pair_rows[i]);
+    }
+    implausible(one, src, pc, &out.one_of_pair);
+  }
+  return out;
 }
 
 void StrainAutoencoder::Save(const std::string& dir, const std::string& prefix) const {

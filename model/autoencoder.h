@@ -19,6 +19,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace sinew {
@@ -50,6 +51,15 @@ struct AutoencoderTrainOptions {
   double noise_std = 0.1;
   // Fraction of muscles zeroed (set to neutral) at random in each noisy input; 0: off.
   double mask_fraction = 0.0;
+  // Mirrored-pair augmentation: (left, right) input indices of mirrored muscles. In a fraction
+  // pair_fraction of the noisy inputs one muscle of a random pair is scaled by U(−0.5, 0.5) (its
+  // partner keeps its value); the target stays the clean vector, so the network learns to restore
+  // the partner from the rest of the face. Empty pairs or 0: off.
+  std::vector<std::pair<int, int>> mirror_pairs;
+  double pair_fraction = 0.5;
+  // Early stopping: training ends when the validation RMSE has not improved for this many
+  // epochs (with a validation set; 0: run all epochs).
+  int early_stopping_patience = 50;
   // Learning rate multiplied by this factor after every epoch (1: constant).
   double learning_rate_decay = 1.0;
   // Keep the weights of the epoch with the lowest validation RMSE (when a validation set exists).
@@ -77,6 +87,52 @@ struct AutoencoderTrainSummary {
   double final_validation_rmse = 0.0;
   double seconds = 0.0;
 };
+
+class StrainAutoencoder;
+
+// Plausibility of an AE' on strain vectors (§5.4): plausible vectors should come back nearly
+// unchanged; implausible ones should move towards the manifold of seen strains. The manifold is
+// represented by a reference set of strain vectors (training and held-out samples); the distance
+// of a vector to it is the Euclidean distance (normalised units, γ ⊘ σ_γ) to the nearest
+// reference sample.
+struct PlausibilityOptions {
+  // Evaluate on at most this many evenly strided rows of the evaluation set.
+  int max_samples = 400;
+  // Noise: isotropic Gaussian with std noise_fraction × the RMS strain of the evaluation set.
+  double noise_fraction = 0.5;
+  // One-of-a-pair: the pair with the largest min(|γ_i|, |γ_j|) has its second muscle set to 0,
+  // when that minimum exceeds min_pair_fraction × RMS strain.
+  double min_pair_fraction = 0.1;
+  uint64_t seed = 1;
+};
+
+struct PlausibilityStats {
+  int samples = 0;
+  // |AE'(v) − v| / |v| (strain units), mean and median.
+  double mean_relative_change = 0.0;
+  double median_relative_change = 0.0;
+  // Implausible inputs ṽ made from a plausible g: |AE'(ṽ) − g| / |ṽ − g| (< 1: moved back towards
+  // its source), and d(AE'(ṽ)) / d(ṽ) with d the distance to the nearest reference sample (< 1:
+  // moved towards the manifold); means, and the fraction of inputs with d(AE'(ṽ)) < d(ṽ).
+  double mean_source_distance_ratio = 0.0;
+  double mean_manifold_distance_ratio = 0.0;
+  double fraction_moved_closer = 0.0;
+};
+
+struct AutoencoderPlausibility {
+  PlausibilityStats plausible, noise, one_of_pair;
+  double noise_std = 0.0;  // strain units
+  double strain_rms = 0.0;
+};
+
+// gammas K x n, conds K x c: the plausible vectors (usually held out); reference R x n; pairs:
+// mirrored input indices. Deterministic for options.seed.
+AutoencoderPlausibility EvaluatePlausibility(const StrainAutoencoder& ae,
+                                             const Eigen::MatrixXd& gammas,
+                                             const Eigen::MatrixXd& conds,
+                                             const Eigen::MatrixXd& reference,
+                                             const std::vector<std::pair<int, int>>& pairs,
+                                             const PlausibilityOptions& options);
 
 class StrainAutoencoder {
  public:

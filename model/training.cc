@@ -745,89 +745,74 @@ void Trainer::StageAutoencoder() {
   Eigen::MatrixXd G, C3, C4, Gv, C3v, C4v;
   collect(false, &G, &C3, &C4);
   collect(true, &Gv, &C3v, &C4v);
+  const bool use_val = Gv.rows() > 0;
+  Json plausibility;
   for (int part = 0; part < 2; ++part) {
     const bool lower = part == 0;
     const std::vector<int> ids = p_.PartitionIndices(lower ? MuscleRegion::kLower : MuscleRegion::kUpper);
     StrainAutoencoder& ae = lower ? p_.ae_lower : p_.ae_upper;
     ae = StrainAutoencoder();
     if (ids.empty()) continue;
+    // Mirrored pairs inside the partition, as partition-local indices.
+    std::vector<std::pair<int, int>> pairs;
+    {
+      std::vector<int> local(S_, -1);
+      for (size_t k = 0; k < ids.size(); ++k) local[ids[k]] = int(k);
+      for (int i : ids) {
+        const int j = p_.muscles[i].mirror.empty() ? -1 : actor_.muscles.Find(p_.muscles[i].mirror);
+        if (j > i && j < S_ && local[j] >= 0) pairs.push_back({local[i], local[j]});
+      }
+    }
     AutoencoderTrainOptions opt = o_.autoencoder;
     opt.seed = o_.autoencoder.seed + part;
+    if (opt.mirror_pairs.empty()) opt.mirror_pairs = pairs;
     const Eigen::MatrixXd g = GatherCols(G, ids), gv = GatherCols(Gv, ids);
-    const AutoencoderTrainSummary s = ae.Train(opt, g, lower ? C3 : C4, gv, lower ? C3v : C4v);
+    const Eigen::MatrixXd& cg = lower ? C3 : C4;
+    const Eigen::MatrixXd& cv = lower ? C3v : C4v;
+    const AutoencoderTrainSummary s = ae.Train(opt, g, cg, gv, cv);
     ae_report[lower ? "lower" : "upper"] = {{"muscles", int(ids.size())},
+                                            {"mirror_pairs", int(pairs.size())},
                                             {"layer_sizes", ae.LayerSizes()},
                                             {"train_rmse", s.final_train_rmse},
                                             {"validation_rmse", s.final_validation_rmse},
                                             {"best_epoch", s.best_epoch},
+                                            {"epochs_run", int(s.train_rmse.size())},
                                             {"epochs", opt.epochs},
                                             {"strain_rms_train", std::sqrt(g.squaredNorm() / std::max<double>(1, g.size()))},
+                                            {"strain_rms_validation", std::sqrt(gv.squaredNorm() / std::max<double>(1, gv.size()))},
                                             {"seconds", s.seconds}};
-  }
-  // Plausibility (§5.4): held-out strain vectors should change little; implausible vectors
-  // (noise; one muscle of a mirror pair without its partner) should move towards the manifold.
-  const bool use_val = Gv.rows() > 0;
-  const Eigen::MatrixXd& Ge = use_val ? Gv : G;
-  const Eigen::MatrixXd& Ce3 = use_val ? C3v : C3;
-  const Eigen::MatrixXd& Ce4 = use_val ? C4v : C4;
-  std::vector<std::pair<int, int>> pairs;
-  for (int i = 0; i < S_; ++i) {
-    const int j = p_.muscles[i].mirror.empty() ? -1 : actor_.muscles.Find(p_.muscles[i].mirror);
-    if (j > i) pairs.push_back({i, j});
-  }
-  Random rng(o_.autoencoder.seed + 17);
-  const double rms = std::sqrt(Ge.squaredNorm() / std::max<double>(1, Ge.size()));
-  double plausible_change = 0, noise_change = 0, noise_ratio = 0, pair_change = 0, pair_ratio = 0;
-  int n_plaus = 0, n_noise = 0, n_pair = 0, noise_closer = 0, pair_closer = 0;
-  const int step = std::max(1, int(Ge.rows()) / 400);
-  for (int r = 0; r < Ge.rows(); r += step) {
-    const Eigen::VectorXd g = Ge.row(r).transpose();
-    if (g.norm() < 1e-9) continue;
-    PoseParameters th;
-    th << Ce3.row(r).transpose(), Ce4.row(r).transpose();
-    plausible_change += (p_.ProjectStrains(g, th) - g).norm() / g.norm();
-    ++n_plaus;
-    Eigen::VectorXd noisy = g;
-    for (int i = 0; i < S_; ++i) noisy[i] += 0.5 * rms * rng.Normal();
-    const Eigen::VectorXd pn = p_.ProjectStrains(noisy, th);
-    noise_change += (pn - noisy).norm() / noisy.norm();
-    const double rn = (pn - g).norm() / (noisy - g).norm();
-    noise_ratio += rn;
-    noise_closer += rn < 1.0;
-    ++n_noise;
-    int best = -1;
-    double best_v = 0;
-    for (size_t k = 0; k < pairs.size(); ++k) {
-      const double v = std::min(std::abs(g[pairs[k].first]), std::abs(g[pairs[k].second]));
-      if (v > best_v) {
-        best_v = v;
-        best = int(k);
+    // Plausibility (§5.4) on the held-out strains (training strains without a hold-out); the
+    // manifold is represented by all training and held-out samples of the partition.
+    Eigen::MatrixXd reference(g.rows() + gv.rows(), g.cols());
+    reference << g, gv;
+    PlausibilityOptions po;
+    po.seed = o_.autoencoder.seed + 17 + part;
+    const AutoencoderPlausibility pl =
+        EvaluatePlausibility(ae, use_val ? gv : g, use_val ? cv : cg, reference, pairs, po);
+    auto stats = [](const PlausibilityStats& st, bool implausible) {
+      Json j = {{"samples", st.samples},
+                {"mean_relative_change", st.mean_relative_change},
+                {"median_relative_change", st.median_relative_change}};
+      if (implausible) {
+        j["mean_source_distance_ratio"] = st.mean_source_distance_ratio;
+        j["mean_manifold_distance_ratio"] = st.mean_manifold_distance_ratio;
+        j["fraction_moved_closer"] = st.fraction_moved_closer;
       }
-    }
-    if (best >= 0 && best_v > 0.1 * rms) {
-      Eigen::VectorXd one = g;
-      one[pairs[best].second] = 0.0;
-      const Eigen::VectorXd po = p_.ProjectStrains(one, th);
-      pair_change += (po - one).norm() / one.norm();
-      const double ro = (po - g).norm() / (one - g).norm();
-      pair_ratio += ro;
-      pair_closer += ro < 1.0;
-      ++n_pair;
-    }
+      return j;
+    };
+    plausibility[lower ? "lower" : "upper"] = {{"plausible", stats(pl.plausible, false)},
+                                               {"noise", stats(pl.noise, true)},
+                                               {"noise_std_strain", pl.noise_std},
+                                               {"one_of_pair", stats(pl.one_of_pair, true)}};
   }
-  auto avg = [](double s, int n) { return n > 0 ? s / n : 0.0; };
-  ae_report["plausibility"] = {
-      {"set", use_val ? "held-out" : "training"},
-      {"plausible", {{"samples", n_plaus}, {"mean_relative_change", avg(plausible_change, n_plaus)}}},
-      {"noise", {{"samples", n_noise}, {"noise_std_strain", 0.5 * rms},
-                 {"mean_relative_change", avg(noise_change, n_noise)},
-                 {"mean_distance_ratio", avg(noise_ratio, n_noise)},
-                 {"fraction_moved_closer", avg(noise_closer, n_noise)}}},
-      {"one_of_pair", {{"samples", n_pair}, {"mean_relative_change", avg(pair_change, n_pair)},
-                       {"mean_distance_ratio", avg(pair_ratio, n_pair)},
-                       {"fraction_moved_closer", avg(pair_closer, n_pair)}}},
-      {"note", "relative change = |AE'(g) - g| / |g|; distance ratio = |AE'(g~) - g| / |g~ - g| "
-               "(< 1: the implausible vector g~ moved towards the plausible g it came from)"}};
+  plausibility["set"] = use_val ? "held-out" : "training";
+  plausibility["note"] =
+      "per partition; relative change = |AE'(v) - v| / |v|; implausible v~ from plausible g (noise "
+      "of std noise_std_strain, or the second muscle of the most active mirror pair set to 0): "
+      "source distance ratio = |AE'(v~) - g| / |v~ - g|, manifold distance ratio = d(AE'(v~)) / "
+      "d(v~) with d = distance (in units of each muscle's training std) to the nearest training or "
+      "held-out sample; fraction_moved_closer: d(AE'(v~)) < d(v~)";
+  ae_report["plausibility"] = plausibility;
   report_["autoencoder"] = ae_report;
   stage.seconds = SecondsSince(start);
 }

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 
 #include "core/error.h"
 #include "core/npy.h"
@@ -102,6 +103,7 @@ const StrainAutoencoder& TrainedNetwork(AutoencoderTrainSummary* summary_out = n
     options.learning_rate = 2e-3;
     options.learning_rate_decay = 0.97;
     options.noise_std = 0.3;
+    options.early_stopping_patience = 0;  // the test checks all 60 epochs ran
     StrainAutoencoder net;
     summary = net.Train(options, g, c, vg, vc);
     return net;
@@ -276,6 +278,89 @@ TEST(StrainAutoencoder, ProjectsOntoTrainedManifold) {
   EXPECT_LT(on_ratio, 0.12);  // observed 0.08
   EXPECT_LT(off_ratio, 0.5);
   EXPECT_GE(moved_closer, 36);
+}
+
+// Strains of 8 mirrored muscle pairs (inputs 2k, 2k + 1) on a 3-D nonlinear manifold, moving with
+// a scalar condition: both sides follow the same base curve up to a small asymmetry, as a face's
+// left and right muscles do. γ(z = 0) = 0 for every c.
+struct MirroredManifold {
+  static constexpr int kPairs = 8, kN = 2 * kPairs, kDim = 3;
+  Eigen::MatrixXd a, b, d, cm;
+  explicit MirroredManifold(uint64_t seed) {
+    Random random(seed);
+    a.resize(kPairs, kDim);
+    b.resize(kPairs, kDim);
+    d.resize(kPairs, kDim);
+    cm.resize(kPairs, kDim);
+    for (int i = 0; i < kPairs; ++i) {
+      for (int k = 0; k < kDim; ++k) {
+        a(i, k) = 0.1 * random.Normal();
+        b(i, k) = 0.2 * random.Normal();
+        d(i, k) = 0.02 * random.Normal();
+        cm(i, k) = 0.05 * random.Normal();
+      }
+    }
+  }
+  void Sample(int count, uint64_t seed, Eigen::MatrixXd* gammas, Eigen::MatrixXd* conds) const {
+    Random random(seed);
+    gammas->resize(count, kN);
+    conds->resize(count, 1);
+    for (int s = 0; s < count; ++s) {
+      Eigen::VectorXd z(kDim);
+      for (int k = 0; k < kDim; ++k) z[k] = random.Uniform(-1, 1);
+      const double c = random.Uniform(0, 1);
+      const Eigen::VectorXd bz = b * z;
+      const Eigen::VectorXd base = a * z + 0.5 * bz.cwiseProduct(bz) + c * (cm * z);
+      const Eigen::VectorXd asym = d * z;
+      for (int i = 0; i < kPairs; ++i) {
+        (*gammas)(s, 2 * i) = base[i] + asym[i];
+        (*gammas)(s, 2 * i + 1) = base[i] - asym[i];
+      }
+      (*conds)(s, 0) = c;
+    }
+  }
+};
+
+// §5.4 plausibility at a realistic data size: held-out plausible vectors come back nearly
+// unchanged, noisy vectors and vectors with one muscle of a mirrored pair missing move towards
+// the manifold (represented by a dense sample of it), with the training defaults plus the pairs.
+TEST(StrainAutoencoder, PlausibilityOnMirroredManifold) {
+  const MirroredManifold m(23);
+  Eigen::MatrixXd g, c, vg, vc, ref, rc;
+  m.Sample(2400, 1, &g, &c);
+  m.Sample(300, 2, &vg, &vc);
+  m.Sample(20000, 3, &ref, &rc);  // the manifold, densely
+  std::vector<std::pair<int, int>> pairs;
+  for (int i = 0; i < MirroredManifold::kPairs; ++i) pairs.push_back({2 * i, 2 * i + 1});
+  AutoencoderTrainOptions options;
+  options.epochs = 80;
+  options.mirror_pairs = pairs;
+  StrainAutoencoder ae;
+  const AutoencoderTrainSummary summary = ae.Train(options, g, c, vg, vc);
+  const AutoencoderPlausibility pl =
+      EvaluatePlausibility(ae, vg, vc, ref, pairs, PlausibilityOptions());
+  std::printf("plausibility: train %.4f val %.4f (rms %.4f), best epoch %d of %zu; plausible %.3f; "
+              "noise source %.3f manifold %.3f closer %.2f; pair (%d) source %.3f manifold %.3f "
+              "closer %.2f\n",
+              summary.final_train_rmse, summary.final_validation_rmse, pl.strain_rms,
+              summary.best_epoch, summary.train_rmse.size(), pl.plausible.mean_relative_change,
+              pl.noise.mean_source_distance_ratio, pl.noise.mean_manifold_distance_ratio,
+              pl.noise.fraction_moved_closer, pl.one_of_pair.samples,
+              pl.one_of_pair.mean_source_distance_ratio,
+              pl.one_of_pair.mean_manifold_distance_ratio,
+              pl.one_of_pair.fraction_moved_closer);
+  EXPECT_GT(pl.plausible.samples, 250);
+  EXPECT_GT(pl.one_of_pair.samples, 200);
+  // Thresholds: held-out vectors change by under 12 % on average; noisy vectors end at most half
+  // as far from the manifold, 95 % of them closer; one-of-a-pair vectors move closer to the
+  // manifold (90 %) and back towards their source (distance ratio < 0.7). Observed: 0.082; noise
+  // manifold ratio 0.17, all closer; pair source ratio 0.43, manifold ratio 0.23, all closer
+  // (without the pair augmentation: 0.056; 0.27; 0.58, 0.35).
+  EXPECT_LT(pl.plausible.mean_relative_change, 0.12);
+  EXPECT_LT(pl.noise.mean_manifold_distance_ratio, 0.5);
+  EXPECT_GE(pl.noise.fraction_moved_closer, 0.95);
+  EXPECT_LT(pl.one_of_pair.mean_source_distance_ratio, 0.7);
+  EXPECT_GE(pl.one_of_pair.fraction_moved_closer, 0.9);
 }
 
 TEST(StrainAutoencoder, TrainIsDeterministic) {
