@@ -18,6 +18,8 @@ void AddTrackCommand(CLI::App& app);
 void AddTriangulateCommand(CLI::App& app);
 void AddTrainCommand(CLI::App& app);
 void AddDemoCommand(CLI::App& app);
+void AddSolveCommand(CLI::App& app);
+void AddEvalCommand(CLI::App& app);
 
 inline void AddAllCommands(CLI::App& app) {
   AddInfoCommand(app);
@@ -28,6 +30,8 @@ inline void AddAllCommands(CLI::App& app) {
   AddTriangulateCommand(app);
   AddTrainCommand(app);
   AddDemoCommand(app);
+  AddSolveCommand(app);
+  AddEvalCommand(app);
 }
 
 }  // namespace sinew::cli

@@ -85,9 +85,13 @@ void RunDemo(const DemoOptions& o) {
               tr.markers3d_path.c_str(), tr.triangulation.points_triangulated,
               tr.triangulation.median_reprojection_px, tr.frames - tr.frames_failed,
               tr.median_stabilization_rms_mm, tri_s);
-  std::printf("Not built yet: the solve (pose and strain curves), review overlays and glTF export.\n"
-              "The dot tracker runs separately: sinew track --shot %s --actor %s/actor\n",
-              s.out_dir.c_str(), o.out_dir.c_str());
+  std::printf("Next, solve the shot into curves and measure it against the ground truth:\n"
+              "  sinew solve --puppet %s --shot %s --out %s/solve --write-meshes\n"
+              "  sinew eval --solve %s/solve --shot %s --puppet %s\n"
+              "The dot tracker runs on the plates with: sinew track --shot %s --actor %s/actor\n"
+              "Not built yet: review overlays and glTF export.\n",
+              t.out_dir.c_str(), s.out_dir.c_str(), o.out_dir.c_str(), o.out_dir.c_str(), s.out_dir.c_str(),
+              t.out_dir.c_str(), s.out_dir.c_str(), o.out_dir.c_str());
 }
 
 }  // namespace

@@ -1,0 +1,250 @@
+#include "solver/pose_step.h"
+
+#include <algorithm>
+#include <map>
+
+#include "solver/solve.h"
+
+namespace sinew {
+
+PoseStepModel MakePoseStepModel(const Puppet& puppet, const std::vector<int>& solve_ids,
+                                const std::vector<MarkerEmbedding>& markers, double min_weight) {
+  PoseStepModel model;
+  model.puppet = &puppet;
+  std::map<int, int> row_of;  // vertex id -> row
+  std::vector<int> ids;
+  auto add = [&](int v) {
+    auto it = row_of.find(v);
+    if (it != row_of.end()) return it->second;
+    const int r = int(ids.size());
+    row_of[v] = r;
+    ids.push_back(v);
+    return r;
+  };
+  for (int c = 0; c < int(solve_ids.size()); ++c) {
+    const int v = solve_ids[c];
+    const double posed = puppet.lbs_weights.row(v).tail(kNumJoints - 1).sum();
+    if (posed < min_weight) continue;
+    model.target_rows.push_back(add(v));
+    model.target_columns.push_back(c);
+  }
+  for (const MarkerEmbedding& m : markers) {
+    model.marker_rows.emplace_back(add(m.vertices[0]), add(m.vertices[1]), add(m.vertices[2]));
+  }
+  model.markers = markers;
+  model.rows = puppet.Rows(ids);
+  model.rows.strain_basis.resize(3 * model.rows.size(), 0);
+  auto pose = std::make_shared<Puppet>();
+  pose->name = puppet.name;
+  pose->joint_rest_positions = puppet.joint_rest_positions;
+  pose->jaw_controls = puppet.jaw_controls;
+  pose->eye_yaw = puppet.eye_yaw;
+  pose->eye_pitch = puppet.eye_pitch;
+  pose->rest_jaw_controls = puppet.rest_jaw_controls;
+  pose->jaw_rbf = puppet.jaw_rbf;
+  model.pose_puppet = std::move(pose);
+  return model;
+}
+
+void PoseFrameEvaluator::Evaluate(const double* theta, const Eigen::VectorXd** value,
+                                  const Eigen::MatrixXd** jacobian) {
+  const Eigen::Map<const PoseParameters> t(theta);
+  if (!valid_ || t != theta_) {
+    theta_ = t;
+    PuppetJacobians j;
+    value_ = model_->pose_puppet->Evaluate(model_->rows, theta_, Eigen::VectorXd(), &j, StrainMapping::kLinear);
+    jacobian_ = std::move(j.d_theta);
+    valid_ = true;
+  }
+  *value = &value_;
+  *jacobian = &jacobian_;
+}
+
+namespace {
+
+class PoseTargetCost : public ceres::CostFunction {
+ public:
+  PoseTargetCost(PoseFrameEvaluator* e, const PoseStepModel* m, Eigen::VectorXd target, double w)
+      : e_(e), m_(m), target_(std::move(target)), w_(w) {
+    set_num_residuals(3 * int(m->target_rows.size()));
+    mutable_parameter_block_sizes()->push_back(kNumPoseParameters);
+  }
+  bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
+    const Eigen::VectorXd* v;
+    const Eigen::MatrixXd* J;
+    e_->Evaluate(p[0], &v, &J);
+    const int n = int(m_->target_rows.size());
+    for (int k = 0; k < n; ++k) {
+      const int r = m_->target_rows[k];
+      for (int d = 0; d < 3; ++d) residuals[3 * k + d] = w_ * ((*v)[3 * r + d] - target_[3 * k + d]);
+      if (jacobians && jacobians[0]) {
+        for (int d = 0; d < 3; ++d)
+          for (int q = 0; q < kNumPoseParameters; ++q)
+            jacobians[0][(3 * k + d) * kNumPoseParameters + q] = w_ * (*J)(3 * r + d, q);
+      }
+    }
+    return true;
+  }
+
+ private:
+  PoseFrameEvaluator* e_;
+  const PoseStepModel* m_;
+  Eigen::VectorXd target_;  // 3 · #target_rows
+  double w_;
+};
+
+class PoseMarkerCost : public ceres::SizedCostFunction<3, kNumPoseParameters> {
+ public:
+  PoseMarkerCost(PoseFrameEvaluator* e, const PoseStepModel* m, int marker, Eigen::Vector3d obs, double w)
+      : e_(e), m_(m), k_(marker), obs_(obs), w_(w) {}
+  bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
+    const Eigen::VectorXd* v;
+    const Eigen::MatrixXd* J;
+    e_->Evaluate(p[0], &v, &J);
+    const MarkerEmbedding& me = m_->markers[k_];
+    const Eigen::Vector3i& rows = m_->marker_rows[k_];
+    Eigen::Vector3d x = me.offset_mm;
+    Eigen::Matrix<double, 3, kNumPoseParameters> dx = Eigen::Matrix<double, 3, kNumPoseParameters>::Zero();
+    for (int i = 0; i < 3; ++i) {
+      x += me.weights[i] * v->segment<3>(3 * rows[i]);
+      dx += me.weights[i] * J->block<3, kNumPoseParameters>(3 * rows[i], 0);
+    }
+    Eigen::Map<Eigen::Vector3d> r(residuals);
+    r = w_ * (x - obs_);
+    if (jacobians && jacobians[0]) {
+      Eigen::Map<Eigen::Matrix<double, 3, kNumPoseParameters, Eigen::RowMajor>> J0(jacobians[0]);
+      J0 = w_ * dx;
+    }
+    return true;
+  }
+
+ private:
+  PoseFrameEvaluator* e_;
+  const PoseStepModel* m_;
+  int k_;
+  Eigen::Vector3d obs_;
+  double w_;
+};
+
+class PoseAccelerationCost
+    : public ceres::SizedCostFunction<kNumPoseParameters, kNumPoseParameters, kNumPoseParameters, kNumPoseParameters> {
+ public:
+  explicit PoseAccelerationCost(const PoseParameters& w) : w_(w) {}
+  bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
+    const double coef[3] = {1.0, -2.0, 1.0};
+    for (int q = 0; q < kNumPoseParameters; ++q) {
+      residuals[q] = w_[q] * (p[0][q] - 2.0 * p[1][q] + p[2][q]);
+    }
+    if (jacobians) {
+      for (int b = 0; b < 3; ++b) {
+        if (!jacobians[b]) continue;
+        Eigen::Map<Eigen::Matrix<double, kNumPoseParameters, kNumPoseParameters, Eigen::RowMajor>> J(jacobians[b]);
+        J.setZero();
+        for (int q = 0; q < kNumPoseParameters; ++q) J(q, q) = coef[b] * w_[q];
+      }
+    }
+    return true;
+  }
+
+ private:
+  PoseParameters w_;
+};
+
+}  // namespace
+
+ceres::CostFunction* MakePoseTargetCost(PoseFrameEvaluator* evaluator, const PoseStepModel* model,
+                                        Eigen::VectorXd target, double weight) {
+  return new PoseTargetCost(evaluator, model, std::move(target), weight);
+}
+ceres::CostFunction* MakePoseMarkerCost(PoseFrameEvaluator* evaluator, const PoseStepModel* model,
+                                        int marker, Eigen::Vector3d observed, double weight) {
+  return new PoseMarkerCost(evaluator, model, marker, observed, weight);
+}
+ceres::CostFunction* MakePoseAccelerationCost(const PoseParameters& weights) {
+  return new PoseAccelerationCost(weights);
+}
+
+PoseWindowResult SolvePoseWindow(const PoseStepModel& model, const Eigen::MatrixXd& targets,
+                                 const Eigen::MatrixXd& markers, const VisibilityMask& visible,
+                                 double fps, const PoseStepOptions& options) {
+  const Puppet& puppet = *model.puppet;
+  const int n = int(targets.rows());
+  const int M = int(model.markers.size());
+  PoseWindowResult result;
+  std::vector<PoseParameters> theta(n, MakePoseParameters(puppet.rest_jaw_controls, Eigen::Vector2d::Zero(),
+                                                          Eigen::Vector2d::Zero()));
+  std::vector<std::unique_ptr<PoseFrameEvaluator>> evaluators;
+  ceres::Problem::Options po;
+  po.cost_function_ownership = ceres::TAKE_OWNERSHIP;
+  po.loss_function_ownership = ceres::TAKE_OWNERSHIP;
+  ceres::Problem problem(po);
+
+  const int nt = int(model.target_rows.size());
+  const double target_w = nt > 0 ? options.target_weight / std::sqrt(double(nt)) : 0.0;
+  const double marker_w = M > 0 ? options.marker_weight / std::sqrt(double(M)) : 0.0;
+  const TrainingRanges& tr = puppet.training_ranges;
+  for (int t = 0; t < n; ++t) {
+    double* p = theta[t].data();
+    problem.AddParameterBlock(p, kNumPoseParameters);
+    evaluators.push_back(std::make_unique<PoseFrameEvaluator>(&model));
+    PoseFrameEvaluator* e = evaluators.back().get();
+    if (nt > 0) {
+      Eigen::VectorXd target(3 * nt);
+      for (int k = 0; k < nt; ++k) target.segment<3>(3 * k) = targets.row(t).segment<3>(3 * model.target_columns[k]).transpose();
+      problem.AddResidualBlock(MakePoseTargetCost(e, &model, std::move(target), target_w), nullptr, p);
+    }
+    for (int k = 0; k < M; ++k) {
+      if (!visible(t, k)) continue;
+      const Eigen::Vector3d obs = markers.row(t).segment<3>(3 * k).transpose();
+      // Huber on the weighted residual: scale in the weighted units.
+      problem.AddResidualBlock(MakePoseMarkerCost(e, &model, k, obs, marker_w),
+                               new ceres::HuberLoss(marker_w * options.marker_loss_scale_mm), p);
+    }
+    for (int q = 0; q < kNumJawControls; ++q) {
+      double lo = tr.jaw_controls_min[q], hi = tr.jaw_controls_max[q];
+      if (!(hi > lo)) { lo = puppet.jaw_controls[q].min; hi = puppet.jaw_controls[q].max; }
+      lo = std::min(lo, puppet.rest_jaw_controls[q]);
+      hi = std::max(hi, puppet.rest_jaw_controls[q]);
+      problem.SetParameterLowerBound(p, kThetaJaw + q, lo);
+      problem.SetParameterUpperBound(p, kThetaJaw + q, hi);
+    }
+    for (int q = 0; q < 4; ++q) {
+      double lo = tr.eye_min[q], hi = tr.eye_max[q];
+      if (!(hi > lo)) {
+        lo = q % 2 == 0 ? puppet.eye_yaw.min : puppet.eye_pitch.min;
+        hi = q % 2 == 0 ? puppet.eye_yaw.max : puppet.eye_pitch.max;
+      }
+      lo = std::min(lo, 0.0);
+      hi = std::max(hi, 0.0);
+      problem.SetParameterLowerBound(p, kThetaEyeLeft + q, lo);
+      problem.SetParameterUpperBound(p, kThetaEyeLeft + q, hi);
+    }
+  }
+  const double rate = (fps / 60.0) * (fps / 60.0);
+  PoseParameters acc_w;
+  acc_w << Eigen::Vector3d::Constant(std::sqrt(options.jaw_acceleration_weight) * rate),
+      Eigen::Vector4d::Constant(std::sqrt(options.eye_acceleration_weight) * rate);
+  if (acc_w.maxCoeff() > 0) {
+    for (int t = 1; t + 1 < n; ++t) {
+      problem.AddResidualBlock(MakePoseAccelerationCost(acc_w), nullptr, theta[t - 1].data(), theta[t].data(),
+                               theta[t + 1].data());
+    }
+  }
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+  so.max_num_iterations = options.max_iterations;
+  so.num_threads = 1;
+  so.function_tolerance = 1e-7;
+  so.gradient_tolerance = 1e-12;
+  so.parameter_tolerance = 1e-10;
+  so.logging_type = ceres::SILENT;
+  so.minimizer_progress_to_stdout = false;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  result.theta = std::move(theta);
+  result.iterations = int(summary.iterations.size());
+  result.cost = summary.final_cost;
+  return result;
+}
+
+}  // namespace sinew

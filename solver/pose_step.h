@@ -1,0 +1,81 @@
+#pragma once
+// Pose step (DESIGN §5.6, paper §B.2): per window, jaw controls c_t (bounded by the training
+// range) and eye angles, with strains fixed at 0. Residuals: pseudo-inverse target positions on
+// pose-sensitive solve vertices, markers directly under a Huber loss, and temporal acceleration
+// (jaw; eyes small or zero). Ceres, SPARSE_NORMAL_CHOLESKY over the window, one thread (windows
+// run in parallel), so the result never depends on the thread count.
+//
+// Jacobians are analytic: every residual of a frame reads one cached Puppet::Evaluate of the
+// pose rows (value and ∂/∂θ), recomputed only when θ changes.
+
+#include <Eigen/Core>
+#include <ceres/ceres.h>
+#include <memory>
+#include <vector>
+
+#include "model/puppet.h"
+#include "solver/pseudo_inverse.h"
+
+namespace sinew {
+
+struct PoseStepOptions;
+
+// The rows the pose step evaluates: pose-sensitive solve vertices (targets) and every marker's
+// triangle vertices.
+struct PoseStepModel {
+  const Puppet* puppet = nullptr;
+  // The pose part of `puppet` without strains (S = 0): with γ fixed at 0 the strain Jacobian
+  // (3m × S, the dominant cost of Puppet::Evaluate) is never needed.
+  std::shared_ptr<const Puppet> pose_puppet;
+  PuppetRows rows;                  // the union, evaluated once per frame and θ
+  std::vector<int> target_rows;     // rows (into `rows`) with a target residual
+  std::vector<int> target_columns;  // matching vertex index into the solve-vertex targets
+  // Per marker: rows of its three vertices, and its embedding (barycentrics, offset).
+  std::vector<Eigen::Vector3i> marker_rows;
+  std::vector<MarkerEmbedding> markers;
+};
+
+// Builds the model: `solve_ids` are the solve vertices (targets are given at these), `markers`
+// the embeddings; pose-sensitive vertices are those with jaw + eye LBS weight >= min_weight.
+PoseStepModel MakePoseStepModel(const Puppet& puppet, const std::vector<int>& solve_ids,
+                                const std::vector<MarkerEmbedding>& markers, double min_weight);
+
+// M(θ, 0) (pose_puppet) on the model's rows with ∂/∂θ, cached on the last θ (exact comparison). Not thread
+// safe: one per frame, used by one Ceres problem solved on one thread.
+class PoseFrameEvaluator {
+ public:
+  explicit PoseFrameEvaluator(const PoseStepModel* model) : model_(model) {}
+  // Value (3m) and Jacobian (3m × 7) at θ.
+  void Evaluate(const double* theta, const Eigen::VectorXd** value, const Eigen::MatrixXd** jacobian);
+
+ private:
+  const PoseStepModel* model_;
+  bool valid_ = false;
+  PoseParameters theta_;
+  Eigen::VectorXd value_;
+  Eigen::MatrixXd jacobian_;
+};
+
+// w (M(θ)_v − target_v) over the target rows (3·#target_rows residuals, one θ block of 7).
+// `target` is 3·#target_rows, in target_rows order.
+ceres::CostFunction* MakePoseTargetCost(PoseFrameEvaluator* evaluator, const PoseStepModel* model,
+                                        Eigen::VectorXd target, double weight);
+// w (Σ_i b_i M(θ)_{v_i} + o − m) for one marker (3 residuals).
+ceres::CostFunction* MakePoseMarkerCost(PoseFrameEvaluator* evaluator, const PoseStepModel* model,
+                                        int marker, Eigen::Vector3d observed, double weight);
+// weights ⊙ (θ_{t−1} − 2θ_t + θ_{t+1}) (7 residuals, three θ blocks).
+ceres::CostFunction* MakePoseAccelerationCost(const PoseParameters& weights);
+
+struct PoseWindowResult {
+  std::vector<PoseParameters> theta;
+  int iterations = 0;
+  double cost = 0;
+};
+
+// One window, started from the rest pose: `targets` n × 3·#solve_ids (stacked solve-vertex
+// targets), `markers` n × 3M, `visible` n × M.
+PoseWindowResult SolvePoseWindow(const PoseStepModel& model, const Eigen::MatrixXd& targets,
+                                 const Eigen::MatrixXd& markers, const VisibilityMask& visible,
+                                 double fps, const PoseStepOptions& options);
+
+}  // namespace sinew

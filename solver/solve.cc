@@ -1,0 +1,311 @@
+#include "solver/solve.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <mutex>
+
+#include "core/error.h"
+#include "core/mesh.h"
+#include "core/parallel.h"
+#include "solver/pose_step.h"
+#include "solver/strain_step.h"
+
+namespace sinew {
+namespace {
+
+double Seconds(std::chrono::steady_clock::time_point a) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count();
+}
+
+void RequireFiniteNonNegative(double v, const char* name) {
+  if (!std::isfinite(v) || v < 0) SINEW_THROW_INPUT() << "solve options: " << name << " must be finite and >= 0, got " << v;
+}
+
+}  // namespace
+
+void PoseStepOptions::Check() const {
+  RequireFiniteNonNegative(target_weight, "pose.target_weight");
+  RequireFiniteNonNegative(marker_weight, "pose.marker_weight");
+  RequireFiniteNonNegative(jaw_acceleration_weight, "pose.jaw_acceleration_weight");
+  RequireFiniteNonNegative(eye_acceleration_weight, "pose.eye_acceleration_weight");
+  RequireFiniteNonNegative(pose_sensitive_min_weight, "pose.pose_sensitive_min_weight");
+  if (!(marker_loss_scale_mm > 0) || !std::isfinite(marker_loss_scale_mm))
+    SINEW_THROW_INPUT() << "solve options: pose.marker_loss_scale_mm must be > 0, got " << marker_loss_scale_mm;
+  if (target_weight + marker_weight <= 0) SINEW_THROW_INPUT() << "solve options: pose.target_weight and marker_weight are both 0";
+  if (max_iterations < 1) SINEW_THROW_INPUT() << "solve options: pose.max_iterations must be >= 1";
+}
+
+void StrainStepOptions::Check() const {
+  RequireFiniteNonNegative(target_weight, "strain.target_weight");
+  RequireFiniteNonNegative(autoencoder_weight, "strain.autoencoder_weight");
+  RequireFiniteNonNegative(smoothness_weight, "strain.smoothness_weight");
+  RequireFiniteNonNegative(ridge_weight, "strain.ridge_weight");
+  RequireFiniteNonNegative(function_tolerance, "strain.function_tolerance");
+  if (target_weight <= 0) SINEW_THROW_INPUT() << "solve options: strain.target_weight must be > 0";
+  if (max_iterations < 0) SINEW_THROW_INPUT() << "solve options: strain.max_iterations must be >= 0";
+}
+
+void SolveOptions::Check() const {
+  window.Check();
+  pseudo_inverse.Check();
+  pose.Check();
+  strain.Check();
+  if (max_solve_vertices < 1) SINEW_THROW_INPUT() << "solve options: max_solve_vertices must be >= 1";
+  if (threads < 0) SINEW_THROW_INPUT() << "solve options: threads must be >= 0";
+}
+
+SolveMarkers MatchMarkers(const Puppet& puppet, const MarkerLayout& layout, const Tracks3d& tracks) {
+  if (tracks.num_frames() < 1) SINEW_THROW_INPUT() << "solve: the markers have no frames (empty frame range)";
+  if (tracks.num_markers() < 1) SINEW_THROW_INPUT() << "solve: the markers file names no marker";
+  if (tracks.xyz.cols() != 3 * tracks.num_markers() || tracks.residual.rows() != tracks.num_frames() ||
+      tracks.residual.cols() != tracks.num_markers())
+    SINEW_THROW_INPUT() << "solve: marker tracks have inconsistent sizes";
+  const Eigen::MatrixX3d& V = puppet.neutral;
+  const Eigen::MatrixX3d normals = VertexNormals(V, puppet.faces);
+  SolveMarkers out;
+  out.fps = tracks.fps;
+  out.first_frame = tracks.first_frame;
+  if (!(out.fps > 0) || !std::isfinite(out.fps)) SINEW_THROW_INPUT() << "solve: markers fps must be > 0";
+  const int F = tracks.num_frames(), M = tracks.num_markers();
+  std::vector<std::string> unknown;
+  for (int k = 0; k < M; ++k) {
+    const int li = layout.Find(tracks.markers[k]);
+    if (li < 0) { unknown.push_back(tracks.markers[k]); continue; }
+    const SurfacePoint& sp = layout.markers[li].surface;
+    if (sp.triangle < 0 || sp.triangle >= puppet.faces.rows())
+      SINEW_THROW_INPUT() << "solve: marker " << tracks.markers[k] << " lies on triangle " << sp.triangle
+                          << ", outside the puppet's " << puppet.faces.rows() << " triangles";
+    MarkerEmbedding e;
+    e.vertices = puppet.faces.row(sp.triangle).transpose();
+    e.weights = sp.barycentric;
+    Eigen::Vector3d base = Eigen::Vector3d::Zero();
+    for (int i = 0; i < 3; ++i) base += e.weights[i] * V.row(e.vertices[i]).transpose();
+    e.offset_mm = EvaluateSurfacePoint(sp, V, puppet.faces, normals) - base;
+    out.names.push_back(tracks.markers[k]);
+    out.embeddings.push_back(e);
+  }
+  if (!unknown.empty()) {
+    std::string list;
+    for (size_t i = 0; i < unknown.size() && i < 5; ++i) list += (i ? ", " : "") + unknown[i];
+    SINEW_THROW_INPUT() << "solve: " << unknown.size() << " marker(s) not in the marker layout: " << list;
+  }
+  out.xyz = Eigen::MatrixXd::Constant(F, 3 * M, std::numeric_limits<double>::quiet_NaN());
+  out.visible = VisibilityMask::Constant(F, M, false);
+  for (int f = 0; f < F; ++f) {
+    for (int k = 0; k < M; ++k) {
+      if (!tracks.Valid(f, k)) continue;
+      const Eigen::Vector3d p = tracks.Position(f, k);
+      if (!p.allFinite())
+        SINEW_THROW_INPUT() << "solve: marker " << tracks.markers[k] << " at frame " << tracks.first_frame + f
+                            << " is marked valid but not finite (NaN)";
+      out.xyz.row(f).segment<3>(3 * k) = p.transpose();
+      out.visible(f, k) = true;
+    }
+  }
+  return out;
+}
+
+PseudoInverse MakePseudoInverse(const Puppet& puppet, const SolveMarkers& markers, const PseudoInverseOptions& options) {
+  PseudoInversePrior prior{puppet.prior.mean, puppet.prior.basis, puppet.prior.variances};
+  return PseudoInverse(options, std::move(prior), markers.embeddings);
+}
+
+std::vector<int> SolveVertexIds(const Puppet& puppet, const SolveMarkers& markers, int max_vertices) {
+  std::vector<int> ids;
+  const std::vector<int>& mask = puppet.face_mask;
+  const int n = int(mask.size());
+  if (n > 0) {
+    const int count = std::min(n, max_vertices);
+    for (int i = 0; i < count; ++i) ids.push_back(mask[(long(i) * n) / count]);
+  }
+  for (const MarkerEmbedding& e : markers.embeddings)
+    for (int i = 0; i < 3; ++i) ids.push_back(e.vertices[i]);
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+  return ids;
+}
+
+std::vector<std::string> SolveChannels(const Puppet& puppet) {
+  std::vector<std::string> c;
+  for (const PuppetMuscle& m : puppet.muscles) c.push_back("strain/" + m.name);
+  for (const ControlRange& j : puppet.jaw_controls) c.push_back("jaw/" + j.name);
+  for (const char* side : {"left", "right"})
+    for (const char* angle : {"yaw", "pitch"}) c.push_back(std::string("eye_") + side + "/" + angle);
+  return c;
+}
+
+PoseParameters ThetaFromValues(const Eigen::MatrixXd& values, int frame, int num_strains) {
+  return values.row(frame).segment<kNumPoseParameters>(num_strains).transpose();
+}
+
+double SolveSummary::mean_marker_residual_mm() const {
+  double s = 0;
+  int n = 0;
+  for (double r : marker_residual_mm)
+    if (r >= 0) { s += r; ++n; }
+  return n ? s / n : -1.0;
+}
+
+Json SolveSummary::ToJson() const {
+  Json j;
+  j["frames"] = frames;
+  j["markers"] = markers;
+  j["solve_vertices"] = solve_vertices;
+  j["pose_vertices"] = pose_vertices;
+  j["mean_marker_residual_mm"] = mean_marker_residual_mm();
+  double ts = 0;
+  int tn = 0;
+  for (double r : target_marker_residual_mm)
+    if (r >= 0) { ts += r; ++tn; }
+  j["mean_target_marker_residual_mm"] = tn ? ts / tn : -1.0;
+  j["timing_s"] = {{"pseudo_inverse", pseudo_inverse_s}, {"windows", windows_s}, {"total", total_s}};
+  Json fr = Json::array();
+  for (int f = 0; f < int(marker_residual_mm.size()); ++f) {
+    fr.push_back({{"frame", f}, {"marker_residual_mm", marker_residual_mm[f]},
+                  {"target_marker_residual_mm", f < int(target_marker_residual_mm.size()) ? target_marker_residual_mm[f] : -1.0}});
+  }
+  j["per_frame"] = fr;
+  Json wj = Json::array();
+  for (const WindowSolveSummary& w : windows) {
+    wj.push_back({{"index", w.window.index}, {"begin", w.window.begin}, {"end", w.window.end},
+                  {"pose_iterations", w.pose_iterations}, {"pose_cost", w.pose_cost}, {"pose_time_s", w.pose_time_s},
+                  {"strain_iterations", w.strain_iterations}, {"strain_cost", w.strain_cost},
+                  {"strain_time_s", w.strain_time_s}});
+  }
+  j["windows"] = wj;
+  return j;
+}
+
+SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const SolveOptions& options) {
+  options.Check();
+  const auto t_start = std::chrono::steady_clock::now();
+  const int F = markers.num_frames(), M = markers.num_markers(), S = puppet.num_strains();
+  if (F < 1) SINEW_THROW_INPUT() << "solve: no frames to solve (empty frame range)";
+  if (M < 1) SINEW_THROW_INPUT() << "solve: no markers";
+  if (int(markers.embeddings.size()) != M || markers.xyz.cols() != 3 * M || markers.visible.rows() != F ||
+      markers.visible.cols() != M)
+    SINEW_THROW_INPUT() << "solve: marker arrays have inconsistent sizes";
+  if (puppet.prior.rank() < 1) SINEW_THROW_INPUT() << "solve: the puppet has no pseudo-inverse prior";
+  for (int f = 0; f < F; ++f)
+    for (int k = 0; k < M; ++k)
+      if (markers.visible(f, k) && !markers.xyz.row(f).segment<3>(3 * k).allFinite())
+        SINEW_THROW_INPUT() << "solve: marker " << markers.names[k] << " at frame " << f << " is visible but not finite";
+
+  SolveResult result;
+  result.channels = SolveChannels(puppet);
+  SolveSummary& summary = result.summary;
+  summary.frames = F;
+  summary.markers = M;
+
+  // 1. Pseudo-inverse targets at the solve vertices.
+  auto t0 = std::chrono::steady_clock::now();
+  PseudoInverseOptions pio = options.pseudo_inverse;
+  pio.threads = options.threads;
+  const PseudoInverse pinv = MakePseudoInverse(puppet, markers, pio);
+  const PseudoInverseResult coeffs = pinv.Solve(markers.xyz, markers.visible);
+  const std::vector<int> solve_ids = SolveVertexIds(puppet, markers, options.max_solve_vertices);
+  const Eigen::MatrixXd targets = pinv.TargetsAt(coeffs.coefficients, solve_ids);  // F × 3n
+  summary.target_marker_residual_mm.assign(F, -1.0);
+  for (int f = 0; f < F; ++f) {
+    const Eigen::VectorXd m = pinv.MarkersFor(coeffs.coefficients.row(f).transpose());
+    double s = 0;
+    int n = 0;
+    for (int k = 0; k < M; ++k)
+      if (markers.visible(f, k)) { s += (m.segment<3>(3 * k) - markers.xyz.row(f).segment<3>(3 * k).transpose()).norm(); ++n; }
+    if (n) summary.target_marker_residual_mm[f] = s / n;
+  }
+  summary.pseudo_inverse_s = Seconds(t0);
+  summary.solve_vertices = int(solve_ids.size());
+
+  // Shared models.
+  const PoseStepModel pose_model =
+      MakePoseStepModel(puppet, solve_ids, markers.embeddings, options.pose.pose_sensitive_min_weight);
+  summary.pose_vertices = int(pose_model.target_rows.size());
+  const PuppetRows solve_rows = puppet.Rows(solve_ids);
+  const Eigen::MatrixXd gram = StrainGram(solve_rows);
+  const double rate = (markers.fps / 60.0) * (markers.fps / 60.0);
+  StrainWeights sw;
+  sw.data = options.strain.target_weight / double(solve_ids.size());
+  sw.autoencoder = options.strain.autoencoder_weight;
+  sw.ridge = options.strain.ridge_weight;
+  sw.smoothness = options.strain.smoothness_weight * rate;
+  Eigen::VectorXd lower = puppet.training_ranges.strain_min, upper = puppet.training_ranges.strain_max;
+  if (lower.size() != S || upper.size() != S) {
+    lower = Eigen::VectorXd::Constant(S, -std::numeric_limits<double>::infinity());
+    upper = Eigen::VectorXd::Constant(S, std::numeric_limits<double>::infinity());
+  }
+  lower = lower.cwiseMin(0.0);
+  upper = upper.cwiseMax(0.0);
+
+  // 2–3. Windows.
+  const std::vector<Window> windows = SplitIntoWindows(F, options.window);
+  const int C = int(result.channels.size());
+  std::vector<Eigen::MatrixXd> values(windows.size());
+  summary.windows.resize(windows.size());
+  t0 = std::chrono::steady_clock::now();
+  ParallelFor(0, int(windows.size()), options.threads, [&](int wi) {
+    const Window& w = windows[wi];
+    const int n = w.size();
+    WindowSolveSummary& ws = summary.windows[wi];
+    ws.window = w;
+    auto tw = std::chrono::steady_clock::now();
+    const PoseWindowResult pose =
+        SolvePoseWindow(pose_model, targets.middleRows(w.begin, n), markers.xyz.middleRows(w.begin, n),
+                        markers.visible.middleRows(w.begin, n), markers.fps, options.pose);
+    ws.pose_iterations = pose.iterations;
+    ws.pose_cost = pose.cost;
+    ws.pose_time_s = Seconds(tw);
+    tw = std::chrono::steady_clock::now();
+    Eigen::MatrixXd gamma = Eigen::MatrixXd::Zero(n, S);
+    if (options.solve_strains && S > 0) {
+      std::vector<StrainFrameData> frames(n);
+      for (int t = 0; t < n; ++t) {
+        frames[t].theta = pose.theta[t];
+        const Eigen::VectorXd y = puppet.UnposedStrainTarget(solve_rows, pose.theta[t], targets.row(w.begin + t).transpose());
+        frames[t].b = solve_rows.strain_basis.transpose() * y;
+        frames[t].yy = y.squaredNorm();
+      }
+      const StrainWindowResult sr = SolveStrainWindow(puppet, gram, frames, sw, lower, upper, options.strain);
+      gamma = sr.gamma;
+      ws.strain_iterations = sr.iterations;
+      ws.strain_cost = sr.cost;
+    }
+    ws.strain_time_s = Seconds(tw);
+    Eigen::MatrixXd v(n, C);
+    for (int t = 0; t < n; ++t) {
+      v.row(t).head(S) = gamma.row(t);
+      v.row(t).segment<kNumPoseParameters>(S) = pose.theta[t].transpose();
+    }
+    values[wi] = std::move(v);
+  });
+  summary.windows_s = Seconds(t0);
+  result.values = BlendWindows(windows, values, F);
+  result.theta.resize(F);
+  result.gamma = result.values.leftCols(S);
+  for (int f = 0; f < F; ++f) result.theta[f] = ThetaFromValues(result.values, f, S);
+
+  // Marker residuals of the blended solve.
+  summary.marker_residual_mm.assign(F, -1.0);
+  const PuppetRows marker_rows = puppet.Rows(pose_model.rows.vertex_ids);
+  ParallelFor(0, F, options.threads, [&](int f) {
+    const Eigen::VectorXd x = puppet.Evaluate(marker_rows, result.theta[f], result.gamma.row(f).transpose());
+    double s = 0;
+    int n = 0;
+    for (int k = 0; k < M; ++k) {
+      if (!markers.visible(f, k)) continue;
+      const MarkerEmbedding& e = markers.embeddings[k];
+      Eigen::Vector3d p = e.offset_mm;
+      for (int i = 0; i < 3; ++i) p += e.weights[i] * x.segment<3>(3 * pose_model.marker_rows[k][i]);
+      s += (p - markers.xyz.row(f).segment<3>(3 * k).transpose()).norm();
+      ++n;
+    }
+    if (n) summary.marker_residual_mm[f] = s / n;
+  });
+  summary.total_s = Seconds(t_start);
+  return result;
+}
+
+}  // namespace sinew

@@ -1,0 +1,138 @@
+#pragma once
+// The Animatomy solve (paper §7.1, DESIGN §5.5–§5.8): stabilised head-space markers → per-frame
+// pose θ_t (jaw controls, eye angles) and strains γ_t of the puppet.
+//
+//   1. Pseudo-inverse targets (solver/pseudo_inverse.h) at a few hundred solve vertices (the face
+//      mask, subsampled, plus the vertices of every marker's triangle), all frames at once.
+//   2. Pose step (§5.6, solver/pose_step.h) per window: Ceres over θ_t with γ = 0; target fit on
+//      pose-sensitive solve vertices, markers directly under a Huber loss, temporal acceleration.
+//   3. Strain step (§5.7, solver/strain_step.h) per window: θ_t fixed; γ_t by block Gauss–Newton
+//      on the reduced unposed normal equations (G = EᵀE, b_t = Eᵀy_t), AE prior, bounds, smoothing.
+//   4. Windows are solved in parallel and cross-faded (solver/windows.h).
+//
+// The solve is a pure function of its inputs: no result depends on `threads`.
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "capture/marker_layout.h"
+#include "capture/tracks.h"
+#include "core/json.h"
+#include "model/puppet.h"
+#include "solver/pseudo_inverse.h"
+#include "solver/windows.h"
+
+namespace sinew {
+
+struct PoseStepOptions {
+  // Weight of a target-vertex coordinate residual (per mm) on pose-sensitive solve vertices;
+  // the sum is normalised by the number of those vertices, so this is a per-vertex mean.
+  double target_weight = 1.0;
+  // Weight of a marker residual (per mm), normalised by the number of markers.
+  double marker_weight = 1.0;
+  // Huber scale of marker residuals (mm): a marker further than this pulls linearly, not
+  // quadratically, so one bad marker cannot drag the jaw.
+  double marker_loss_scale_mm = 1.0;
+  // Acceleration penalties (per unit of control / rad per frame², at 60 fps; scaled by
+  // (fps/60)² so the same weight means the same physical smoothness at other rates).
+  double jaw_acceleration_weight = 50.0;  // measured: 2 → 50 cut demo error 0.118 → 0.107 mm
+  double eye_acceleration_weight = 0.0;  // saccades are fast
+  // Vertices whose LBS weight on the jaw and eyes is at least this are pose-sensitive.
+  double pose_sensitive_min_weight = 0.05;
+  int max_iterations = 30;
+  void Check() const;  // Throws InputError naming the bad field.
+};
+
+struct StrainStepOptions {
+  // Data term ‖E AE'(γ,θ) − y‖² in unposed space, divided by the number of solve vertices (mm²).
+  double target_weight = 1.0;
+  // AE prior w‖AE'(γ, θ) − γ‖² (γ unitless).
+  double autoencoder_weight = 0.1;
+  // Velocity smoothness w‖γ_t − γ_{t−1}‖² (at 60 fps, scaled by (fps/60)²).
+  double smoothness_weight = 0.05;
+  // Ridge w‖γ‖², keeps the reduced system well posed where solve rows do not see a muscle.
+  double ridge_weight = 1e-5;
+  // Block Gauss–Newton sweeps (each frame solved with its neighbours at the previous iterate).
+  int max_iterations = 25;
+  // Stop when the relative decrease of the window cost falls below this.
+  double function_tolerance = 1e-7;
+  void Check() const;
+};
+
+struct SolveOptions {
+  WindowOptions window;  // length 240, overlap 24 (DESIGN §5.8)
+  PseudoInverseOptions pseudo_inverse;  // σ_n 0.5 mm
+  PoseStepOptions pose;
+  StrainStepOptions strain;
+  // Face-mask vertices kept as solve vertices (evenly strided); marker-triangle vertices are
+  // always added. The strain step cost per iteration does not depend on it (reduction).
+  int max_solve_vertices = 800;
+  // Run the strain step (false: pose only, γ = 0).
+  bool solve_strains = true;
+  // Worker threads over windows (0: all cores). Results never depend on it.
+  int threads = 0;
+  void Check() const;
+};
+
+// The markers of the tracks, matched by name to the layout and embedded on the puppet's skin.
+struct SolveMarkers {
+  std::vector<std::string> names;           // M, the tracks' order
+  std::vector<MarkerEmbedding> embeddings;  // M, triangle vertices, barycentrics, offset (neutral)
+  Eigen::MatrixXd xyz;                      // F × 3M, NaN where missing
+  VisibilityMask visible;                   // F × M
+  double fps = 60;
+  int first_frame = 0;
+  int num_frames() const { return int(xyz.rows()); }
+  int num_markers() const { return int(names.size()); }
+};
+
+// Matches names (a track marker absent from the layout is an InputError), takes the offset of
+// each marker along the normal at the neutral as a constant head-space offset, and checks the
+// samples: a valid sample with a non-finite coordinate, no frames or no marker → InputError.
+SolveMarkers MatchMarkers(const Puppet& puppet, const MarkerLayout& layout, const Tracks3d& tracks);
+
+// The pseudo-inverse of the puppet's prior for these markers.
+PseudoInverse MakePseudoInverse(const Puppet& puppet, const SolveMarkers& markers,
+                                const PseudoInverseOptions& options);
+
+// Face-mask vertices strided to at most `max_vertices`, plus all marker-triangle vertices,
+// sorted and unique.
+std::vector<int> SolveVertexIds(const Puppet& puppet, const SolveMarkers& markers, int max_vertices);
+
+// Channels in the order of SolveResult::values: strain/<muscle> (S), jaw/<control> (3),
+// eye_left/yaw, eye_left/pitch, eye_right/yaw, eye_right/pitch.
+std::vector<std::string> SolveChannels(const Puppet& puppet);
+
+struct WindowSolveSummary {
+  Window window;
+  int pose_iterations = 0, strain_iterations = 0;
+  double pose_cost = 0, strain_cost = 0;
+  double pose_time_s = 0, strain_time_s = 0;
+};
+
+struct SolveSummary {
+  int frames = 0, markers = 0, solve_vertices = 0, pose_vertices = 0;
+  // Per frame: mean distance (mm) of visible markers to the solved model's markers; −1 when none.
+  std::vector<double> marker_residual_mm;
+  std::vector<double> target_marker_residual_mm;  // the same for the pseudo-inverse targets
+  std::vector<WindowSolveSummary> windows;
+  double pseudo_inverse_s = 0, windows_s = 0, total_s = 0;
+  double mean_marker_residual_mm() const;
+  Json ToJson() const;  // solve_report.json body (format added by the caller)
+};
+
+struct SolveResult {
+  std::vector<std::string> channels;
+  Eigen::MatrixXd values;  // F × channels
+  std::vector<PoseParameters> theta;  // F
+  Eigen::MatrixXd gamma;              // F × S
+  SolveSummary summary;
+};
+
+// θ (row of 7) and γ (S) of a values row laid out as SolveChannels.
+PoseParameters ThetaFromValues(const Eigen::MatrixXd& values, int frame, int num_strains);
+
+SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const SolveOptions& options);
+
+}  // namespace sinew

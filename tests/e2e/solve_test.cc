@@ -1,0 +1,181 @@
+// End to end: synthetic actor -> train -> shot -> triangulate -> sinew solve -> sinew eval.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+
+#include "capture/marker_layout.h"
+#include "capture/shot.h"
+#include "capture/shot_triangulation.h"
+#include "capture/tracks.h"
+#include "core/error.h"
+#include "core/file.h"
+#include "core/json.h"
+#include "export/curves.h"
+#include "model/actor.h"
+#include "model/puppet.h"
+#include "model/training.h"
+#include "solver/solve.h"
+#include "synth/synth_actor.h"
+#include "synth/synth_shot.h"
+#include "tests/testing/testing.h"
+
+namespace sinew {
+namespace {
+
+using testing::RunCommand;
+using testing::SinewBinary;
+
+// One actor, puppet and triangulated shot shared by the suite (generation dominates).
+class SolveData {
+ public:
+  static SolveData& Get() {
+    static SolveData data;
+    return data;
+  }
+  std::string root, actor_dir, puppet_dir, shot_dir;
+
+ private:
+  SolveData() {
+    const char* base = std::getenv("SINEW_TEST_TMP");
+    root = std::string(base ? base : std::filesystem::temp_directory_path().string()) + "/SolveData-" +
+           std::to_string(::getpid());
+    std::filesystem::remove_all(root);
+    MakeDirectories(root);
+    synth::SynthActorOptions a;
+    a.out_dir = JoinPath(root, "synth");
+    a.face.vertices = 2000;
+    a.frames = 400;
+    a.threads = 2;
+    synth::RunSynthActor(a);
+    actor_dir = JoinPath(a.out_dir, "actor");
+    TrainOptions t;
+    t.actor_dir = actor_dir;
+    t.dataset_dir = JoinPath(a.out_dir, "dataset");
+    t.out_dir = puppet_dir = JoinPath(root, "puppet");
+    t.num_threads = 2;
+    t.autoencoder.epochs = 60;
+    RunTrain(t);
+    synth::SynthShotOptions s;
+    s.actor_dir = a.out_dir;
+    s.out_dir = shot_dir = JoinPath(root, "shot");
+    s.frames = 60;
+    s.seed = 5;
+    s.threads = 2;
+    synth::RunSynthShot(s);
+    const Actor actor = ReadActor(actor_dir);
+    TriangulateShot(ShotTriangulationOptions(), shot_dir, actor.markers,
+                    actor.markers.Evaluate(actor.neutral.vertices, actor.neutral.faces));
+  }
+  ~SolveData() {
+    std::error_code ec;
+    if (!std::getenv("SINEW_KEEP_TEST_TMP")) std::filesystem::remove_all(root, ec);
+  }
+};
+
+std::string SolveCommand(const SolveData& d, const std::string& out, const std::string& extra) {
+  return SinewBinary() + " solve --puppet " + d.puppet_dir + " --shot " + d.shot_dir + " --out " + out + " " + extra;
+}
+
+TEST(SolveEndToEnd, AccuracyThreadsAndSeams) {
+  const SolveData& d = SolveData::Get();
+  const std::string out1 = JoinPath(d.root, "solve_t1"), out2 = JoinPath(d.root, "solve_t2");
+  std::string log;
+  ASSERT_EQ(RunCommand(SolveCommand(d, out1, "--threads 1 --window 30 --overlap 8 --write-meshes"), &log), 0) << log;
+  ASSERT_EQ(RunCommand(SolveCommand(d, out2, "--threads 2 --window 30 --overlap 8"), &log), 0) << log;
+  for (const char* f : {"curves.json", "curves.csv", "curves.anim", "solve_report.json", "meshes.npy"})
+    EXPECT_TRUE(FileExists(JoinPath(out1, f))) << f;
+  EXPECT_FALSE(FileExists(JoinPath(out2, "meshes.npy")));
+
+  // Thread-count independence: identical curves.
+  const Curves c1 = ReadCurvesJson(JoinPath(out1, "curves.json"));
+  const Curves c2 = ReadCurvesJson(JoinPath(out2, "curves.json"));
+  ASSERT_EQ(c1.channels, c2.channels);
+  ASSERT_EQ(c1.num_frames(), 60);
+  EXPECT_TRUE((c1.values.array() == c2.values.array()).all());
+  const Puppet puppet = ReadPuppet(d.puppet_dir);
+  EXPECT_EQ(c1.num_channels(), puppet.num_strains() + kNumPoseParameters);
+
+  // Accuracy against the ground truth (meshes.npy) and against curves alone (no meshes.npy).
+  std::string json1, json2;
+  ASSERT_EQ(RunCommand(SinewBinary() + " eval --json --solve " + out1 + " --shot " + d.shot_dir + " --puppet " +
+                           d.puppet_dir + " 2>/dev/null", &json1), 0) << json1;
+  ASSERT_EQ(RunCommand(SinewBinary() + " eval --json --solve " + out2 + " --shot " + d.shot_dir + " --puppet " +
+                           d.puppet_dir + " 2>/dev/null", &json2), 0) << json2;
+  const Json e1 = Json::parse(json1), e2 = Json::parse(json2);
+  const double solve_mm = e1["solve_vertex_error"]["mean_mm"].get<double>();
+  const double target_mm = e1["target_vertex_error"]["mean_mm"].get<double>();
+  std::printf("solve %.3f mm (max %.3f), pseudo-inverse targets %.3f mm (max %.3f); jitter solve %.4f truth %.4f; "
+              "marker residual %.3f mm\n",
+              solve_mm, e1["solve_vertex_error"]["max_mm"].get<double>(), target_mm,
+              e1["target_vertex_error"]["max_mm"].get<double>(), e1["jitter_mm_per_frame2"]["solve"].get<double>(),
+              e1["jitter_mm_per_frame2"]["truth"].get<double>(), e1["marker_residual_mm"].get<double>());
+  // float32 meshes vs meshes evaluated from the curves.
+  EXPECT_NEAR(e2["solve_vertex_error"]["mean_mm"].get<double>(), solve_mm, 1e-3);
+  // Measured (2000 vertices, 400 dataset frames, AE 60 epochs, 60-frame shot, window 30/8):
+  // solve 0.244 mm (max 3.62), pseudo-inverse targets 0.110 mm (max 3.95); jitter solve 0.046,
+  // truth 0.0074 mm/frame²; marker residual 0.284 mm. The solve does NOT beat the targets yet
+  // (limited by the puppet's own accuracy, see docs/solver.md), so the bound is 3× the targets.
+  EXPECT_LT(solve_mm, 0.35);
+  EXPECT_LT(solve_mm, 3.0 * target_mm);  // the solve does not beat the targets yet (docs/solver.md)
+
+  // Window seams: in the blend regions, the frame-to-frame change of the curves stays within
+  // the variation seen elsewhere in the shot.
+  const std::vector<Window> windows = SplitIntoWindows(60, WindowOptions{30, 8});
+  ASSERT_GT(windows.size(), 1u);
+  std::vector<bool> blended(60, false);
+  for (size_t k = 1; k < windows.size(); ++k)
+    for (int f = windows[k].begin; f < windows[k - 1].end; ++f) blended[f] = true;
+  double inside = 0, outside = 0;
+  for (int f = 0; f + 1 < 60; ++f) {
+    const double step = (c1.values.row(f + 1) - c1.values.row(f)).norm();
+    if (blended[f] || blended[f + 1]) inside = std::max(inside, step); else outside = std::max(outside, step);
+  }
+  std::printf("max frame-to-frame curve step: blend regions %.4f, elsewhere %.4f\n", inside, outside);
+  // Measured: blend regions 0.079, elsewhere 0.280 (norm of the per-frame change of all channels).
+  EXPECT_LE(inside, 1.5 * outside + 1e-9);
+}
+
+TEST(SolveEndToEnd, BadInput) {
+  const SolveData& d = SolveData::Get();
+  const Puppet puppet = ReadPuppet(d.puppet_dir);
+  const ShotInfo shot = ReadShot(d.shot_dir);
+  const MarkerLayout layout = ReadMarkerLayout(shot.Path(shot.markers), int(puppet.faces.rows()));
+  const Tracks3d tracks = ReadTracks3d(shot.Path("markers_head.c3d"));
+  // Unknown marker.
+  Tracks3d bad = tracks;
+  bad.markers[0] = "no_such_marker";
+  EXPECT_INPUT_ERROR(MatchMarkers(puppet, layout, bad), "not in the marker layout");
+  // A valid sample that is NaN.
+  bad = tracks;
+  int m = 0;
+  while (!bad.Valid(3, m)) ++m;
+  bad.xyz(3, 3 * m + 1) = std::numeric_limits<double>::quiet_NaN();
+  bad.residual(3, m) = 0.0;
+  EXPECT_INPUT_ERROR(MatchMarkers(puppet, layout, bad), "NaN");
+  // Empty frame range.
+  bad = tracks;
+  bad.Resize(0, tracks.markers);
+  EXPECT_INPUT_ERROR(MatchMarkers(puppet, layout, bad), "empty frame range");
+  // Solve itself rejects an empty marker set.
+  SolveMarkers empty;
+  EXPECT_THROW(Solve(puppet, empty, SolveOptions()), InputError);
+
+  // CLI: markers not in the layout -> exit code 2, nothing written.
+  bad = tracks;
+  bad.markers[0] = "no_such_marker";
+  const std::string bad_path = JoinPath(d.root, "bad_markers.json");
+  WriteTracks3dJson(bad_path, bad);
+  const std::string out = JoinPath(d.root, "solve_bad");
+  std::string log;
+  EXPECT_EQ(RunCommand(SolveCommand(d, out, "--markers " + bad_path), &log), 2) << log;
+  EXPECT_NE(log.find("not in the marker layout"), std::string::npos) << log;
+  EXPECT_FALSE(FileExists(out));
+  EXPECT_EQ(RunCommand(SolveCommand(d, out, "--window 0"), &log), 2) << log;
+}
+
+}  // namespace
+}  // namespace sinew
