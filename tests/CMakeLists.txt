@@ -23,9 +23,8 @@ foreach(folder core calibration capture model solver review export synth e2e)
       set(lib sinew_${folder})
     endif()
     target_link_libraries(${folder}_tests PRIVATE ${lib} sinew_testing)
-    if(folder STREQUAL "e2e")
-      add_dependencies(${folder}_tests sinew)
-    endif()
+    # Command-line tests run the built binary: build it with every suite.
+    add_dependencies(${folder}_tests sinew)
     gtest_discover_tests(${folder}_tests DISCOVERY_TIMEOUT 60
                          PROPERTIES ENVIRONMENT "SINEW_TEST_TMP=${CMAKE_BINARY_DIR}/test_tmp")
   endif()

@@ -12,6 +12,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/random.h"
+#include "core/file.h"
 #include "tests/testing/testing.h"
 
 namespace sinew {
@@ -355,7 +356,7 @@ TEST(Chessboard, OpenCvSamplePhotosMatchCalibrateCamera) {
 // right/viewNN.png): intrinsics of both, and right's cam_from_rig with left as the rig.
 TEST(Chessboard, CliCalibratesAStereoRig) {
   const std::string sinew = testing::SinewBinary();
-  if (!std::ifstream(sinew)) GTEST_SKIP() << "sinew binary not built: " << sinew;
+  ASSERT_TRUE(FileExists(sinew)) << "sinew binary not built: " << sinew;
   testing::TempDir tmp;
   const ChessboardOptions options = SmallBoard();
   Camera left = TrueCamera(CameraModel::kOpenCV);

@@ -702,7 +702,7 @@ TEST(ColmapRunner, ReframeMovesTheRigToACamera) {
 // The CLI: export -> import through files, and the colmap command's argument checks.
 TEST(CalibrateCli, ExportImportColmap) {
   const std::string sinew = testing::SinewBinary();
-  if (!FileExists(sinew)) GTEST_SKIP() << "sinew binary not built: " << sinew;
+  ASSERT_TRUE(FileExists(sinew)) << "sinew binary not built: " << sinew;
   testing::TempDir tmp;
   const ColmapReconstruction rec = EveryModel(13);
   WriteCalibration(tmp.File("cal.json"), rec.calibration);

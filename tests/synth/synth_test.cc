@@ -212,6 +212,15 @@ TEST(SynthPerformance, ClipsCoverKindsAndAreSmooth) {
   }
 }
 
+// Writes the small test actor (48 dataset frames) into `dir`.
+void WriteSmallActor(const std::string& dir) {
+  SynthActorOptions o;
+  o.face = SmallFace();
+  o.frames = 48;
+  o.out_dir = dir;
+  RunSynthActor(o);
+}
+
 // Compares every file under two directories byte for byte.
 void ExpectIdenticalTrees(const std::string& a, const std::string& b) {
   std::vector<std::string> files;
@@ -306,11 +315,7 @@ TEST(SynthActor, PackageAndDatasetRoundTrip) {
 
 TEST(SynthShot, TracksAreProjectionsOfTruthBeforeNoise) {
   testing::TempDir tmp;
-  SynthActorOptions o;
-  o.face = SmallFace();
-  o.frames = 48;
-  o.out_dir = tmp.path();
-  RunSynthActor(o);
+  WriteSmallActor(tmp.path());
   SynthShotOptions s;
   s.actor_dir = tmp.path();
   s.out_dir = tmp.File("shot");
@@ -350,11 +355,7 @@ TEST(SynthShot, TracksAreProjectionsOfTruthBeforeNoise) {
 
 TEST(SynthShot, ObservationRatesMatchOptions) {
   testing::TempDir tmp;
-  SynthActorOptions o;
-  o.face = SmallFace();
-  o.frames = 48;
-  o.out_dir = tmp.path();
-  RunSynthActor(o);
+  WriteSmallActor(tmp.path());
   SynthShotOptions s;
   s.actor_dir = tmp.path();
   s.out_dir = tmp.File("shot");
@@ -397,11 +398,7 @@ TEST(SynthShot, ObservationRatesMatchOptions) {
 
 TEST(SynthShot, PlatesShowTheFaceInPngAndExr) {
   testing::TempDir tmp;
-  SynthActorOptions o;
-  o.face = SmallFace();
-  o.frames = 48;
-  o.out_dir = tmp.path();
-  RunSynthActor(o);
+  WriteSmallActor(tmp.path());
   for (const char* format : {"png", "exr"}) {
     SynthShotOptions s;
     s.actor_dir = tmp.path();
