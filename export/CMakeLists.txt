@@ -1,1 +1,3 @@
-sinew_library(sinew_export DEPS sinew_review)
+# glTF export (export/gltf.cc) uses Debian's shared tinygltf (libtinygltf-dev).
+find_package(TinyGLTF REQUIRED)
+sinew_library(sinew_export DEPS sinew_review TinyGLTF::TinyGLTF)

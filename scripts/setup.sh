@@ -7,6 +7,8 @@ packages=(
   nlohmann-json3-dev libgtest-dev libgmock-dev libcli11-dev libtinygltf-dev libstb-dev
   # Used by the calibration tests: COLMAP (sinew calibrate colmap) and OpenCV's sample photos.
   colmap opencv-doc
+  # The glTF round-trip test (tests/e2e/blender_test.cc): Blender and the numpy its glTF add-on needs.
+  blender python3-numpy
 )
 missing=()
 for p in "${packages[@]}"; do
