@@ -5,6 +5,7 @@
 #include "cli/commands.h"
 #include "core/file.h"
 #include "review/image_io.h"
+#include "synth/obj_export.h"
 #include "synth/plates.h"
 #include "synth/synth_actor.h"
 #include "synth/synth_shot.h"
@@ -30,7 +31,20 @@ void AddSynthCommand(CLI::App& app) {
   actor->add_option("--face-width-mm", a->face.shape.half_width_mm, "half width of the head")->capture_default_str();
   actor->add_option("--eye-spacing-mm", a->face.shape.eye_spacing_mm, "eye centre distance from the midline")->capture_default_str();
   actor->add_option("--threads", a->threads, "worker threads (0: all cores)")->capture_default_str();
-  actor->callback([a] {
+  auto variant = std::make_shared<std::string>();
+  actor->add_option("--variant", *variant,
+                    "proportion preset: template (default face) or B (a second face; random triangulation "
+                    "unless --triangulation is given); other proportion options then apply on top");
+  actor->callback([a, variant, actor] {
+    if (!variant->empty()) {
+      synth::SynthActorOptions given = *a;
+      a->face.shape = synth::FaceShapeVariant(*variant);
+      if (actor->count("--triangulation") == 0 && *variant != "template") a->face.triangulation = 2;
+      if (actor->count("--nose-scale")) a->face.shape.nose_scale = given.face.shape.nose_scale;
+      if (actor->count("--chin-scale")) a->face.shape.chin_scale = given.face.shape.chin_scale;
+      if (actor->count("--face-width-mm")) a->face.shape.half_width_mm = given.face.shape.half_width_mm;
+      if (actor->count("--eye-spacing-mm")) a->face.shape.eye_spacing_mm = given.face.shape.eye_spacing_mm;
+    }
     const synth::SynthActorSummary s = synth::RunSynthActor(*a);
     std::printf("actor: %d vertices, %d triangles, %d muscle curves, %d markers (%d stable), %d actuators\n",
                 s.vertices, s.faces, s.muscles, s.markers, s.stable_markers, s.actuators);
@@ -80,6 +94,8 @@ void AddSynthCommand(CLI::App& app) {
   shot->add_option("--width", s->width, "plate width (pixels)")->capture_default_str();
   shot->add_option("--height", s->height, "plate height (pixels)")->capture_default_str();
   shot->add_option("--threads", s->threads, "worker threads (0: all cores)")->capture_default_str();
+  shot->add_option("--markers", s->markers_file,
+                   "painted markers from this markers.json on the same skin (e.g. an imported actor's)");
   shot->callback([s] {
     const synth::SynthShotSummary r = synth::RunSynthShot(*s);
     std::printf("shot: %d frames, %d cameras, %d markers; visible samples %.1f%%, dropped %.2f%%, "
@@ -88,6 +104,20 @@ void AddSynthCommand(CLI::App& app) {
                 100.0 * r.outlier_rate, 100.0 * r.swap_rate);
     if (r.plates > 0) std::printf("plates: %d images\n", r.plates);
     std::printf("wrote %s in %.1f s\n", s->out_dir.c_str(), r.seconds);
+  });
+
+  auto* exp = synth->add_subcommand("export-obj",
+                                    "Write a synthetic actor and dataset as plain OBJs, landmarks and poses "
+                                    "(what sinew actor/dataset import read)");
+  auto e = std::make_shared<synth::ObjExportOptions>();
+  exp->add_option("--actor", e->synth_dir, "synthetic actor (the synth actor --out directory)")->required();
+  exp->add_option("--out", e->out_dir, "output directory")->required();
+  exp->add_option("--units", e->units, "units of the written files: mm, cm or m")->capture_default_str();
+  exp->add_option("--threads", e->threads, "worker threads (0: all cores)")->capture_default_str();
+  exp->callback([e] {
+    const synth::ObjExportSummary r = synth::RunObjExport(*e);
+    std::printf("exported %d clips, %d frames of %d vertices to %s\n", r.clips, r.frames, r.vertices,
+                e->out_dir.c_str());
   });
 }
 

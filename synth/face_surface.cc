@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/error.h"
+
 namespace sinew::synth {
 namespace {
 
@@ -15,6 +17,24 @@ double Smoothstep(double e0, double e1, double x) {
 }
 
 }  // namespace
+
+FaceShape FaceShapeVariant(const std::string& name) {
+  FaceShape s;
+  if (name == "template") return s;
+  if (name == "B") {
+    s.half_width_mm = 68.0;
+    s.half_height_mm = 116.0;
+    s.depth_mm = 90.0;
+    s.nose_scale = 1.3;
+    s.eye_spacing_mm = 30.0;
+    s.eye_height_mm = 30.5;
+    s.mouth_height_mm = -38.5;
+    s.mouth_half_width_mm = 21.5;
+    s.chin_scale = 1.25;
+    return s;
+  }
+  SINEW_THROW_INPUT() << "--variant: expected template or B, got '" << name << "'";
+}
 
 FaceSurface::FaceSurface(const FaceShape& shape) : shape_(shape) {
   for (int side = 0; side < 2; ++side) {

@@ -4,6 +4,7 @@
 // lips, chin, eye sockets). Head space: +Y up, +Z out of the face, +X towards the actor's left.
 
 #include <Eigen/Core>
+#include <string>
 
 namespace sinew::synth {
 
@@ -25,6 +26,11 @@ struct FaceShape {
   double chin_scale = 1.0;
   double eyeball_radius_mm = 12.0;
 };
+
+// Named proportion presets: "template" (the defaults above, the face data/template/ comes from)
+// and "B", a second face for the bring-your-own-actor check (docs/actor.md): narrower, longer,
+// larger nose and chin, closer and higher eyes, lower and narrower mouth. Throws InputError.
+FaceShape FaceShapeVariant(const std::string& name);
 
 // Eye opening (almond) semi-axes, mm.
 constexpr double kEyeOpeningHalfWidth = 11.5;

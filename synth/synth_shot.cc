@@ -18,6 +18,7 @@
 #include "core/random.h"
 #include "model/muscles.h"
 #include "review/image_io.h"
+#include "review/overlay.h"
 #include "review/rasterizer.h"
 #include "synth/performance.h"
 #include "synth/plates.h"
@@ -45,6 +46,9 @@ void SynthShotOptions::Check() const {
     SINEW_THROW_INPUT() << "--width/--height: expected 64..8192 pixels, got " << width << "x" << height;
   }
   if (threads < 0) SINEW_THROW_INPUT() << "--threads: expected >= 0, got " << threads;
+  if (!markers_file.empty() && plates) {
+    SINEW_THROW_INPUT() << "--markers: plates draw the synthetic actor's own dots; use --markers without --plates";
+  }
 }
 
 Calibration MakeHmcRig(const SynthFace& face, int cameras, int width, int height) {
@@ -128,6 +132,9 @@ SynthShotSummary RunSynthShot(const SynthShotOptions& options) {
   const SynthFaceOptions face_options = ReadSynthFaceOptions(synth_json);
   const SynthFace face(face_options);
   const Actor& actor = face.actor();
+  const MarkerLayout layout = options.markers_file.empty()
+                                  ? actor.markers
+                                  : ReadMarkerLayout(options.markers_file, int(actor.neutral.faces.rows()));
   {
     const Json a = ReadJsonFormat(JoinPath(actor_dir, "actor.json"), "sinew.actor", 1);
     if (JsonReader(a, actor_dir + "/actor.json").Int("vertex_count") != actor.num_vertices()) {
@@ -137,7 +144,7 @@ SynthShotSummary RunSynthShot(const SynthShotOptions& options) {
   if (options.seed == face_options.seed) {
     SINEW_LOG(Warning) << "synth shot: --seed equals the actor's seed; held-out shots should use another";
   }
-  const int F = options.frames, N = actor.num_vertices(), M = actor.markers.size();
+  const int F = options.frames, N = actor.num_vertices(), M = layout.size();
   const int S = actor.muscles.size();
   const double fps = 60.0;
 
@@ -158,6 +165,11 @@ SynthShotSummary RunSynthShot(const SynthShotOptions& options) {
   // Visibility per camera, frame and marker (facing the camera, in view, not occluded).
   std::vector<std::vector<uint8_t>> visible(C, std::vector<uint8_t>(size_t(F) * M, 0));
   std::vector<std::vector<Eigen::Vector2d>> clean(C, std::vector<Eigen::Vector2d>(size_t(F) * M));
+  // Clean 2D landmarks for review (DESIGN §4 pupils2d/, teeth2d/): per camera and frame the pupil
+  // centres (left, right) and incisor points (upper, lower), NaN where hidden.
+  const ReviewScene landmark_scene = ReviewScene::FromActor(actor);
+  std::vector<std::vector<Eigen::Vector4d>> clean_landmarks[2];
+  for (auto& l : clean_landmarks) l.assign(C, std::vector<Eigen::Vector4d>(F, Eigen::Vector4d::Constant(NAN)));
   {
     Progress progress("synth shot: ground truth", F, "frames");
     ParallelFor(0, F, options.threads, [&](int f) {
@@ -166,7 +178,7 @@ SynthShotSummary RunSynthShot(const SynthShotOptions& options) {
       poses.frames[f] = face.Pose(states[f]);
       const Eigen::VectorXd g = Strains(actor.muscles, rest_lengths, V, actor.neutral.faces);
       for (int s = 0; s < S; ++s) strains[size_t(f) * S + s] = float(g[s]);
-      const Eigen::MatrixX3d mk = actor.markers.Evaluate(V, actor.neutral.faces);
+      const Eigen::MatrixX3d mk = layout.Evaluate(V, actor.neutral.faces);
       const Eigen::MatrixX3d normals = VertexNormals(V, actor.neutral.faces);
       const Rigid3d rig_from_head = head_from_rig[f].Inverse();
       for (int c = 0; c < C; ++c) {
@@ -196,7 +208,7 @@ SynthShotSummary RunSynthShot(const SynthShotOptions& options) {
           Eigen::Vector2d px;
           if (!cam.Project(p_rig, &px) || !cam.InImage(px, 2.0)) continue;
           // Facing the camera (interpolated normal of the marker's triangle).
-          const SurfacePoint& sp = actor.markers.markers[m].surface;
+          const SurfacePoint& sp = layout.markers[m].surface;
           Eigen::Vector3d n = Eigen::Vector3d::Zero();
           for (int k = 0; k < 3; ++k) n += sp.barycentric[k] * normals.row(actor.neutral.faces(sp.triangle, k)).transpose();
           const Eigen::Vector3d to_cam = (cam_from_head.Inverse().translation - p_head).normalized();
@@ -205,6 +217,32 @@ SynthShotSummary RunSynthShot(const SynthShotOptions& options) {
           if (!IsVisible(depth, (px.x() + 0.5) / ds, (px.y() + 0.5) / ds, pc.z(), 2.0)) continue;
           visible[c][size_t(f) * M + m] = 1;
           clean[c][size_t(f) * M + m] = px;
+        }
+        {
+          // Pupils and incisors: in view, not behind the skin (lids, lips), pupils facing the camera.
+          ReviewFrame rf;
+          rf.frame = f;
+          rf.head_from_rig = head_from_rig[f];
+          const std::vector<Rigid3d> joints = face.JointTransforms(states[f]);
+          for (const RigidPart& p : landmark_scene.parts) rf.part_from_rest.push_back(joints[int(p.joint)]);
+          const ProjectedFrame lm = ProjectLandmarks(landmark_scene, rf, cam);
+          const Eigen::Vector3d cam_in_head = cam_from_head.Inverse().translation;
+          for (int s = 0; s < 2; ++s) {
+            for (int kind = 0; kind < 2; ++kind) {
+              const int part = kind == 0 ? landmark_scene.eye[s] : landmark_scene.teeth[s];
+              if (part < 0) continue;
+              const RigidPart& rp = landmark_scene.parts[part];
+              const Rigid3d& T = rf.part_from_rest[part];
+              const Eigen::Vector3d p3 = kind == 0 ? T * PupilCircle(rp, actor.joint_rest_positions[int(rp.joint)]).centre_in_head
+                                                   : T * IncisorPoint(rp);
+              const Eigen::Vector2d px = kind == 0 ? lm.pupil_centre[s] : lm.incisor[s];
+              if (!px.allFinite() || !cam.InImage(px, 2.0)) continue;
+              if (kind == 0 && (T.rotation * Eigen::Vector3d::UnitZ()).dot((cam_in_head - p3).normalized()) < 0.2) continue;
+              const Eigen::Vector3d pc = cam_from_head * p3;
+              if (!IsVisible(depth, (px.x() + 0.5) / ds, (px.y() + 0.5) / ds, pc.z(), 2.0)) continue;
+              clean_landmarks[kind][c][f].segment<2>(2 * s) = px;
+            }
+          }
         }
       }
       progress.Advance();
@@ -223,7 +261,7 @@ SynthShotSummary RunSynthShot(const SynthShotOptions& options) {
   shot.fps = fps;
   shot.first_frame = 0;
   shot.frame_count = F;
-  const std::vector<std::string> names = actor.markers.Names();
+  const std::vector<std::string> names = layout.Names();
   for (int c = 0; c < C; ++c) {
     const Camera& cam = calib.cameras[c];
     Random rng = Random(options.seed).Fork(1000 + c);
@@ -239,7 +277,7 @@ SynthShotSummary RunSynthShot(const SynthShotOptions& options) {
     std::vector<int> swap_with(M, -1), swap_left(M, 0);
     for (int f = 0; f < F; ++f) {
       for (int m = 0; m < M; ++m) {
-        const double p = std::min(0.5, options.dropout * (actor.markers.markers[m].region == "mouth" ? 2.0 : 1.0));
+        const double p = std::min(0.5, options.dropout * (layout.markers[m].region == "mouth" ? 2.0 : 1.0));
         const double leave = 1.0 / 8.0, enter = p > 0 ? leave * p / (1.0 - p) : 0.0;
         in_burst[m] = in_burst[m] ? !rng.Bernoulli(leave) : rng.Bernoulli(enter);
       }
@@ -300,8 +338,35 @@ SynthShotSummary RunSynthShot(const SynthShotOptions& options) {
     shot.tracks2d[cam.name] = rel;
     WriteNpy(JoinPath(out.path(), "truth/flags/" + cam.name + ".npy"), MakeNpy({F, M}, flags));
   }
+  // pupils2d/<camera>.csv and teeth2d/<camera>.csv: clean landmarks plus the track noise, from
+  // their own random streams (the marker tracks above do not change).
+  for (int kind = 0; kind < 2; ++kind) {
+    const std::string dir = kind == 0 ? "pupils2d" : "teeth2d";
+    const std::vector<std::string> names = kind == 0 ? std::vector<std::string>{"eye_left", "eye_right"}
+                                                     : std::vector<std::string>{"teeth_upper", "teeth_lower"};
+    MakeDirectories(JoinPath(out.path(), dir));
+    for (int c = 0; c < C; ++c) {
+      Random rng = Random(options.seed).Fork(3000 + 10 * kind + c);
+      Tracks2d t;
+      t.camera = calib.cameras[c].name;
+      t.fps = fps;
+      t.first_frame = 0;
+      t.Resize(F, names);
+      for (int f = 0; f < F; ++f) {
+        for (int s = 0; s < 2; ++s) {
+          const Eigen::Vector2d px = clean_landmarks[kind][c][f].segment<2>(2 * s);
+          const Eigen::Vector2d noise(rng.Normal(), rng.Normal());
+          if (!px.allFinite()) continue;
+          t.x_px(f, s) = px.x() + options.noise_px * noise.x();
+          t.y_px(f, s) = px.y() + options.noise_px * noise.y();
+          t.weight(f, s) = 1.0;
+        }
+      }
+      WriteTracks2dCsv(JoinPath(out.path(), dir + "/" + t.camera + ".csv"), t);
+    }
+  }
   WriteCalibration(JoinPath(out.path(), "calibration.json"), calib);
-  WriteMarkerLayout(JoinPath(out.path(), "markers.json"), actor.markers);
+  WriteMarkerLayout(JoinPath(out.path(), "markers.json"), layout);
 
   // Ground truth.
   WriteClipMeshes(JoinPath(out.path(), "truth/meshes.npy"), meshes);

@@ -29,6 +29,9 @@ struct SynthShotOptions {
   int width = 720, height = 1280;    // plate size (portrait, as HMC cameras are mounted)
   double plate_noise = 0.004;        // sensor noise sigma on linear plates
   int threads = 0;
+  // Painted markers from this markers.json (embedded on the same skin, e.g. an imported actor's
+  // transferred layout) instead of the synthetic actor's own; "" keeps the actor's.
+  std::string markers_file;
   void Check() const;  // throws InputError naming the bad option
 };
 
