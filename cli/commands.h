@@ -20,6 +20,10 @@ void AddTrainCommand(CLI::App& app);
 void AddDemoCommand(CLI::App& app);
 void AddSolveCommand(CLI::App& app);
 void AddEvalCommand(CLI::App& app);
+void AddExportCommand(CLI::App& app);
+void AddReviewCommand(CLI::App& app);
+void AddActorCommand(CLI::App& app);
+void AddDatasetCommand(CLI::App& app);
 
 inline void AddAllCommands(CLI::App& app) {
   AddInfoCommand(app);
@@ -32,6 +36,10 @@ inline void AddAllCommands(CLI::App& app) {
   AddDemoCommand(app);
   AddSolveCommand(app);
   AddEvalCommand(app);
+  AddExportCommand(app);
+  AddReviewCommand(app);
+  AddActorCommand(app);
+  AddDatasetCommand(app);
 }
 
 }  // namespace sinew::cli
