@@ -122,7 +122,7 @@ class Puppet {
   StrainAutoencoder ae_lower, ae_upper;  // may be empty: AE' is then the identity
   JawRbf jaw_rbf;
   PcaPrior prior;
-  Eigen::MatrixXd facs_shapes;  // 3N x K unposed delta shapes (§5.9)
+  Eigen::MatrixXd facs_shapes;  // 3N x K head-space delta shapes V − T of training frames (§5.9)
   std::string content_hash;     // set by WritePuppet / ReadPuppet
 
   int num_vertices() const { return int(neutral.rows()); }

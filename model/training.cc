@@ -955,8 +955,15 @@ void Trainer::StagePriorAndFacs() {
       chosen.push_back(next);
     }
   }
+  // Stored as head-space (posed) deltas V − T: the baseline is a plain blendshape rig T + D w
+  // with no skinning, so its shapes must carry the jaw and eye motion of the frames they were
+  // taken from (unposed deltas would leave it unable to open the jaw). The choice of frames uses
+  // the unposed deltas, so it samples expressions rather than jaw positions.
   p_.facs_shapes.resize(n, chosen.size());
-  for (size_t i = 0; i < chosen.size(); ++i) p_.facs_shapes.col(i) = D.col(chosen[i]).cast<double>();
+  for (size_t i = 0; i < chosen.size(); ++i) {
+    const std::vector<float>& x = prior_frames_[chosen[i]];
+    for (int j = 0; j < n; ++j) p_.facs_shapes(j, i) = double(x[j]) - T_[j];
+  }
   report_["facs_shapes"] = {{"shapes", int(chosen.size())}, {"candidates", M}};
   prior_frames_.clear();
   prior_poses_.clear();

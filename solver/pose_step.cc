@@ -33,6 +33,7 @@ PoseStepModel MakePoseStepModel(const Puppet& puppet, const std::vector<int>& so
   }
   model.markers = markers;
   model.rows = puppet.Rows(ids);
+  model.strain_basis = std::move(model.rows.strain_basis);
   model.rows.strain_basis.resize(3 * model.rows.size(), 0);
   auto pose = std::make_shared<Puppet>();
   pose->name = puppet.name;
@@ -54,6 +55,26 @@ void PoseFrameEvaluator::Evaluate(const double* theta, const Eigen::VectorXd** v
     PuppetJacobians j;
     value_ = model_->pose_puppet->Evaluate(model_->rows, theta_, Eigen::VectorXd(), &j, StrainMapping::kLinear);
     jacobian_ = std::move(j.d_theta);
+    if (offset_ != nullptr) {
+      // + A(θ) d and ∂A/∂θ d, A = I + Σ_j w_j (R_j − I).
+      const PoseEvaluation pe = model_->pose_puppet->EvaluatePose(theta_, true);
+      const Eigen::MatrixXd& W = model_->rows.lbs_weights;
+      const int m = model_->rows.size();
+      for (int v = 0; v < m; ++v) {
+        const Eigen::Vector3d d = offset_->segment<3>(3 * v);
+        Eigen::Vector3d ad = d;
+        Eigen::Matrix<double, 3, kNumPoseParameters> dad = Eigen::Matrix<double, 3, kNumPoseParameters>::Zero();
+        for (int jj = 0; jj < kNumJoints; ++jj) {
+          const double w = W(v, jj);
+          if (w == 0.0) continue;
+          ad += w * (pe.joint_from_rest[jj].rotation - Eigen::Matrix3d::Identity()) * d;
+          for (int r = 0; r < 3; ++r)
+            for (int c = 0; c < 3; ++c) dad.row(r) += (w * d[c]) * pe.d_transform[jj].row(4 * r + c);
+        }
+        value_.segment<3>(3 * v) += ad;
+        jacobian_.block<3, kNumPoseParameters>(3 * v, 0) += dad;
+      }
+    }
     valid_ = true;
   }
   *value = &value_;
@@ -150,6 +171,26 @@ class PoseAccelerationCost
   PoseParameters w_;
 };
 
+// sqrt(w) · eye angles (4 residuals).
+class EyePriorCost : public ceres::SizedCostFunction<4, kNumPoseParameters> {
+ public:
+  explicit EyePriorCost(double w) : w_(w) {}
+  bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
+    for (int q = 0; q < 4; ++q) residuals[q] = w_ * p[0][kThetaEyeLeft + q];
+    if (jacobians && jacobians[0]) {
+      Eigen::Map<Eigen::Matrix<double, 4, kNumPoseParameters, Eigen::RowMajor>> J(jacobians[0]);
+      J.setZero();
+      for (int q = 0; q < 4; ++q) J(q, kThetaEyeLeft + q) = w_;
+    }
+    return true;
+  }
+
+ private:
+  double w_;
+};
+
+ceres::CostFunction* MakeEyePriorCost(double w) { return new EyePriorCost(w); }
+
 }  // namespace
 
 ceres::CostFunction* MakePoseTargetCost(PoseFrameEvaluator* evaluator, const PoseStepModel* model,
@@ -166,13 +207,24 @@ ceres::CostFunction* MakePoseAccelerationCost(const PoseParameters& weights) {
 
 PoseWindowResult SolvePoseWindow(const PoseStepModel& model, const Eigen::MatrixXd& targets,
                                  const Eigen::MatrixXd& markers, const VisibilityMask& visible,
-                                 double fps, const PoseStepOptions& options) {
+                                 double fps, const PoseStepOptions& options,
+                                 const std::vector<PoseParameters>* initial,
+                                 const std::vector<Eigen::VectorXd>* unposed_offsets,
+                                 const std::map<int, Eigen::Vector3d>* jaw_keys) {
   const Puppet& puppet = *model.puppet;
   const int n = int(targets.rows());
   const int M = int(model.markers.size());
   PoseWindowResult result;
   std::vector<PoseParameters> theta(n, MakePoseParameters(puppet.rest_jaw_controls, Eigen::Vector2d::Zero(),
                                                           Eigen::Vector2d::Zero()));
+  if (initial != nullptr) {
+    SINEW_CHECK(int(initial->size()) == n);
+    theta = *initial;
+  }
+  if (unposed_offsets != nullptr) SINEW_CHECK(int(unposed_offsets->size()) == n);
+  if (jaw_keys != nullptr)
+    for (const auto& [t, c] : *jaw_keys)
+      if (t >= 0 && t < n) theta[t].segment<kNumJawControls>(kThetaJaw) = c;
   std::vector<std::unique_ptr<PoseFrameEvaluator>> evaluators;
   ceres::Problem::Options po;
   po.cost_function_ownership = ceres::TAKE_OWNERSHIP;
@@ -186,7 +238,7 @@ PoseWindowResult SolvePoseWindow(const PoseStepModel& model, const Eigen::Matrix
   for (int t = 0; t < n; ++t) {
     double* p = theta[t].data();
     problem.AddParameterBlock(p, kNumPoseParameters);
-    evaluators.push_back(std::make_unique<PoseFrameEvaluator>(&model));
+    evaluators.push_back(std::make_unique<PoseFrameEvaluator>(&model, unposed_offsets ? &(*unposed_offsets)[t] : nullptr));
     PoseFrameEvaluator* e = evaluators.back().get();
     if (nt > 0) {
       Eigen::VectorXd target(3 * nt);
@@ -200,11 +252,18 @@ PoseWindowResult SolvePoseWindow(const PoseStepModel& model, const Eigen::Matrix
       problem.AddResidualBlock(MakePoseMarkerCost(e, &model, k, obs, marker_w),
                                new ceres::HuberLoss(marker_w * options.marker_loss_scale_mm), p);
     }
+    if (options.eye_prior_weight > 0) {
+      problem.AddResidualBlock(MakeEyePriorCost(std::sqrt(options.eye_prior_weight)), nullptr, p);
+    }
     for (int q = 0; q < kNumJawControls; ++q) {
       double lo = tr.jaw_controls_min[q], hi = tr.jaw_controls_max[q];
       if (!(hi > lo)) { lo = puppet.jaw_controls[q].min; hi = puppet.jaw_controls[q].max; }
       lo = std::min(lo, puppet.rest_jaw_controls[q]);
       hi = std::max(hi, puppet.rest_jaw_controls[q]);
+      if (jaw_keys != nullptr && jaw_keys->count(t)) {  // a key may leave the training range
+        lo = std::min(lo, jaw_keys->at(t)[q]);
+        hi = std::max(hi, jaw_keys->at(t)[q]);
+      }
       problem.SetParameterLowerBound(p, kThetaJaw + q, lo);
       problem.SetParameterUpperBound(p, kThetaJaw + q, hi);
     }
@@ -218,6 +277,12 @@ PoseWindowResult SolvePoseWindow(const PoseStepModel& model, const Eigen::Matrix
       hi = std::max(hi, 0.0);
       problem.SetParameterLowerBound(p, kThetaEyeLeft + q, lo);
       problem.SetParameterUpperBound(p, kThetaEyeLeft + q, hi);
+    }
+  }
+  if (jaw_keys != nullptr) {
+    for (const auto& [t, c] : *jaw_keys) {
+      if (t < 0 || t >= n) continue;
+      problem.SetManifold(theta[t].data(), new ceres::SubsetManifold(kNumPoseParameters, {kThetaJaw, kThetaJaw + 1, kThetaJaw + 2}));
     }
   }
   const double rate = (fps / 60.0) * (fps / 60.0);

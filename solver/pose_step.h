@@ -10,6 +10,7 @@
 
 #include <Eigen/Core>
 #include <ceres/ceres.h>
+#include <map>
 #include <memory>
 #include <vector>
 
@@ -33,6 +34,9 @@ struct PoseStepModel {
   // Per marker: rows of its three vertices, and its embedding (barycentrics, offset).
   std::vector<Eigen::Vector3i> marker_rows;
   std::vector<MarkerEmbedding> markers;
+  // E on `rows` (3m × S): the unposed strain displacement E·AE'(γ_t, θ_t) held fixed while the
+  // pose is solved again (alternation, DESIGN §5.7).
+  Eigen::MatrixXd strain_basis;
 };
 
 // Builds the model: `solve_ids` are the solve vertices (targets are given at these), `markers`
@@ -41,15 +45,19 @@ PoseStepModel MakePoseStepModel(const Puppet& puppet, const std::vector<int>& so
                                 const std::vector<MarkerEmbedding>& markers, double min_weight);
 
 // M(θ, 0) (pose_puppet) on the model's rows with ∂/∂θ, cached on the last θ (exact comparison). Not thread
-// safe: one per frame, used by one Ceres problem solved on one thread.
+// safe: one per frame, used by one Ceres problem solved on one thread. With an unposed offset d
+// (3m, e.g. the strain displacement E·g of a previous strain step) it evaluates
+// LBS(T + B_P(θ) + d, θ) = M(θ, 0) + A(θ) d, with ∂/∂θ including ∂A/∂θ d (d itself held fixed).
 class PoseFrameEvaluator {
  public:
-  explicit PoseFrameEvaluator(const PoseStepModel* model) : model_(model) {}
+  explicit PoseFrameEvaluator(const PoseStepModel* model, const Eigen::VectorXd* unposed_offset = nullptr)
+      : model_(model), offset_(unposed_offset) {}
   // Value (3m) and Jacobian (3m × 7) at θ.
   void Evaluate(const double* theta, const Eigen::VectorXd** value, const Eigen::MatrixXd** jacobian);
 
  private:
   const PoseStepModel* model_;
+  const Eigen::VectorXd* offset_;
   bool valid_ = false;
   PoseParameters theta_;
   Eigen::VectorXd value_;
@@ -72,10 +80,16 @@ struct PoseWindowResult {
   double cost = 0;
 };
 
-// One window, started from the rest pose: `targets` n × 3·#solve_ids (stacked solve-vertex
-// targets), `markers` n × 3M, `visible` n × M.
+// One window: `targets` n × 3·#solve_ids (stacked solve-vertex targets), `markers` n × 3M,
+// `visible` n × M. Started from `initial` (n poses) when given, else from the rest pose;
+// `unposed_offsets` (n vectors of 3m, model rows) are held-fixed strain displacements.
+// `jaw_keys` (window-relative frame → jaw controls) are hard constraints: those frames' jaw
+// controls are set to the key and held constant (eyes stay free).
 PoseWindowResult SolvePoseWindow(const PoseStepModel& model, const Eigen::MatrixXd& targets,
                                  const Eigen::MatrixXd& markers, const VisibilityMask& visible,
-                                 double fps, const PoseStepOptions& options);
+                                 double fps, const PoseStepOptions& options,
+                                 const std::vector<PoseParameters>* initial = nullptr,
+                                 const std::vector<Eigen::VectorXd>* unposed_offsets = nullptr,
+                                 const std::map<int, Eigen::Vector3d>* jaw_keys = nullptr);
 
 }  // namespace sinew

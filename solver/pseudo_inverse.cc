@@ -48,6 +48,17 @@ void PseudoInverseOptions::Check() const {
     SINEW_THROW_INPUT() << "PseudoInverseOptions.threads: expected >= 0 (0: all cores), got "
                         << threads;
   }
+  if (outlier_passes < 0) {
+    SINEW_THROW_INPUT() << "PseudoInverseOptions.outlier_passes: expected >= 0, got " << outlier_passes;
+  }
+  if (!std::isfinite(outlier_min_mm) || outlier_min_mm <= 0) {
+    SINEW_THROW_INPUT() << "PseudoInverseOptions.outlier_min_mm: expected a finite value > 0 mm, got "
+                        << outlier_min_mm;
+  }
+  if (!std::isfinite(outlier_mad_factor) || outlier_mad_factor <= 0) {
+    SINEW_THROW_INPUT() << "PseudoInverseOptions.outlier_mad_factor: expected a finite value > 0, got "
+                        << outlier_mad_factor;
+  }
 }
 
 VisibilityMask VisibleWhereFinite(const Eigen::MatrixXd& markers) {
@@ -286,12 +297,47 @@ PseudoInverseResult PseudoInverse::Solve(const Eigen::MatrixXd& markers,
   result.summary.frames = frames;
   std::vector<PseudoInverseSummary> stats(frames);
   // Column-major storage: frame t's coordinates are markers(t, j), j-th at data + t + j * rows.
+  result.inliers = visible;
+  std::vector<int> rejected(frames, 0);
   ParallelFor(0, frames, options_.threads, [&](int t) {
     std::vector<bool> vis(num_markers_);
     for (int k = 0; k < num_markers_; ++k) vis[k] = visible(t, k);
-    result.coefficients.row(t) =
-        SolveOne(markers.data() + t, frames, vis, &stats[t]).transpose();
+    const double* m = markers.data() + t;  // column-major: coordinate j at m[j * frames]
+    Eigen::VectorXd c = SolveOne(m, frames, vis, &stats[t]);
+    for (int pass = 0; pass < options_.outlier_passes; ++pass) {
+      // Residuals of the visible markers under the current solution.
+      const Eigen::VectorXd predicted = marker_mean_ + marker_basis_ * c;
+      std::vector<std::pair<double, int>> residuals;
+      for (int k = 0; k < num_markers_; ++k) {
+        if (!vis[k]) continue;
+        double r2 = 0;
+        for (int d = 0; d < 3; ++d) {
+          const double e = predicted[3 * k + d] - m[(3 * k + d) * frames];
+          r2 += e * e;
+        }
+        residuals.emplace_back(std::sqrt(r2), k);
+      }
+      if (residuals.size() < 4) break;
+      std::vector<double> sorted;
+      for (const auto& r : residuals) sorted.push_back(r.first);
+      std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+      const double median = sorted[sorted.size() / 2];
+      const double threshold = std::max(options_.outlier_min_mm, options_.outlier_mad_factor * 1.4826 * median);
+      int dropped = 0;
+      for (const auto& r : residuals) {
+        if (r.first > threshold) {
+          vis[r.second] = false;
+          ++dropped;
+        }
+      }
+      if (dropped == 0) break;
+      rejected[t] += dropped;
+      c = SolveOne(m, frames, vis, &stats[t]);
+    }
+    for (int k = 0; k < num_markers_; ++k) result.inliers(t, k) = vis[k];
+    result.coefficients.row(t) = c.transpose();
   });
+  for (int t = 0; t < frames; ++t) result.rejected += rejected[t];
   for (const PseudoInverseSummary& s : stats) {
     result.summary.frames_without_markers += s.frames_without_markers;
     result.summary.cache_hits += s.cache_hits;

@@ -49,6 +49,13 @@ struct PseudoInverseOptions {
   int max_cache_entries = 256;
   // Threads for Solve (0: all cores). Coefficients never depend on it.
   int threads = 0;
+  // Outlier rejection in Solve: after each solve, visible markers whose residual exceeds
+  // max(outlier_min_mm, outlier_mad_factor · 1.4826 · median residual) are dropped and the frame
+  // is solved again, for at most `outlier_passes` passes (0 disables). A mislabelled or stray
+  // marker then cannot bend the target; the prior keeps a dropped marker's region plausible.
+  int outlier_passes = 3;
+  double outlier_min_mm = 2.0;
+  double outlier_mad_factor = 5.0;
 
   void Check() const;  // Throws InputError naming the bad field.
 };
@@ -63,13 +70,17 @@ struct PseudoInverseSummary {
   int cache_evictions = 0;
 };
 
+// Visibility per frame and marker: F × M, true where the marker was observed.
+using VisibilityMask = Eigen::Array<bool, Eigen::Dynamic, Eigen::Dynamic>;
+
 struct PseudoInverseResult {
   Eigen::MatrixXd coefficients;  // F × r.
+  // The visible markers kept after outlier rejection (F × M); `rejected` counts the others.
+  VisibilityMask inliers;
+  int rejected = 0;
   PseudoInverseSummary summary;
 };
 
-// Visibility per frame and marker: F × M, true where the marker was observed.
-using VisibilityMask = Eigen::Array<bool, Eigen::Dynamic, Eigen::Dynamic>;
 // True where all three coordinates of a marker are finite; `markers` is F × 3M.
 VisibilityMask VisibleWhereFinite(const Eigen::MatrixXd& markers);
 

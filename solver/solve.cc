@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdint>
+#include <cstdio>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -10,6 +12,7 @@
 #include "core/error.h"
 #include "core/mesh.h"
 #include "core/parallel.h"
+#include "core/progress.h"
 #include "solver/pose_step.h"
 #include "solver/strain_step.h"
 
@@ -31,6 +34,7 @@ void PoseStepOptions::Check() const {
   RequireFiniteNonNegative(marker_weight, "pose.marker_weight");
   RequireFiniteNonNegative(jaw_acceleration_weight, "pose.jaw_acceleration_weight");
   RequireFiniteNonNegative(eye_acceleration_weight, "pose.eye_acceleration_weight");
+  RequireFiniteNonNegative(eye_prior_weight, "pose.eye_prior_weight");
   RequireFiniteNonNegative(pose_sensitive_min_weight, "pose.pose_sensitive_min_weight");
   if (!(marker_loss_scale_mm > 0) || !std::isfinite(marker_loss_scale_mm))
     SINEW_THROW_INPUT() << "solve options: pose.marker_loss_scale_mm must be > 0, got " << marker_loss_scale_mm;
@@ -53,8 +57,11 @@ void SolveOptions::Check() const {
   pseudo_inverse.Check();
   pose.Check();
   strain.Check();
+  if (alternations < 0) SINEW_THROW_INPUT() << "solve options: alternations must be >= 0";
   if (max_solve_vertices < 1) SINEW_THROW_INPUT() << "solve options: max_solve_vertices must be >= 1";
   if (threads < 0) SINEW_THROW_INPUT() << "solve options: threads must be >= 0";
+  for (const auto& [f, c] : jaw_keys)
+    if (!c.allFinite()) SINEW_THROW_INPUT() << "solve options: jaw key at frame " << f << " is not finite";
 }
 
 SolveMarkers MatchMarkers(const Puppet& puppet, const MarkerLayout& layout, const Tracks3d& tracks) {
@@ -155,6 +162,7 @@ Json SolveSummary::ToJson() const {
   j["markers"] = markers;
   j["solve_vertices"] = solve_vertices;
   j["pose_vertices"] = pose_vertices;
+  j["rejected_marker_samples"] = rejected_samples;
   j["mean_marker_residual_mm"] = mean_marker_residual_mm();
   double ts = 0;
   int tn = 0;
@@ -177,6 +185,59 @@ Json SolveSummary::ToJson() const {
   }
   j["windows"] = wj;
   return j;
+}
+
+namespace {
+
+struct Fnv {
+  uint64_t h = 1469598103934665603ull;
+  void Bytes(const void* data, size_t n) {
+    const auto* b = static_cast<const unsigned char*>(data);
+    for (size_t i = 0; i < n; ++i) {
+      h ^= b[i];
+      h *= 1099511628211ull;
+    }
+  }
+  void Double(double v) { Bytes(&v, sizeof v); }
+  void Int(long v) { Bytes(&v, sizeof v); }
+  void String(const std::string& v) {
+    Int(long(v.size()));
+    Bytes(v.data(), v.size());
+  }
+};
+
+}  // namespace
+
+std::string SolveSignature(const Puppet& puppet, const SolveMarkers& markers, const SolveOptions& o) {
+  Fnv h;
+  for (const std::string& n : markers.names) h.String(n);
+  for (int f = 0; f < markers.num_frames(); ++f)
+    for (int k = 0; k < markers.num_markers(); ++k) {
+      h.Int(markers.visible(f, k));
+      if (markers.visible(f, k))
+        for (int d = 0; d < 3; ++d) h.Double(markers.xyz(f, 3 * k + d));
+    }
+  h.Double(markers.fps);
+  h.Int(markers.first_frame);
+  Fnv opt;
+  for (double v : {double(o.window.length), double(o.window.overlap), o.pseudo_inverse.noise_mm,
+                   double(o.pseudo_inverse.outlier_passes), o.pseudo_inverse.outlier_min_mm,
+                   o.pseudo_inverse.outlier_mad_factor, o.pose.target_weight, o.pose.marker_weight,
+                   o.pose.marker_loss_scale_mm, o.pose.jaw_acceleration_weight, o.pose.eye_acceleration_weight,
+                   o.pose.eye_prior_weight, o.pose.pose_sensitive_min_weight, double(o.pose.max_iterations),
+                   o.strain.target_weight, o.strain.autoencoder_weight, o.strain.smoothness_weight,
+                   o.strain.ridge_weight, double(o.strain.max_iterations), o.strain.function_tolerance,
+                   double(o.max_solve_vertices), double(o.solve_strains), double(o.alternations),
+                   double(o.alternation_all_vertices)})
+    opt.Double(v);
+  for (const auto& [f, c] : o.jaw_keys) {
+    opt.Int(f);
+    for (int q = 0; q < 3; ++q) opt.Double(c[q]);
+  }
+  char buf[128];
+  std::snprintf(buf, sizeof buf, "markers:%016llx options:%016llx", static_cast<unsigned long long>(h.h),
+                static_cast<unsigned long long>(opt.h));
+  return "puppet:" + puppet.content_hash + " " + buf;
 }
 
 SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const SolveOptions& options) {
@@ -206,6 +267,9 @@ SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const Solve
   pio.threads = options.threads;
   const PseudoInverse pinv = MakePseudoInverse(puppet, markers, pio);
   const PseudoInverseResult coeffs = pinv.Solve(markers.xyz, markers.visible);
+  // Markers the pseudo-inverse rejected as outliers are left out of every later step.
+  const VisibilityMask& inliers = coeffs.inliers;
+  summary.rejected_samples = coeffs.rejected;
   const std::vector<int> solve_ids = SolveVertexIds(puppet, markers, options.max_solve_vertices);
   const Eigen::MatrixXd targets = pinv.TargetsAt(coeffs.coefficients, solve_ids);  // F × 3n
   summary.target_marker_residual_mm.assign(F, -1.0);
@@ -214,7 +278,7 @@ SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const Solve
     double s = 0;
     int n = 0;
     for (int k = 0; k < M; ++k)
-      if (markers.visible(f, k)) { s += (m.segment<3>(3 * k) - markers.xyz.row(f).segment<3>(3 * k).transpose()).norm(); ++n; }
+      if (inliers(f, k)) { s += (m.segment<3>(3 * k) - markers.xyz.row(f).segment<3>(3 * k).transpose()).norm(); ++n; }
     if (n) summary.target_marker_residual_mm[f] = s / n;
   }
   summary.pseudo_inverse_s = Seconds(t0);
@@ -224,6 +288,11 @@ SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const Solve
   const PoseStepModel pose_model =
       MakePoseStepModel(puppet, solve_ids, markers.embeddings, options.pose.pose_sensitive_min_weight);
   summary.pose_vertices = int(pose_model.target_rows.size());
+  const PoseStepModel alternation_model =
+      options.alternation_all_vertices && options.alternations > 0
+          ? MakePoseStepModel(puppet, solve_ids, markers.embeddings, 0.0)
+          : PoseStepModel();
+  const PoseStepModel& round_model = options.alternation_all_vertices ? alternation_model : pose_model;
   const PuppetRows solve_rows = puppet.Rows(solve_ids);
   const Eigen::MatrixXd gram = StrainGram(solve_rows);
   const double rate = (markers.fps / 60.0) * (markers.fps / 60.0);
@@ -245,22 +314,84 @@ SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const Solve
   const int C = int(result.channels.size());
   std::vector<Eigen::MatrixXd> values(windows.size());
   summary.windows.resize(windows.size());
+  for (size_t wi = 0; wi < windows.size(); ++wi) summary.windows[wi].window = windows[wi];
+  std::vector<int> to_solve(windows.size());
+  for (size_t wi = 0; wi < windows.size(); ++wi) to_solve[wi] = int(wi);
+  std::string signature;
+  if (!options.checkpoint_dir.empty()) {
+    signature = SolveSignature(puppet, markers, options);
+    const std::vector<CheckpointStatus> status =
+        CheckWindowCheckpoints(options.checkpoint_dir, windows, result.channels, signature);
+    to_solve = WindowsToSolve(status, options.resume || options.blend_only);
+    if (options.blend_only && !to_solve.empty()) {
+      const int k = to_solve.front();
+      SINEW_THROW_INPUT() << WindowCheckpointPath(options.checkpoint_dir, k) << ": window " << k << " of "
+                          << windows.size() << " has no valid checkpoint ("
+                          << (status[k].state == CheckpointState::kMissing ? "missing" : status[k].reason)
+                          << "); solve it first (--window-index " << k << ")";
+    }
+    for (size_t wi = 0; wi < windows.size(); ++wi) {
+      if (std::find(to_solve.begin(), to_solve.end(), int(wi)) != to_solve.end()) continue;
+      const WindowCheckpoint c = ReadWindowCheckpoint(WindowCheckpointPath(options.checkpoint_dir, int(wi)));
+      values[wi] = c.values;
+      summary.windows[wi].pose_cost = c.cost;
+      summary.windows[wi].pose_iterations = c.iterations;
+      summary.windows[wi].pose_time_s = c.time_s;
+      result.resumed_windows.push_back(int(wi));
+    }
+  } else if (options.blend_only || options.resume) {
+    SINEW_THROW_INPUT() << "solve options: resume and blend need a checkpoint directory";
+  }
+  if (!options.only_windows.empty()) {
+    for (int k : options.only_windows)
+      if (k < 0 || k >= int(windows.size()))
+        SINEW_THROW_INPUT() << "solve options: window " << k << " does not exist (the shot has " << windows.size()
+                            << " windows of " << options.window.length << " frames, overlap " << options.window.overlap
+                            << ")";
+    std::vector<int> keep;
+    for (int k : to_solve)
+      if (std::find(options.only_windows.begin(), options.only_windows.end(), k) != options.only_windows.end())
+        keep.push_back(k);
+    to_solve = keep;
+    result.complete = false;
+  }
+  result.solved_windows = to_solve;
+  Progress progress("solve", long(to_solve.size()), "windows");
   t0 = std::chrono::steady_clock::now();
-  ParallelFor(0, int(windows.size()), options.threads, [&](int wi) {
+  ParallelFor(0, int(to_solve.size()), options.threads, [&](int job) {
+    const int wi = to_solve[job];
     const Window& w = windows[wi];
     const int n = w.size();
     WindowSolveSummary& ws = summary.windows[wi];
     ws.window = w;
     auto tw = std::chrono::steady_clock::now();
-    const PoseWindowResult pose =
-        SolvePoseWindow(pose_model, targets.middleRows(w.begin, n), markers.xyz.middleRows(w.begin, n),
-                        markers.visible.middleRows(w.begin, n), markers.fps, options.pose);
-    ws.pose_iterations = pose.iterations;
+    const Eigen::MatrixXd window_targets = targets.middleRows(w.begin, n);
+    const Eigen::MatrixXd window_markers = markers.xyz.middleRows(w.begin, n);
+    const VisibilityMask window_visible = inliers.middleRows(w.begin, n);
+    std::map<int, Eigen::Vector3d> keys;  // window-relative
+    for (const auto& [f, c] : options.jaw_keys)
+      if (f >= w.begin && f < w.end) keys[f - w.begin] = c;
+    PoseWindowResult pose = SolvePoseWindow(pose_model, window_targets, window_markers, window_visible, markers.fps,
+                                            options.pose, nullptr, nullptr, &keys);
+    ws.pose_iterations += pose.iterations;
     ws.pose_cost = pose.cost;
-    ws.pose_time_s = Seconds(tw);
-    tw = std::chrono::steady_clock::now();
+    ws.pose_time_s += Seconds(tw);
     Eigen::MatrixXd gamma = Eigen::MatrixXd::Zero(n, S);
-    if (options.solve_strains && S > 0) {
+    const bool strains = options.solve_strains && S > 0;
+    for (int round = 0; strains && round <= options.alternations; ++round) {
+      if (round > 0) {
+        tw = std::chrono::steady_clock::now();
+        std::vector<Eigen::VectorXd> offsets(n);
+        for (int t = 0; t < n; ++t)
+          offsets[t] = round_model.strain_basis * puppet.ProjectStrains(gamma.row(t).transpose(), pose.theta[t]);
+        const std::vector<PoseParameters> initial = pose.theta;
+        pose = SolvePoseWindow(round_model, window_targets, window_markers, window_visible, markers.fps, options.pose,
+                               &initial, &offsets, &keys);
+        ws.pose_iterations += pose.iterations;
+        ws.pose_cost = pose.cost;
+        ws.pose_time_s += Seconds(tw);
+      }
+      tw = std::chrono::steady_clock::now();
       std::vector<StrainFrameData> frames(n);
       for (int t = 0; t < n; ++t) {
         frames[t].theta = pose.theta[t];
@@ -268,20 +399,39 @@ SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const Solve
         frames[t].b = solve_rows.strain_basis.transpose() * y;
         frames[t].yy = y.squaredNorm();
       }
-      const StrainWindowResult sr = SolveStrainWindow(puppet, gram, frames, sw, lower, upper, options.strain);
+      // Round 0 starts from the linear solution, later rounds from the previous strains.
+      const StrainWindowResult sr =
+          SolveStrainWindow(puppet, gram, frames, sw, lower, upper, options.strain, round > 0 ? &gamma : nullptr);
       gamma = sr.gamma;
-      ws.strain_iterations = sr.iterations;
+      ws.strain_iterations += sr.iterations;
       ws.strain_cost = sr.cost;
+      ws.strain_time_s += Seconds(tw);
     }
-    ws.strain_time_s = Seconds(tw);
     Eigen::MatrixXd v(n, C);
     for (int t = 0; t < n; ++t) {
       v.row(t).head(S) = gamma.row(t);
       v.row(t).segment<kNumPoseParameters>(S) = pose.theta[t].transpose();
     }
+    if (!options.checkpoint_dir.empty()) {
+      WindowCheckpoint c;
+      c.window = w;
+      c.channels = result.channels;
+      c.values = v;
+      c.cost = ws.pose_cost + ws.strain_cost;
+      c.iterations = ws.pose_iterations + ws.strain_iterations;
+      c.time_s = ws.pose_time_s + ws.strain_time_s;
+      c.signature = signature;
+      WriteWindowCheckpoint(options.checkpoint_dir, c);
+    }
     values[wi] = std::move(v);
+    progress.Advance(1);
   });
+  progress.Finish();
   summary.windows_s = Seconds(t0);
+  if (!result.complete) {
+    summary.total_s = Seconds(t_start);
+    return result;
+  }
   result.values = BlendWindows(windows, values, F);
   result.theta.resize(F);
   result.gamma = result.values.leftCols(S);
@@ -295,7 +445,7 @@ SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const Solve
     double s = 0;
     int n = 0;
     for (int k = 0; k < M; ++k) {
-      if (!markers.visible(f, k)) continue;
+      if (!inliers(f, k)) continue;
       const MarkerEmbedding& e = markers.embeddings[k];
       Eigen::Vector3d p = e.offset_mm;
       for (int i = 0; i < 3; ++i) p += e.weights[i] * x.segment<3>(3 * pose_model.marker_rows[k][i]);

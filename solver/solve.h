@@ -13,6 +13,7 @@
 // The solve is a pure function of its inputs: no result depends on `threads`.
 
 #include <Eigen/Core>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -38,6 +39,9 @@ struct PoseStepOptions {
   // (fps/60)² so the same weight means the same physical smoothness at other rates).
   double jaw_acceleration_weight = 50.0;  // measured: 2 → 50 cut demo error 0.118 → 0.107 mm
   double eye_acceleration_weight = 0.0;  // saccades are fast
+  // Pull of the eye angles towards straight ahead (per rad², normalised like the targets). Without
+  // pupil tracks the eyes are seen only through the lids, which expressions move as well.
+  double eye_prior_weight = 0.0;
   // Vertices whose LBS weight on the jaw and eyes is at least this are pose-sensitive.
   double pose_sensitive_min_weight = 0.05;
   int max_iterations = 30;
@@ -54,7 +58,8 @@ struct StrainStepOptions {
   // Ridge w‖γ‖², keeps the reduced system well posed where solve rows do not see a muscle.
   double ridge_weight = 1e-5;
   // Block Gauss–Newton sweeps (each frame solved with its neighbours at the previous iterate).
-  int max_iterations = 25;
+  // From the linear start, 6 sweeps reach 0.070 mm on the small demo shot and 25 sweeps 0.069 mm.
+  int max_iterations = 6;
   // Stop when the relative decrease of the window cost falls below this.
   double function_tolerance = 1e-7;
   void Check() const;
@@ -70,6 +75,26 @@ struct SolveOptions {
   int max_solve_vertices = 800;
   // Run the strain step (false: pose only, γ = 0).
   bool solve_strains = true;
+  // Extra rounds of (pose step with the strains' displacement held fixed, then strain step).
+  // The first pose step sees γ = 0, so expressions it cannot explain (a lip pulled sideways)
+  // bias the jaw; the next round re-fits the pose to what the strains leave.
+  int alternations = 1;
+  // In the alternation rounds the pose fits every solve vertex (true) or only the pose-sensitive
+  // ones (false): once the strains explain the expression, the whole face informs the jaw.
+  bool alternation_all_vertices = false;
+  // Jaw keys (solver/jaw_keys.h) as hard constraints: shot-relative frame (0 … F−1) → the three
+  // jaw controls, held in every pose step of every window that covers the frame.
+  std::map<int, Eigen::Vector3d> jaw_keys;
+  // Window checkpoints (DESIGN §5.8, solver/windows.h): when `checkpoint_dir` is set every solved
+  // window is written there as it finishes. With `resume`, windows whose checkpoint is valid for
+  // this solve (same frames, channels and SolveSignature) are read instead of solved.
+  // `only_windows` (indices) solves just those windows (a farm task; the result is then
+  // incomplete, no blend); `blend_only` solves nothing and blends the checkpoints, all of which
+  // must be valid (InputError naming the first that is not).
+  std::string checkpoint_dir;
+  bool resume = false;
+  std::vector<int> only_windows;
+  bool blend_only = false;
   // Worker threads over windows (0: all cores). Results never depend on it.
   int threads = 0;
   void Check() const;
@@ -113,6 +138,9 @@ struct WindowSolveSummary {
 
 struct SolveSummary {
   int frames = 0, markers = 0, solve_vertices = 0, pose_vertices = 0;
+  // Visible marker samples the pseudo-inverse rejected as outliers (left out of the solve and of
+  // the residuals below).
+  int rejected_samples = 0;
   // Per frame: mean distance (mm) of visible markers to the solved model's markers; −1 when none.
   std::vector<double> marker_residual_mm;
   std::vector<double> target_marker_residual_mm;  // the same for the pseudo-inverse targets
@@ -123,6 +151,10 @@ struct SolveSummary {
 };
 
 struct SolveResult {
+  // False when only some windows were solved (SolveOptions::only_windows): `values` and the
+  // per-frame fields are then empty and only the windows' checkpoints carry the result.
+  bool complete = true;
+  std::vector<int> solved_windows, resumed_windows;
   std::vector<std::string> channels;
   Eigen::MatrixXd values;  // F × channels
   std::vector<PoseParameters> theta;  // F
@@ -132,6 +164,10 @@ struct SolveResult {
 
 // θ (row of 7) and γ (S) of a values row laid out as SolveChannels.
 PoseParameters ThetaFromValues(const Eigen::MatrixXd& values, int frame, int num_strains);
+
+// Fingerprint of everything a window's values depend on: the puppet's content hash, the markers
+// (names, samples, visibility, fps) and every option except threads and checkpoint handling.
+std::string SolveSignature(const Puppet& puppet, const SolveMarkers& markers, const SolveOptions& options);
 
 SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const SolveOptions& options);
 

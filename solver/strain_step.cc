@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/error.h"
 #include "solver/solve.h"
 
 namespace sinew {
@@ -38,11 +39,23 @@ double StrainFrameCost(const Puppet& puppet, const Eigen::MatrixXd& gram, const 
 StrainWindowResult SolveStrainWindow(const Puppet& puppet, const Eigen::MatrixXd& gram,
                                      const std::vector<StrainFrameData>& frames, const StrainWeights& w,
                                      const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,
-                                     const StrainStepOptions& options) {
+                                     const StrainStepOptions& options, const Eigen::MatrixXd* initial) {
   const int n = int(frames.size());
   const int S = puppet.num_strains();
   StrainWindowResult result;
   result.gamma = Eigen::MatrixXd::Zero(n, S);
+  if (initial != nullptr) {
+    SINEW_CHECK(initial->rows() == n && initial->cols() == S);
+    result.gamma = initial->cwiseMax(lower.transpose().replicate(n, 1)).cwiseMin(upper.transpose().replicate(n, 1));
+  } else if (n > 0 && S > 0) {
+    Eigen::MatrixXd H = w.data * gram;
+    H.diagonal().array() += w.ridge + 1e-12 * (1.0 + H.diagonal().cwiseAbs().maxCoeff());
+    const Eigen::LLT<Eigen::MatrixXd> llt(H);
+    for (int t = 0; t < n; ++t) {
+      const Eigen::VectorXd g = llt.solve(w.data * frames[t].b);
+      result.gamma.row(t) = g.cwiseMax(lower).cwiseMin(upper).transpose();
+    }
+  }
   std::vector<double> damping(n, 1e-3);
   std::vector<double> local(n);
   for (int t = 0; t < n; ++t) local[t] = StrainFrameCost(puppet, gram, frames[t], w, result.gamma.row(t).transpose());

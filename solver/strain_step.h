@@ -43,9 +43,13 @@ struct StrainWindowResult {
   double cost = 0;
 };
 
+// Starts from `initial` (n × S) when given, else from the linear solution of each frame,
+// γ_t = clamp((w_d G + w_r I)⁻¹ w_d b_t) (AE'(γ) ≈ γ on the manifold; one factorisation of the
+// shared G for the whole window), which leaves Gauss–Newton only the AE's curvature to fix.
 StrainWindowResult SolveStrainWindow(const Puppet& puppet, const Eigen::MatrixXd& gram,
                                      const std::vector<StrainFrameData>& frames, const StrainWeights& w,
                                      const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,
-                                     const StrainStepOptions& options);
+                                     const StrainStepOptions& options,
+                                     const Eigen::MatrixXd* initial = nullptr);
 
 }  // namespace sinew

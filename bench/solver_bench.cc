@@ -1,0 +1,475 @@
+// Solver benchmarks (DESIGN §8, paper §8.1.2).
+//
+//   solver_bench accuracy  [--out DIR] [--scale demo|small] [--threads N] [--reuse]
+//   solver_bench tune-facs [--out DIR] [--scale demo|small] [--threads N] [--reuse]
+//
+// accuracy: synthesises an actor (synth/, as `sinew demo`), trains the puppet (cached in
+// DIR/puppet; --reuse skips synthesis and training when it is there), synthesises three held-out
+// shots (other seeds, so other mixes of speech, emotions and actions; 340 markers) and solves each
+// with sinew (Solve, default SolveOptions), the FACS baseline (default FacsBaselineOptions) and
+// reports the pseudo-inverse targets alone, on these marker sets:
+//   3d        truth/markers3d in head space + 0.2 mm Gaussian noise, 3 % dropouts
+//   2d        triangulated from the shot's 2D tracks (0.2 px noise, 3 % dropouts) and stabilised
+//   outliers  3d + 5 % outliers (displaced 2–10 mm in a random direction) + 1 % label swaps
+//             (a marker takes its nearest neighbour's position)
+//   drop20    truth + 0.2 mm noise, 20 % dropouts
+// The FACS baseline runs twice: on posed shapes (head-space deltas V − T of training meshes, the
+// standard blendshape rig and the one reported as "FACS") and on the puppet's stored unposed
+// deltas W⁻¹(V) − T (to show what a rig without jaw rotation costs).
+// Table: mean (max) vertex error, mm, face mask; written to DIR/accuracy.{json,md}.
+//
+// tune-facs: chooses α (ridge) and λ (smoothness) of the FACS baseline on the training dataset's
+// held-out clips (markers from the dataset meshes, 0.2 mm noise, 3 % dropouts), never on the
+// benchmark shots; writes DIR/tune_facs.{json,md}.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "capture/marker_layout.h"
+#include "capture/shot.h"
+#include "capture/shot_triangulation.h"
+#include "capture/stabilization.h"
+#include "capture/tracks.h"
+#include "core/error.h"
+#include "core/file.h"
+#include "core/json.h"
+#include "core/npy.h"
+#include "core/parallel.h"
+#include "core/random.h"
+#include "model/actor.h"
+#include "model/dataset.h"
+#include "model/puppet.h"
+#include "model/training.h"
+#include "solver/evaluation.h"
+#include "solver/facs_baseline.h"
+#include "solver/solve.h"
+#include "synth/synth_actor.h"
+#include "synth/synth_shot.h"
+
+namespace sinew {
+namespace {
+
+struct Args {
+  std::string mode;
+  std::string out = "solver_bench_out";
+  std::string scale = "small";
+  int threads = 0;
+  bool reuse = false;
+};
+
+double Since(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+}
+
+int Usage() {
+  std::fprintf(stderr,
+               "usage: solver_bench accuracy|tune-facs [--out DIR] [--scale demo|small] [--threads N] [--reuse]\n");
+  return 2;
+}
+
+struct Scale {
+  int vertices, dataset_frames, shot_frames;
+};
+Scale ScaleOf(const std::string& s) { return s == "demo" ? Scale{12000, 2400, 300} : Scale{3000, 600, 120}; }
+
+// Actor, dataset and puppet in DIR (synthesised and trained unless --reuse finds them).
+void PrepareActor(const Args& a) {
+  const std::string puppet_dir = JoinPath(a.out, "puppet");
+  if (a.reuse && FileExists(JoinPath(puppet_dir, "puppet.json"))) {
+    std::fprintf(stderr, "solver_bench: reusing %s\n", puppet_dir.c_str());
+    return;
+  }
+  const Scale sc = ScaleOf(a.scale);
+  synth::SynthActorOptions o;
+  o.out_dir = JoinPath(a.out, "data");
+  o.face.vertices = sc.vertices;
+  o.frames = sc.dataset_frames;
+  o.threads = a.threads;
+  std::fprintf(stderr, "solver_bench: synthesise the actor (%d vertices, %d frames)\n", sc.vertices, sc.dataset_frames);
+  synth::RunSynthActor(o);
+  TrainOptions t;
+  t.actor_dir = JoinPath(a.out, "data/actor");
+  t.dataset_dir = JoinPath(a.out, "data/dataset");
+  t.out_dir = puppet_dir;
+  t.num_threads = a.threads;
+  std::fprintf(stderr, "solver_bench: train the puppet\n");
+  const auto t0 = std::chrono::steady_clock::now();
+  RunTrain(t);
+  std::fprintf(stderr, "solver_bench: trained in %.1f s\n", Since(t0));
+}
+
+std::vector<std::string> ReportClips(const std::string& puppet_dir, const char* key) {
+  const Json r = ReadJson(JoinPath(puppet_dir, "train_report.json"));
+  std::vector<std::string> clips;
+  if (r.contains(key))
+    for (const Json& c : r[key]) clips.push_back(c.get<std::string>());
+  return clips;
+}
+
+// Posed FACS shapes: farthest-point sampling of V − T over (at most 1,000 strided) training frames,
+// as training stage 6 samples its unposed deltas.
+Eigen::MatrixXd PosedShapes(const Puppet& puppet, const std::string& dataset_dir,
+                            const std::vector<std::string>& train_clips, int K) {
+  const DatasetIndex index = ReadDatasetIndex(dataset_dir);
+  const int N = puppet.num_vertices();
+  long total = 0;
+  for (const ClipInfo& c : index.clips)
+    if (std::count(train_clips.begin(), train_clips.end(), c.name)) total += c.num_frames;
+  const int stride = int(std::max<long>(1, (total + 999) / 1000));
+  std::vector<std::vector<float>> frames;
+  long g = 0;
+  for (const ClipInfo& c : index.clips) {
+    if (!std::count(train_clips.begin(), train_clips.end(), c.name)) continue;
+    const ClipMeshes m = ReadClipMeshes(JoinPath(ClipDir(dataset_dir, c.name), "meshes.npy"), N);
+    for (int f = 0; f < m.num_frames; ++f, ++g) {
+      if (g % stride) continue;
+      std::vector<float> d(3 * size_t(N));
+      for (int v = 0; v < N; ++v)
+        for (int k = 0; k < 3; ++k) d[3 * v + k] = float(m.data[(size_t(f) * N + v) * 3 + k] - puppet.neutral(v, k));
+      frames.push_back(std::move(d));
+    }
+  }
+  Eigen::MatrixXf D(3 * N, frames.size());
+  for (size_t c = 0; c < frames.size(); ++c) D.col(c) = Eigen::Map<const Eigen::VectorXf>(frames[c].data(), 3 * N);
+  const std::vector<int> chosen = FarthestPointShapes(D, puppet.face_mask, K);
+  Eigen::MatrixXd S(3 * N, chosen.size());
+  for (size_t i = 0; i < chosen.size(); ++i) S.col(i) = D.col(chosen[i]).cast<double>();
+  std::fprintf(stderr, "solver_bench: %zu posed FACS shapes from %zu training frames\n", chosen.size(), frames.size());
+  return S;
+}
+
+// Head-space marker positions per frame (F × 3M) → Tracks3d with noise, dropouts, outliers, swaps.
+struct Corruption {
+  double noise_mm = 0.2, dropout = 0.03, outliers = 0.0, swaps = 0.0;
+};
+Tracks3d Corrupt(const Eigen::MatrixXd& xyz, const std::vector<std::string>& names, const Eigen::MatrixX3d& neutral_markers,
+                 double fps, const Corruption& c, uint64_t seed) {
+  const int F = int(xyz.rows()), M = int(names.size());
+  std::vector<int> neighbour(M, 0);
+  for (int k = 0; k < M; ++k) {
+    double best = 1e300;
+    for (int j = 0; j < M; ++j)
+      if (j != k && (neutral_markers.row(j) - neutral_markers.row(k)).squaredNorm() < best)
+        best = (neutral_markers.row(j) - neutral_markers.row(k)).squaredNorm(), neighbour[k] = j;
+  }
+  Random rng(seed);
+  Tracks3d t;
+  t.fps = fps;
+  t.Resize(F, names);
+  for (int f = 0; f < F; ++f)
+    for (int k = 0; k < M; ++k) {
+      if (rng.Bernoulli(c.dropout)) continue;
+      const int src = rng.Bernoulli(c.swaps) ? neighbour[k] : k;
+      Eigen::Vector3d p = xyz.row(f).segment<3>(3 * src).transpose();
+      for (int i = 0; i < 3; ++i) p[i] += c.noise_mm * rng.Normal();
+      if (rng.Bernoulli(c.outliers)) {
+        Eigen::Vector3d dir(rng.Normal(), rng.Normal(), rng.Normal());
+        p += rng.Uniform(2.0, 10.0) * dir.normalized();
+      }
+      t.Set(f, k, p);
+    }
+  return t;
+}
+
+struct Stat {
+  double mean = 0, max = 0;
+  Json ToJson() const { return {{"mean_mm", mean}, {"max_mm", max}}; }
+};
+Stat ToStat(const VertexErrorStats& s) { return {s.mean_mm(), s.max_mm}; }
+
+struct Row {
+  std::string shot, markers;
+  Stat sinew, facs, facs_unposed, targets;
+  double sinew_s = 0, facs_s = 0;
+  double seam_blend = 0, seam_other = 0, seam_truth = 0;
+};
+
+std::vector<Eigen::MatrixX3d> SinewMeshes(const Puppet& p, const SolveResult& r, int threads) {
+  std::vector<Eigen::MatrixX3d> m(r.theta.size());
+  ParallelFor(0, int(m.size()), threads, [&](int f) { m[f] = p.EvaluateMesh(r.theta[f], r.gamma.row(f).transpose()); });
+  return m;
+}
+std::vector<Eigen::MatrixX3d> FacsMeshes(const FacsRig& rig, const FacsSolveResult& r) {
+  std::vector<Eigen::MatrixX3d> m(r.values.rows());
+  for (int f = 0; f < int(m.size()); ++f) m[f] = FacsMesh(rig, r.values.row(f).transpose());
+  return m;
+}
+
+Row SolveOne(const Puppet& puppet, const FacsRig& posed, const FacsRig& unposed, const SolveMarkers& markers,
+             const std::vector<Eigen::MatrixX3d>& truth, int threads) {
+  Row row;
+  SolveOptions so;
+  so.threads = threads;
+  auto t0 = std::chrono::steady_clock::now();
+  const SolveResult sr = Solve(puppet, markers, so);
+  row.sinew_s = Since(t0);
+  EvaluateSolveOptions eo;
+  eo.puppet = &puppet;
+  eo.markers = &markers;
+  eo.pseudo_inverse.threads = threads;
+  for (const WindowSolveSummary& w : sr.summary.windows) eo.windows.push_back(w.window);
+  const SolveEvaluation es = EvaluateSolve(SinewMeshes(puppet, sr, threads), truth, puppet.face_mask, eo);
+  row.sinew = ToStat(es.solve);
+  row.targets = ToStat(es.targets);
+  if (es.has_seams)
+    row.seam_blend = es.seams.max_acceleration_blend, row.seam_other = es.seams.max_acceleration_other,
+    row.seam_truth = es.seams.truth_max_acceleration_blend;
+  FacsBaselineOptions fo;
+  fo.threads = threads;
+  t0 = std::chrono::steady_clock::now();
+  const FacsSolveResult fr = SolveFacsBaseline(posed, markers, fo);
+  row.facs_s = Since(t0);
+  row.facs = ToStat(EvaluateSolve(FacsMeshes(posed, fr), truth, puppet.face_mask).solve);
+  const FacsSolveResult fu = SolveFacsBaseline(unposed, markers, fo);
+  row.facs_unposed = ToStat(EvaluateSolve(FacsMeshes(unposed, fu), truth, puppet.face_mask).solve);
+  return row;
+}
+
+std::string Cell(const Stat& s) {
+  char b[64];
+  std::snprintf(b, sizeof(b), "%.3f (%.2f)", s.mean, s.max);
+  return b;
+}
+
+int RunAccuracy(const Args& a) {
+  const auto start = std::chrono::steady_clock::now();
+  MakeDirectories(a.out);
+  PrepareActor(a);
+  const Scale sc = ScaleOf(a.scale);
+  const std::string puppet_dir = JoinPath(a.out, "puppet");
+  const Puppet puppet = ReadPuppet(puppet_dir);
+  const Actor actor = ReadActor(JoinPath(a.out, "data/actor"));
+  const FacsRig unposed = FacsRigFromPuppet(puppet);
+  FacsRig posed;
+  posed.neutral = puppet.neutral;
+  posed.shapes = PosedShapes(puppet, JoinPath(a.out, "data/dataset"), ReportClips(puppet_dir, "train_clips"),
+                             int(puppet.facs_shapes.cols()));
+  const Eigen::MatrixX3d neutral_markers = actor.markers.Evaluate(actor.neutral.vertices, actor.neutral.faces);
+  const std::vector<std::string> names = actor.markers.Names();
+  const int M = int(names.size());
+
+  std::vector<Row> rows;
+  const uint64_t seeds[3] = {101, 202, 303};
+  for (int si = 0; si < 3; ++si) {
+    const std::string shot_name = "shot" + std::to_string(si + 1);
+    const std::string shot_dir = JoinPath(a.out, shot_name);
+    if (!(a.reuse && FileExists(JoinPath(shot_dir, "shot.json")))) {
+      synth::SynthShotOptions s;
+      s.actor_dir = JoinPath(a.out, "data");
+      s.out_dir = shot_dir;
+      s.frames = sc.shot_frames;
+      s.seed = seeds[si];
+      s.noise_px = 0.2;
+      s.dropout = 0.03;
+      s.threads = a.threads;
+      std::fprintf(stderr, "solver_bench: synthesise %s (seed %llu, %d frames)\n", shot_name.c_str(),
+                   (unsigned long long)seeds[si], s.frames);
+      synth::RunSynthShot(s);
+      ShotTriangulationOptions tri;
+      tri.triangulation.threads = a.threads;
+      tri.stabilization.threads = a.threads;
+      TriangulateShot(tri, shot_dir, actor.markers, neutral_markers);
+    }
+    const ShotInfo shot = ReadShot(shot_dir);
+    const ClipMeshes truth_meshes = ReadClipMeshes(shot.Path("truth/meshes.npy"), puppet.num_vertices());
+    std::vector<Eigen::MatrixX3d> truth(truth_meshes.num_frames);
+    for (int f = 0; f < truth_meshes.num_frames; ++f) truth[f] = truth_meshes.Frame(f);
+    const int F = int(truth.size());
+    // True markers in head space.
+    const NpyArray rig = ReadNpy(shot.Path("truth/markers3d.npy"));
+    if (rig.shape.size() != 3 || rig.shape[0] != F || rig.shape[1] != M)
+      SINEW_THROW_INPUT() << shot.Path("truth/markers3d.npy") << ": expected " << F << " x " << M << " x 3";
+    const StabilizationResult slip = ReadHeadFromRig(shot.Path("truth/head_from_rig.json"));
+    Eigen::MatrixXd head(F, 3 * M);
+    for (int f = 0; f < F; ++f)
+      for (int k = 0; k < M; ++k) {
+        const int64_t i = (int64_t(f) * M + k) * 3;
+        const Eigen::Vector3d x(rig.At(i), rig.At(i + 1), rig.At(i + 2));
+        head.row(f).segment<3>(3 * k) = (slip.head_from_rig[f] * x).transpose();
+      }
+    struct Variant {
+      std::string name;
+      Corruption c;
+    };
+    std::vector<Variant> variants = {{"3d", {0.2, 0.03, 0, 0}}, {"2d", {}}, {"outliers", {0.2, 0.03, 0.05, 0.01}},
+                                     {"drop20", {0.2, 0.20, 0, 0}}};
+    for (size_t vi = 0; vi < variants.size(); ++vi) {
+      const Variant& v = variants[vi];
+      Tracks3d tracks = v.name == "2d" ? ReadTracks3d(shot.Path("markers_head.c3d"), shot.fps)
+                                       : Corrupt(head, names, neutral_markers, shot.fps, v.c, seeds[si] * 10 + vi);
+      const SolveMarkers markers = MatchMarkers(puppet, actor.markers, tracks);
+      std::fprintf(stderr, "solver_bench: %s / %s: solving (%d frames, %d markers)\n", shot_name.c_str(),
+                   v.name.c_str(), markers.num_frames(), markers.num_markers());
+      Row row = SolveOne(puppet, posed, unposed, markers, truth, a.threads);
+      row.shot = shot_name;
+      row.markers = v.name;
+      std::fprintf(stderr, "  sinew %s  FACS %s  FACS-unposed %s  targets %s  (sinew %.1f s, FACS %.1f s)\n",
+                   Cell(row.sinew).c_str(), Cell(row.facs).c_str(), Cell(row.facs_unposed).c_str(),
+                   Cell(row.targets).c_str(), row.sinew_s, row.facs_s);
+      rows.push_back(row);
+    }
+  }
+
+  // Table.
+  const std::map<std::string, std::string> label = {{"3d", "3D markers, 0.2 mm noise, 3% dropouts"},
+                                                    {"2d", "triangulated, 0.2 px 2D noise, 3% dropouts"},
+                                                    {"outliers", "3D + 5% outliers + 1% swaps"},
+                                                    {"drop20", "3D, 20% dropouts"}};
+  std::string md = "| shot | markers | sinew | FACS | sinew/FACS mean | FACS, unposed shapes | pseudo-inverse targets |"
+                   " sinew s | FACS s |\n|---|---|---|---|---|---|---|---|---|\n";
+  Json jrows = Json::array();
+  std::printf("%-6s %-9s %-16s %-16s %-7s %-16s %-16s\n", "shot", "markers", "sinew", "FACS", "ratio", "FACS-unposed",
+              "targets");
+  for (const Row& r : rows) {
+    const double ratio = r.sinew.mean / std::max(1e-12, r.facs.mean);
+    std::printf("%-6s %-9s %-16s %-16s %-7.2f %-16s %-16s\n", r.shot.c_str(), r.markers.c_str(), Cell(r.sinew).c_str(),
+                Cell(r.facs).c_str(), ratio, Cell(r.facs_unposed).c_str(), Cell(r.targets).c_str());
+    char line[512];
+    std::snprintf(line, sizeof(line), "| %s | %s | %s | %s | %.2f | %s | %s | %.1f | %.1f |\n", r.shot.c_str(),
+                  label.at(r.markers).c_str(), Cell(r.sinew).c_str(), Cell(r.facs).c_str(), ratio,
+                  Cell(r.facs_unposed).c_str(), Cell(r.targets).c_str(), r.sinew_s, r.facs_s);
+    md += line;
+    jrows.push_back({{"shot", r.shot}, {"markers", r.markers}, {"sinew", r.sinew.ToJson()}, {"facs", r.facs.ToJson()},
+                     {"facs_unposed", r.facs_unposed.ToJson()}, {"targets", r.targets.ToJson()},
+                     {"sinew_over_facs_mean", ratio}, {"sinew_s", r.sinew_s}, {"facs_s", r.facs_s},
+                     {"seams", {{"max_acceleration_blend", r.seam_blend}, {"max_acceleration_other", r.seam_other},
+                                {"truth_max_acceleration_blend", r.seam_truth}}}});
+  }
+  // Robustness: outliers vs clean 3D, 20 % dropouts vs FACS without dropouts.
+  md += "\nRobustness (sinew): mean error with 5% outliers + 1% swaps relative to 3D markers; with 20% dropouts "
+        "relative to the FACS baseline on 3D markers.\n\n| shot | outliers / 3d | drop20 sinew / FACS 3d |\n|---|---|---|\n";
+  for (int si = 0; si < 3; ++si) {
+    const std::string shot_name = "shot" + std::to_string(si + 1);
+    std::map<std::string, const Row*> by;
+    for (const Row& r : rows)
+      if (r.shot == shot_name) by[r.markers] = &r;
+    if (!by.count("3d") || !by.count("outliers") || !by.count("drop20")) continue;
+    char line[256];
+    std::snprintf(line, sizeof(line), "| %s | %.2f | %.2f |\n", shot_name.c_str(),
+                  by["outliers"]->sinew.mean / by["3d"]->sinew.mean, by["drop20"]->sinew.mean / by["3d"]->facs.mean);
+    md += line;
+  }
+  Json doc = MakeJsonDocument("sinew.solver_bench_accuracy", 1);
+  doc["scale"] = a.scale;
+  doc["vertices"] = puppet.num_vertices();
+  doc["markers"] = M;
+  doc["shot_frames"] = sc.shot_frames;
+  doc["facs_shapes"] = int(posed.shapes.cols());
+  FacsBaselineOptions fo;
+  doc["facs_options"] = {{"ridge_weight", fo.ridge_weight}, {"smoothness_weight", fo.smoothness_weight},
+                         {"marker_loss_scale_mm", fo.marker_loss_scale_mm}};
+  doc["rows"] = jrows;
+  doc["seconds"] = Since(start);
+  WriteJson(JoinPath(a.out, "accuracy.json"), doc);
+  WriteFileAtomic(JoinPath(a.out, "accuracy.md"), md);
+  std::printf("%s", md.substr(md.find("\nRobustness")).c_str());
+  std::printf("wrote %s/accuracy.{json,md} in %.0f s\n", a.out.c_str(), Since(start));
+  return 0;
+}
+
+int RunTuneFacs(const Args& a) {
+  MakeDirectories(a.out);
+  PrepareActor(a);
+  const std::string puppet_dir = JoinPath(a.out, "puppet"), dataset_dir = JoinPath(a.out, "data/dataset");
+  const Puppet puppet = ReadPuppet(puppet_dir);
+  const Actor actor = ReadActor(JoinPath(a.out, "data/actor"));
+  FacsRig posed;
+  posed.neutral = puppet.neutral;
+  posed.shapes = PosedShapes(puppet, dataset_dir, ReportClips(puppet_dir, "train_clips"), int(puppet.facs_shapes.cols()));
+  const std::vector<std::string> holdout = ReportClips(puppet_dir, "holdout_clips");
+  if (holdout.empty()) SINEW_THROW_INPUT() << puppet_dir << ": the puppet was trained without held-out clips";
+  const Eigen::MatrixX3d neutral_markers = actor.markers.Evaluate(actor.neutral.vertices, actor.neutral.faces);
+  const std::vector<std::string> names = actor.markers.Names();
+  const int M = int(names.size());
+  struct Clip {
+    SolveMarkers markers;
+    std::vector<Eigen::MatrixX3d> truth;
+  };
+  std::vector<Clip> clips;
+  const DatasetIndex index = ReadDatasetIndex(dataset_dir);
+  for (const ClipInfo& c : index.clips) {
+    if (!std::count(holdout.begin(), holdout.end(), c.name)) continue;
+    const ClipMeshes m = ReadClipMeshes(JoinPath(ClipDir(dataset_dir, c.name), "meshes.npy"), puppet.num_vertices());
+    Clip clip;
+    Eigen::MatrixXd xyz(m.num_frames, 3 * M);
+    for (int f = 0; f < m.num_frames; ++f) {
+      clip.truth.push_back(m.Frame(f));
+      const Eigen::MatrixX3d p = actor.markers.Evaluate(clip.truth.back(), actor.neutral.faces);
+      for (int k = 0; k < M; ++k) xyz.row(f).segment<3>(3 * k) = p.row(k);
+    }
+    clip.markers = MatchMarkers(puppet, actor.markers, Corrupt(xyz, names, neutral_markers, c.fps, {}, 7 + clips.size()));
+    clips.push_back(std::move(clip));
+  }
+  std::string md = "| α (ridge) | λ (smoothness) | mean (max) mm |\n|---|---|---|\n";
+  Json grid = Json::array();
+  double best = 1e300, best_alpha = 0, best_lambda = 0;
+  for (double alpha : {1e-6, 1e-5, 1e-4, 1e-3, 1e-2}) {
+    for (double lambda : {0.0, 0.001, 0.01, 0.1, 1.0}) {
+      FacsBaselineOptions o;
+      o.ridge_weight = alpha;
+      o.smoothness_weight = lambda;
+      o.threads = a.threads;
+      VertexErrorStats s;
+      for (const Clip& c : clips) {
+        const FacsSolveResult r = SolveFacsBaseline(posed, c.markers, o);
+        s.Merge(MeshVertexErrors(FacsMeshes(posed, r), c.truth, puppet.face_mask));
+      }
+      char line[128];
+      std::snprintf(line, sizeof(line), "| %g | %g | %.4f (%.3f) |\n", alpha, lambda, s.mean_mm(), s.max_mm);
+      std::printf("%s", line);
+      std::fflush(stdout);
+      md += line;
+      grid.push_back({{"ridge_weight", alpha}, {"smoothness_weight", lambda}, {"mean_mm", s.mean_mm()}, {"max_mm", s.max_mm}});
+      if (s.mean_mm() < best) best = s.mean_mm(), best_alpha = alpha, best_lambda = lambda;
+    }
+  }
+  Json doc = MakeJsonDocument("sinew.solver_bench_tune_facs", 1);
+  doc["clips"] = holdout;
+  doc["grid"] = grid;
+  doc["best"] = {{"ridge_weight", best_alpha}, {"smoothness_weight", best_lambda}, {"mean_mm", best}};
+  WriteJson(JoinPath(a.out, "tune_facs.json"), doc);
+  WriteFileAtomic(JoinPath(a.out, "tune_facs.md"), md);
+  std::printf("best: ridge_weight %g, smoothness_weight %g (%.4f mm) on held-out dataset clips\n", best_alpha,
+              best_lambda, best);
+  return 0;
+}
+
+int Main(int argc, char** argv) {
+  if (argc < 2) return Usage();
+  Args a;
+  a.mode = argv[1];
+  for (int i = 2; i < argc; ++i) {
+    const std::string k = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) SINEW_THROW_INPUT() << "solver_bench: " << k << " needs a value";
+      return argv[++i];
+    };
+    if (k == "--out") a.out = value();
+    else if (k == "--scale") a.scale = value();
+    else if (k == "--threads") a.threads = std::atoi(value().c_str());
+    else if (k == "--reuse") a.reuse = true;
+    else return Usage();
+  }
+  if (a.scale != "demo" && a.scale != "small") return Usage();
+  if (a.mode == "accuracy") return RunAccuracy(a);
+  if (a.mode == "tune-facs") return RunTuneFacs(a);
+  return Usage();
+}
+
+}  // namespace
+}  // namespace sinew
+
+int main(int argc, char** argv) {
+  try {
+    return sinew::Main(argc, argv);
+  } catch (const sinew::InputError& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 2;
+  }
+}
