@@ -6,6 +6,9 @@
 #include <map>
 #include <sstream>
 
+#include <Eigen/Geometry>
+#include <opencv2/imgproc.hpp>
+
 #include "core/error.h"
 #include "review/draw.h"
 
@@ -255,7 +258,7 @@ ProjectedFrame ProjectFrame(const ReviewScene& scene,
   out.depth.Reset(camera.width, camera.height);
   std::vector<Eigen::Vector2d> skin_px;
   if (frame.skin_in_head.rows() > 0) {
-    RasterizeMesh(ToScreen(frame.skin_in_head, project, &skin_px), scene.skin_faces, 0, CullMode::kNone, &out.depth);
+    RasterizeMesh(ToScreen(frame.skin_in_head, project, &skin_px), scene.skin_faces, 0, CullMode::kBack, &out.depth);
   }
   std::vector<Eigen::MatrixX3d> posed(scene.parts.size());
   for (size_t i = 0; i < scene.parts.size(); ++i) {
@@ -288,11 +291,23 @@ ProjectedFrame ProjectFrame(const ReviewScene& scene,
     if (t < 0) continue;
     const FaceMatrix& F = scene.parts[t].mesh.faces;
     const Eigen::MatrixX3d& P = posed[t];
+    // Facing as the rasteriser decides it (the sign of the projected triangle's area, lens
+    // distortion included), so the silhouette is the outline of exactly the faces it draws.
+    std::vector<Eigen::Vector2d> vpx(P.rows());
+    std::vector<uint8_t> vok(P.rows());
+    for (int v = 0; v < P.rows(); ++v) {
+      double z;
+      vok[v] = project(P.row(v).transpose(), &vpx[v], &z) && z > 1.0;
+    }
     std::vector<int8_t> facing(F.rows());
     for (int f = 0; f < F.rows(); ++f) {
-      const Eigen::Vector3d p0 = P.row(F(f, 0)).transpose();
-      const Eigen::Vector3d n = (P.row(F(f, 1)) - P.row(F(f, 0))).transpose().cross((P.row(F(f, 2)) - P.row(F(f, 0))).transpose());
-      facing[f] = n.dot(project.camera_in_head - p0) > 0 ? 1 : 0;
+      const int i0 = F(f, 0), i1 = F(f, 1), i2 = F(f, 2);
+      if (!vok[i0] || !vok[i1] || !vok[i2]) {
+        facing[f] = 0;
+        continue;
+      }
+      const Eigen::Vector2d d1 = vpx[i1] - vpx[i0], d2 = vpx[i2] - vpx[i0];
+      facing[f] = d1.x() * d2.y() - d1.y() * d2.x() < 0 ? 1 : 0;
     }
     const ReviewScene::PartEdges& pe = scene.part_edges[t];
     for (size_t e = 0; e < pe.edges.size(); ++e) {
@@ -392,16 +407,55 @@ void DrawOverlay(const ProjectedFrame& projected,
   const Eigen::Vector2d half(0.5, 0.5);
   const double w = style.line_width_px;
   if (style.layers & kLayerMesh) {
-    StrokeStyle shown, hidden;
-    shown.color = {0.25f, 0.9f, 0.55f};
-    shown.width_px = 0.8 * w;
-    shown.opacity = 0.35;
-    hidden = shown;
-    hidden.opacity = 0.15;
-    hidden.dash_px = {2.0, 3.0};
+    // Thousands of hairline edges: rasterised with OpenCV's anti-aliased 8-bit lines into two
+    // coverage masks (visible, hidden and dashed), then composited once each. Strokes under 1 px
+    // wide draw 1 px at reduced opacity, as review/draw.h does.
+    const double width = 0.8 * w;
+    const double scale = std::min(1.0, width);
+    thread_local cv::Mat1b shown_mask, hidden_mask;
+    shown_mask.create(image->rows, image->cols);
+    hidden_mask.create(image->rows, image->cols);
+    shown_mask.setTo(0);
+    hidden_mask.setTo(0);
+    const int thickness = std::max(1, int(std::lround(width)));
+    constexpr int kShift = 4;  // 1/16 px sub-pixel positions
+    auto fixed = [](const Eigen::Vector2d& p) {
+      return cv::Point(int(std::lround(p.x() * (1 << kShift))), int(std::lround(p.y() * (1 << kShift))));
+    };
+    const double dash_on = 2.0, dash_off = 3.0;
+    const Eigen::AlignedBox2d bounds(Eigen::Vector2d(-8, -8), Eigen::Vector2d(image->cols + 8, image->rows + 8));
     for (size_t i = 0; i < projected.skin_a.size(); ++i) {
-      DrawLine(image, projected.skin_a[i] + half, projected.skin_b[i] + half, projected.skin_visible[i] ? shown : hidden);
+      // Camera pixels: centres at integers, as cv::line expects.
+      const Eigen::Vector2d& a = projected.skin_a[i];
+      const Eigen::Vector2d& b = projected.skin_b[i];
+      if (!bounds.contains(a) && !bounds.contains(b)) continue;
+      const double length = (b - a).norm();
+      if (length > 4 * (image->cols + image->rows)) continue;  // grazing the camera plane
+      if (projected.skin_visible[i]) {
+        cv::line(shown_mask, fixed(a), fixed(b), cv::Scalar(255), thickness, cv::LINE_AA, kShift);
+      } else {
+        const Eigen::Vector2d d = length > 0 ? Eigen::Vector2d((b - a) / length) : Eigen::Vector2d::Zero();
+        for (double t = 0; t < length; t += dash_on + dash_off) {
+          cv::line(hidden_mask, fixed(a + t * d), fixed(a + std::min(length, t + dash_on) * d), cv::Scalar(255), thickness,
+                   cv::LINE_AA, kShift);
+        }
+      }
     }
+    const Eigen::Vector3f colour(0.25f, 0.9f, 0.55f);
+    auto composite = [&](const cv::Mat1b& mask, double opacity) {
+      const float k = float(opacity * scale / 255.0);
+      for (int y = 0; y < image->rows; ++y) {
+        const uint8_t* m = mask.ptr<uint8_t>(y);
+        cv::Vec3f* row = image->ptr<cv::Vec3f>(y);
+        for (int x = 0; x < image->cols; ++x) {
+          if (m[x] == 0) continue;
+          const float alpha = m[x] * k;
+          for (int c = 0; c < 3; ++c) row[x][c] += (colour[c] - row[x][c]) * alpha;
+        }
+      }
+    };
+    composite(hidden_mask, 0.15);
+    composite(shown_mask, 0.35);
   }
   if (style.layers & kLayerTeeth) {
     for (int s = 0; s < 2; ++s) {

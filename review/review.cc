@@ -8,6 +8,7 @@
 #include <mutex>
 #include <set>
 
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
@@ -41,26 +42,43 @@ const Tracks2d* FindTracks(const std::map<std::string, Tracks2d>& m, const std::
   return it == m.end() ? nullptr : &it->second;
 }
 
-// Linear RGB -> 8-bit sRGB BGR for the video writer and thumbnails.
+// Linear RGB -> 8-bit sRGB BGR for the encoders and the video writer: a table over 2^16 steps
+// of [0, 1] (within 0.05 of a code of the exact curve; 0 and 1 exact).
 cv::Mat ToBgr8(const cv::Mat& rgb_linear) {
-  cv::Mat out(rgb_linear.rows, rgb_linear.cols, CV_8UC3);
+  constexpr int kSteps = 65536;
   static const std::vector<uint8_t> lut = [] {
-    std::vector<uint8_t> t(4097);
-    for (int i = 0; i <= 4096; ++i) t[i] = uint8_t(std::lround(255.0 * LinearToSrgb(i / 4096.0)));
+    std::vector<uint8_t> t(kSteps + 1);
+    for (int i = 0; i <= kSteps; ++i) t[i] = uint8_t(std::lround(255.0 * LinearToSrgb(double(i) / kSteps)));
     return t;
   }();
+  cv::Mat out(rgb_linear.rows, rgb_linear.cols, CV_8UC3);
   for (int y = 0; y < out.rows; ++y) {
     const cv::Vec3f* src = rgb_linear.ptr<cv::Vec3f>(y);
     cv::Vec3b* dst = out.ptr<cv::Vec3b>(y);
     for (int x = 0; x < out.cols; ++x) {
       for (int k = 0; k < 3; ++k) {
-        const float v = src[x][2 - k];
-        const int i = v > 0 ? (v < 1 ? int(v * 4096.0f + 0.5f) : 4096) : 0;
+        const float v = src[x][2 - k];  // NaN -> 0
+        const int i = v > 0 ? (v < 1 ? int(v * float(kSteps) + 0.5f) : kSteps) : 0;
         dst[x][k] = lut[i];
       }
     }
   }
   return out;
+}
+
+// Overlay images: 8-bit formats go through ToBgr8 and OpenCV's encoders with fast settings
+// (JPEG quality 90, PNG compression level 1), written atomically; EXR through WritePlate.
+void WriteOverlay(const std::string& path, const std::string& ext, const cv::Mat& rgb_linear) {
+  if (ext == "exr") {
+    WritePlate(path, rgb_linear);
+    return;
+  }
+  std::vector<int> params;
+  if (ext == "jpg") params = {cv::IMWRITE_JPEG_QUALITY, 90};
+  if (ext == "png") params = {cv::IMWRITE_PNG_COMPRESSION, 1};
+  std::vector<uint8_t> bytes;
+  if (!cv::imencode("." + ext, ToBgr8(rgb_linear), bytes, params)) SINEW_THROW_INPUT() << path << ": cannot encode image";
+  WriteFileAtomic(path, std::string(bytes.begin(), bytes.end()));
 }
 
 }  // namespace
@@ -183,7 +201,9 @@ ReviewSummary RunReview(const ReviewOptions& options, const ReviewInputs& inputs
     SINEW_THROW_INPUT() << "review: cameras " << with << " have plates but " << without
                         << " have none; review cameras with plates (--cameras) or add the missing plates";
   }
-  if (!any_plates) SINEW_LOG(Warning) << "review: the shot has no plates; overlays are drawn on a dark background";
+  if (!any_plates) {
+    SINEW_LOG(Warning) << "review: the shot has no plates; overlays are drawn on a dark background";
+  }
 
   StagedDirectory out(options.out_dir);
   const std::string ext = options.image_format;
@@ -263,7 +283,7 @@ ReviewSummary RunReview(const ReviewOptions& options, const ReviewInputs& inputs
                                       : cv::Mat(cam.height, cam.width, CV_32FC3, cv::Scalar(0.02, 0.02, 0.025));
         DrawOverlay(projected, obs[c], options.style, HeadsUpLine(inputs.shot_name, cam.name, frame, frame_errors[c]),
                     &image);
-        WritePlate(JoinPath(out.path(), "overlays", cam.name + "/" + FrameName(frame, ext)), image);
+        WriteOverlay(JoinPath(out.path(), "overlays", cam.name + "/" + FrameName(frame, ext)), ext, image);
         ++images;
         if (writers[c].isOpened() && (i % options.every) == 0) video_frames[i - b0][c] = ToBgr8(image);
         if (contact_frames.count(frame)) {

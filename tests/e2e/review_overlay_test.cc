@@ -59,7 +59,7 @@ double Bilinear(const cv::Mat& m, double x, double y) {
 
 // Signed distance (px) along `normal` from `p` to where the plate crosses halfway between its
 // level on the inside (-normal) and outside; NaN when there is no single clean crossing.
-double EdgeOffset(const cv::Mat& plate, const Eigen::Vector2d& p, const Eigen::Vector2d& normal) {
+double EdgeOffset(const cv::Mat& plate, const Eigen::Vector2d& p, const Eigen::Vector2d& normal, double flat_from = 1.5) {
   const double reach = 3.0, step = 0.02;
   double in = 0, out = 0;
   int n = 0;
@@ -71,7 +71,7 @@ double EdgeOffset(const cv::Mat& plate, const Eigen::Vector2d& p, const Eigen::V
   out /= n;
   if (std::abs(out - in) < 0.1) return NAN;
   // Both sides must be flat (no tooth gap, iris pattern jump or other edge within reach).
-  for (double s = 1.5; s <= reach + 1e-9; s += 0.25) {
+  for (double s = flat_from; s <= reach + 1e-9; s += 0.25) {
     if (std::abs(Bilinear(plate, p.x() - s * normal.x(), p.y() - s * normal.y()) - in) > 0.1 * std::abs(out - in) ||
         std::abs(Bilinear(plate, p.x() + s * normal.x(), p.y() + s * normal.y()) - out) > 0.1 * std::abs(out - in))
       return NAN;
@@ -191,7 +191,9 @@ TEST(ReviewOverlay, IrisMeasurementSeesAOneDegreeGazeError) {
   EXPECT_GT(stats.max_px, 0.8);
 }
 
-TEST(ReviewOverlay, TeethSilhouettesLieOnTheRenderedTeethWithinHalfAPixel) {
+// Teeth silhouettes of both rows in every camera, for an open mouth with helmet slip; the
+// drawn teeth are moved by `shift_mm` along head Y (0: the truth).
+void MeasureTeeth(double shift_mm, EdgeStats stats[2]) {
   const synth::SynthFace& face = Face();
   const ReviewScene scene = ReviewScene::FromActor(face.actor());
   const Calibration rig = synth::MakeHmcRig(face, 4, 720, 1280);
@@ -199,16 +201,23 @@ TEST(ReviewOverlay, TeethSilhouettesLieOnTheRenderedTeethWithinHalfAPixel) {
   state.jaw = Eigen::Vector3d(0.8, 0.1, 0.1);  // mouth open: the incisal edges face the dark gap
   const Rigid3d head_from_rig = Rigid3d::FromAxisAngle(Eigen::Vector3d(-0.003, 0.002, 0.001), Eigen::Vector3d(-0.2, 0.3, 0.1));
   const ReviewFrame truth = TruthFrame(face, scene, state, head_from_rig);
+  ReviewFrame drawn = truth;
+  for (int s = 0; s < 2; ++s) {
+    drawn.part_from_rest[scene.teeth[s]] =
+        Rigid3d(Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, shift_mm, 0)) * truth.part_from_rest[scene.teeth[s]];
+  }
   const std::vector<Rigid3d> joints = face.JointTransforms(state);
-  EdgeStats stats[2];
   for (const Camera& full : rig.cameras) {
     const ProjectedFrame whole = ProjectLandmarks(scene, truth, full);
-    const Eigen::Vector2d mouth = 0.5 * (whole.incisor[0] + whole.incisor[1]);
-    if (!mouth.allFinite()) continue;
-    const Camera cam = Crop(full, mouth, 240, 160);
-    const cv::Mat plate = synth::RenderPlate(face, truth.skin_in_head, joints, head_from_rig, cam, SharpPlates(), 1);
-    const ProjectedFrame p = ProjectFrame(scene, truth, cam);
     for (int s = 0; s < 2; ++s) {
+      // One crop per row, centred on its incisor: with the mouth this open the two rows lie
+      // further apart than a crop is tall (a crop between them shows neither incisal edge).
+      if (!whole.incisor[s].allFinite()) continue;
+      const Camera cam = Crop(full, whole.incisor[s], 240, 160);
+      const cv::Mat plate = synth::RenderPlate(face, truth.skin_in_head, joints, head_from_rig, cam, SharpPlates(), 1);
+      const ProjectedFrame p = ProjectFrame(scene, drawn, cam);
+      // Where the rendering is clean is a property of the truth.
+      const FragmentBuffer& depth = shift_mm == 0 ? p.depth : ProjectFrame(scene, truth, cam).depth;
       const int id = 1 + scene.teeth[s];
       for (const Polyline2d& line : p.teeth_silhouette[s]) {
         for (size_t k = 1; k + 1 < line.px.size(); ++k) {
@@ -217,28 +226,36 @@ TEST(ReviewOverlay, TeethSilhouettesLieOnTheRenderedTeethWithinHalfAPixel) {
           if (t.norm() < 1e-6) continue;
           Eigen::Vector2d normal = Eigen::Vector2d(t.y(), -t.x()).normalized();
           // Outward: the teeth on the inside, nothing (the dark mouth) on the outside.
-          if (MeshAt(p.depth, line.px[k] + 2.5 * normal) == id) normal = -normal;
+          if (MeshAt(depth, line.px[k] + 2.5 * normal) == id) normal = -normal;
           bool clean = true;
           for (double s2 = 1.0; s2 <= 3.5 && clean; s2 += 0.5) {
-            clean = MeshAt(p.depth, line.px[k] - s2 * normal) == id && MeshAt(p.depth, line.px[k] + s2 * normal) == -1;
+            clean = MeshAt(depth, line.px[k] - s2 * normal) == id && MeshAt(depth, line.px[k] + s2 * normal) == -1;
             // Stay clear of the tooth gaps and the ends of the edge (corners).
             const Eigen::Vector2d side(-normal.y(), normal.x());
-            clean = clean && MeshAt(p.depth, line.px[k] - s2 * normal + 2.0 * side) == id &&
-                    MeshAt(p.depth, line.px[k] - s2 * normal - 2.0 * side) == id;
+            clean = clean && MeshAt(depth, line.px[k] - s2 * normal + 2.0 * side) == id &&
+                    MeshAt(depth, line.px[k] - s2 * normal - 2.0 * side) == id;
           }
           if (!clean) continue;
-          const double e = EdgeOffset(plate, line.px[k], normal);
+          const double e = EdgeOffset(plate, line.px[k], normal, 1.0);
           if (std::isfinite(e)) stats[s].Add(e);
         }
       }
     }
   }
+}
+
+TEST(ReviewOverlay, TeethSilhouettesLieOnTheRenderedTeethWithinHalfAPixel) {
+  EdgeStats stats[2];
+  MeasureTeeth(0.0, stats);
   for (int s = 0; s < 2; ++s) {
     std::printf("%s: %d edge samples, mean %.3f px, max %.3f px\n", s ? "lower teeth" : "upper teeth", stats[s].samples,
                 stats[s].mean(), stats[s].max_px);
   }
-  ASSERT_GE(stats[0].samples + stats[1].samples, 30);
-  for (int s = 0; s < 2; ++s) EXPECT_LT(stats[s].max_px, 0.5);
+  for (int s = 0; s < 2; ++s) {
+    ASSERT_GE(stats[s].samples, 30) << (s ? "lower" : "upper") << " teeth";
+    EXPECT_LT(stats[s].max_px, 0.5) << (s ? "lower" : "upper") << " teeth";
+    EXPECT_LT(stats[s].mean(), 0.2) << (s ? "lower" : "upper") << " teeth";
+  }
 }
 
 TEST(ReviewOverlay, DrawsEveryLayerInsideTheImage) {
