@@ -236,6 +236,43 @@ Eigen::VectorXd GraphDistance(const TriMesh& mesh, const std::vector<int>& sourc
   return dist;
 }
 
+// The intersection of the line y + t n closest to y (|t| <= max_t) with the accepted triangles of
+// `mesh` (Möller–Trumbore, brute force: the embedded points are a few thousand).
+bool RayCast(const TriMesh& mesh, const Eigen::Vector3d& y, const Eigen::Vector3d& n, double max_t,
+             const std::function<bool(int)>& accept, SurfacePoint* point, double* distance_mm) {
+  double best = max_t;
+  int best_f = -1;
+  Eigen::Vector3d best_b;
+  for (int f = 0; f < mesh.faces.rows(); ++f) {
+    const Eigen::Vector3d a = mesh.vertices.row(mesh.faces(f, 0)), b = mesh.vertices.row(mesh.faces(f, 1)),
+                          c = mesh.vertices.row(mesh.faces(f, 2));
+    // Cheap reject: the triangle's bounding sphere must come within reach of the segment.
+    const Eigen::Vector3d centre = (a + b + c) / 3.0;
+    const double radius = std::max({(a - centre).norm(), (b - centre).norm(), (c - centre).norm()});
+    if ((centre - y).norm() > max_t + radius) continue;
+    const Eigen::Vector3d e1 = b - a, e2 = c - a, pv = n.cross(e2);
+    const double det = e1.dot(pv);
+    if (std::abs(det) < 1e-12) continue;
+    const Eigen::Vector3d tv = y - a;
+    const double u = tv.dot(pv) / det;
+    if (u < 0 || u > 1) continue;
+    const Eigen::Vector3d qv = tv.cross(e1);
+    const double v = n.dot(qv) / det;
+    if (v < 0 || u + v > 1) continue;
+    const double t = e2.dot(qv) / det;
+    if (std::abs(t) >= best || !accept(f)) continue;
+    best = std::abs(t);
+    best_f = f;
+    best_b = Eigen::Vector3d(1 - u - v, u, v);
+  }
+  if (best_f < 0) return false;
+  point->triangle = best_f;
+  point->barycentric = best_b;
+  point->depth_mm = 0.0;
+  *distance_mm = best;
+  return true;
+}
+
 }  // namespace
 
 Eigen::VectorXd OpeningSideField(const TriMesh& mesh,
@@ -303,6 +340,8 @@ TemplateTransferResult TransferTemplate(const Actor& tmpl,
   const Eigen::MatrixX3d warped_normals = VertexNormals(warped, src.faces);
   const Eigen::MatrixX3d dst_face_normals = FaceNormals(target.vertices, target.faces);
   constexpr double kMinNormalCos = 0.3;
+  // Rays longer than this (mm, scaled by face size) fall back to the closest point.
+  const double max_ray_mm = 8.0 * result.scale;
   double sum = 0;
   long count = 0;
   auto transfer = [&](const SurfacePoint& sp) {
@@ -331,13 +370,18 @@ TemplateTransferResult TransferTemplate(const Actor& tmpl,
     SurfacePoint out;
     double d = 0;
     bool ok = false;
-    if (opening >= 0) {
-      ++result.side_constrained;
-      ok = query.Closest(warp.Apply(x), &out, &d,
-                         [&](int f) { return dst_face_side[opening][f] == want && facing(f); });
+    const Eigen::Vector3d y = warp.Apply(x);
+    auto side_ok = [&](int f) { return opening < 0 || dst_face_side[opening][f] == want; };
+    if (opening >= 0) ++result.side_constrained;
+    // First along the warped template normal (the point keeps its place across the skin where
+    // the new face bulges or steepens, e.g. a larger nose base above the upper lip), then the
+    // closest point.
+    ok = RayCast(target, y, n, max_ray_mm, [&](int f) { return side_ok(f) && facing(f); }, &out, &d);
+    if (!ok && opening >= 0) {
+      ok = query.Closest(y, &out, &d, [&](int f) { return side_ok(f) && facing(f); });
     }
-    if (!ok) ok = query.Closest(warp.Apply(x), &out, &d, facing);
-    if (!ok) SINEW_CHECK(query.Closest(warp.Apply(x), &out, &d));
+    if (!ok) ok = query.Closest(y, &out, &d, facing);
+    if (!ok) SINEW_CHECK(query.Closest(y, &out, &d));
     out.depth_mm = sp.depth_mm;
     sum += d;
     ++count;

@@ -11,6 +11,9 @@ namespace {
 double Gauss2(double dx, double dy, double sx, double sy) {
   return std::exp(-0.5 * (dx * dx / (sx * sx) + dy * dy / (sy * sy)));
 }
+// Width of the fade of the lid shell pull where the normal ray grazes the shell (fraction of r²).
+constexpr double kShellGrazeFade = 0.05;
+
 double Smoothstep(double e0, double e1, double x) {
   const double t = std::clamp((x - e0) / (e1 - e0), 0.0, 1.0);
   return t * t * (3 - 2 * t);
@@ -117,8 +120,12 @@ Eigen::Vector3d FaceSurface::Point(double u, double v) const {
     const double disc = bn * bn - b.squaredNorm() + r * r;
     if (disc > 0) {
       const double h_shell = -bn + std::sqrt(disc);
-      // Only pull the skin back onto the shell, never push it out.
-      if (h_shell < h) h = h + w * (h_shell - h);
+      // Only pull the skin back onto the shell, never push it out. The pull fades out where the
+      // normal ray grazes the shell (disc → 0): switching it off abruptly there tore the surface
+      // apart by millimetres beside a narrower face's outer eye corner (a crack that the slide
+      // over the skull then turned into a 30 mm excursion of the vertex on it).
+      const double graze = Smoothstep(0.0, kShellGrazeFade * r * r, disc);
+      if (h_shell < h) h = h + graze * w * (h_shell - h);
     }
   }
   return p + h * n;
