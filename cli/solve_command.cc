@@ -2,10 +2,14 @@
 // "Solve", §5.5–§5.8; solver/solve.h).
 #include <algorithm>
 #include <cstdio>
+#include <filesystem>
+#include <limits>
 #include <memory>
 
 #include "capture/marker_layout.h"
+#include "calibration/camera.h"
 #include "capture/shot.h"
+#include "capture/stabilization.h"
 #include "capture/tracks.h"
 #include "cli/commands.h"
 #include "core/error.h"
@@ -14,16 +18,106 @@
 #include "export/curves.h"
 #include "model/dataset.h"
 #include "model/puppet.h"
+#include "solver/facs_baseline.h"
+#include "solver/jaw_keys.h"
 #include "solver/solve.h"
 
 namespace sinew::cli {
 namespace {
 
 struct SolveArgs {
-  std::string puppet_dir, shot_dir, out_dir, markers_file;
+  std::string puppet_dir, shot_dir, out_dir, markers_file, jaw_keys_file;
   bool write_meshes = false;
+  std::vector<int> window_indices;  // --window-index (farm tasks)
+  std::string baseline = "sinew";  // sinew | facs
   SolveOptions options;
 };
+
+// `--baseline facs` (DESIGN §5.9): the FACS-blendshape baseline on the puppet's facs_shapes, with
+// the same windows, threads and outputs as the sinew solve (channels facs/shape_###).
+void RunFacsBaseline(const SolveArgs& a, const Puppet& puppet, const SolveMarkers& markers,
+                     const std::string& markers_path) {
+  const FacsRig rig = FacsRigFromPuppet(puppet);
+  FacsBaselineOptions o;
+  o.window = a.options.window;
+  o.threads = a.options.threads;
+  const FacsSolveResult r = SolveFacsBaseline(rig, markers, o);
+  StagedDirectory out(a.out_dir);
+  Curves curves;
+  curves.fps = markers.fps;
+  curves.first_frame = markers.first_frame;
+  curves.channels = r.channels;
+  curves.values = r.values;
+  curves.provenance = {{"sinew_version", SINEW_VERSION}, {"baseline", "facs"}, {"puppet", a.puppet_dir},
+                       {"puppet_hash", puppet.content_hash}, {"shot", a.shot_dir}, {"markers", markers_path},
+                       {"window", {{"length", o.window.length}, {"overlap", o.window.overlap}}},
+                       {"ridge_weight", o.ridge_weight}, {"smoothness_weight", o.smoothness_weight},
+                       {"marker_loss_scale_mm", o.marker_loss_scale_mm}};
+  curves.Check();
+  WriteCurvesJson(JoinPath(out.path(), "curves.json"), curves);
+  WriteCurvesCsv(JoinPath(out.path(), "curves.csv"), curves);
+  WriteCurvesAnim(JoinPath(out.path(), "curves.anim"), curves);
+  Json report = MakeJsonDocument("sinew.solve_report", 1);
+  report["baseline"] = "facs";
+  report["markers_file"] = markers_path;
+  report["puppet_hash"] = puppet.content_hash;
+  report["first_frame"] = markers.first_frame;
+  report["fps"] = markers.fps;
+  report["summary"] = r.summary.ToJson();
+  WriteJson(JoinPath(out.path(), "solve_report.json"), report);
+  if (a.write_meshes) {
+    ClipMeshes meshes;
+    meshes.num_frames = markers.num_frames();
+    meshes.num_vertices = puppet.num_vertices();
+    meshes.data.resize(size_t(meshes.num_frames) * meshes.num_vertices * 3);
+    for (int f = 0; f < meshes.num_frames; ++f) meshes.SetFrame(f, FacsMesh(rig, r.values.row(f).transpose()));
+    WriteClipMeshes(JoinPath(out.path(), "meshes.npy"), meshes);
+  }
+  out.Commit();
+  std::printf("FACS baseline: solved %d frames, %d markers, %d shapes, %zu windows in %.1f s (%.1f fps)\n",
+              r.summary.frames, r.summary.markers, r.summary.shapes, r.summary.windows.size(), r.summary.total_s,
+              r.summary.frames / std::max(1e-9, r.summary.total_s));
+  std::printf("mean marker residual %.3f mm; wrote %s\n", r.summary.mean_marker_residual_mm(), a.out_dir.c_str());
+}
+
+// The shot's pupils2d/<camera>.csv (DESIGN §4) with its calibration and head_from_rig.json, for
+// the pose step's 2D pupil terms; false (and nothing loaded) when any of them is absent or the
+// puppet does not know its pupils.
+bool LoadPupils(const ShotInfo& shot, const Puppet& puppet, const SolveMarkers& markers, PupilObservations* out) {
+  if (!(puppet.pupil_distance_mm[0] > 0 || puppet.pupil_distance_mm[1] > 0)) return false;
+  const std::string head_path = shot.Path("head_from_rig.json");
+  if (!FileExists(head_path) || !FileExists(shot.Path(shot.calibration))) return false;
+  const Calibration calibration = ReadCalibration(shot.Path(shot.calibration));
+  const StabilizationResult head = ReadHeadFromRig(head_path);
+  const int F = markers.num_frames();
+  out->head_from_rig.assign(F, Rigid3d());
+  out->head_valid.assign(F, false);
+  for (int f = 0; f < F; ++f) {
+    const int row = markers.first_frame + f - head.first_frame;
+    if (row < 0 || row >= head.num_frames()) continue;
+    out->head_from_rig[f] = head.head_from_rig[row];
+    out->head_valid[f] = head.Valid(row);
+  }
+  for (const Camera& cam : calibration.cameras) {
+    const std::string path = shot.Path("pupils2d/" + cam.name + ".csv");
+    if (!FileExists(path)) continue;
+    const Tracks2d t = ReadTracks2dCsv(path, cam.name, markers.fps);
+    Eigen::MatrixXd px = Eigen::MatrixXd::Constant(F, 4, std::numeric_limits<double>::quiet_NaN());
+    for (int eye = 0; eye < 2; ++eye) {
+      const int k = t.MarkerIndex(eye == 0 ? "eye_left" : "eye_right");
+      if (k < 0) continue;
+      for (int r = 0; r < t.num_frames(); ++r) {
+        const int f = t.first_frame + r - markers.first_frame;
+        if (f < 0 || f >= F || !t.Valid(r, k)) continue;
+        px(f, 2 * eye) = t.x_px(r, k);
+        px(f, 2 * eye + 1) = t.y_px(r, k);
+      }
+    }
+    out->cameras.push_back(cam);
+    out->pixels.push_back(std::move(px));
+  }
+  return !out->cameras.empty();
+}
 
 void RunSolve(const SolveArgs& a) {
   a.options.Check();
@@ -36,7 +130,40 @@ void RunSolve(const SolveArgs& a) {
   if (!FileExists(markers_path)) SINEW_THROW_INPUT() << markers_path << ": no head-space markers (run sinew triangulate)";
   Tracks3d tracks = ReadTracks3d(markers_path, shot.fps);
   const SolveMarkers markers = MatchMarkers(puppet, layout, tracks);
-  const SolveResult r = Solve(puppet, markers, a.options);
+  if (a.baseline == "facs") return RunFacsBaseline(a, puppet, markers, markers_path);
+  SolveOptions options = a.options;
+  if (!a.jaw_keys_file.empty()) {
+    const JawKeys keys = ReadJawKeys(a.jaw_keys_file);
+    std::vector<std::pair<double, double>> ranges;
+    for (const ControlRange& c : puppet.jaw_controls) ranges.emplace_back(c.min, c.max);
+    keys.CheckAgainst(a.jaw_keys_file, markers.first_frame, markers.num_frames(), ranges);
+    for (const JawKey& k : keys.keys) options.jaw_keys[k.frame - markers.first_frame] = k.jaw_controls;
+  }
+  // Window checkpoints live in <out>/windows from the first finished window on, so a killed solve
+  // can be resumed; the other outputs appear only when the solve is complete.
+  const std::string windows_dir = JoinPath(a.out_dir, "windows");
+  options.checkpoint_dir = windows_dir;
+  options.only_windows = a.window_indices;
+  const int num_windows = int(SplitIntoWindows(markers.num_frames(), options.window).size());
+  for (int k : options.only_windows)
+    if (k >= num_windows)
+      SINEW_THROW_INPUT() << "--window-index " << k << ": the shot has " << num_windows << " window(s) of "
+                          << options.window.length << " frames (overlap " << options.window.overlap << "), 0.."
+                          << num_windows - 1;
+  if (options.blend_only && !IsDirectory(windows_dir))
+    SINEW_THROW_INPUT() << windows_dir << ": no window checkpoints to blend (run sinew solve --window-index K first)";
+  MakeDirectories(windows_dir);
+  PupilObservations pupils;
+  const bool use_pupils = LoadPupils(shot, puppet, markers, &pupils);
+  const SolveResult r = Solve(puppet, markers, options, use_pupils ? &pupils : nullptr);
+  if (use_pupils) std::printf("pose step uses pupils2d/ of %zu camera(s)\n", pupils.cameras.size());
+  if (!r.complete) {
+    std::printf("solved window(s)");
+    for (int k : r.solved_windows) std::printf(" %d", k);
+    if (r.solved_windows.empty()) std::printf(" none (valid checkpoints exist)");
+    std::printf(" into %s; join them with sinew solve --blend\n", windows_dir.c_str());
+    return;
+  }
 
   StagedDirectory out(a.out_dir);
   Curves curves;
@@ -67,8 +194,10 @@ void RunSolve(const SolveArgs& a) {
       meshes.SetFrame(f, puppet.EvaluateMesh(r.theta[f], r.gamma.row(f).transpose()));
     WriteClipMeshes(JoinPath(out.path(), "meshes.npy"), meshes);
   }
+  std::filesystem::rename(windows_dir, JoinPath(out.path(), "windows"));  // keep the checkpoints
   out.Commit();
   const SolveSummary& s = r.summary;
+  if (!r.resumed_windows.empty()) std::printf("reused %zu window checkpoint(s)\n", r.resumed_windows.size());
   std::printf("solved %d frames, %d markers, %d solve vertices (%d pose), %zu windows in %.1f s "
               "(pseudo-inverse %.2f s, windows %.1f s; %.1f fps)\n",
               s.frames, s.markers, s.solve_vertices, s.pose_vertices, s.windows.size(), s.total_s, s.pseudo_inverse_s,
@@ -95,7 +224,21 @@ void AddSolveCommand(CLI::App& app) {
   cmd->add_option("--strain-iterations", a->options.strain.max_iterations, "strain step sweeps")->capture_default_str();
   cmd->add_flag("--pose-only", [a](int64_t) { a->options.solve_strains = false; }, "skip the strain step (γ = 0)");
   cmd->add_option("--jaw-acceleration", a->options.pose.jaw_acceleration_weight, "jaw acceleration penalty")->capture_default_str();
+  cmd->add_option("--eye-prior", a->options.pose.eye_prior_weight, "pull of the eye angles towards straight ahead")->capture_default_str();
   cmd->add_flag("--write-meshes", a->write_meshes, "also write meshes.npy (F x N x 3 float32, head space)");
+  cmd->add_option("--jaw-keys", a->jaw_keys_file, "jaw_keys.json (sinew review): jaw controls held at these frames");
+  cmd->add_flag("--resume", a->options.resume, "reuse valid window checkpoints in OUT/windows (an interrupted solve)");
+  cmd->add_option("--window-index", a->window_indices,
+                  "solve only these windows (0-based; a farm task), writing OUT/windows checkpoints")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_flag("--blend", a->options.blend_only,
+                "solve nothing: blend the window checkpoints in OUT/windows into the curves (after farm tasks)");
+  cmd->add_option("--alternations", a->options.alternations, "extra pose-then-strain rounds")->capture_default_str();
+  cmd->add_option("--pupil-weight", a->options.pose.pupil_weight, "pose step 2D pupil term weight (per px; 0: off)")->capture_default_str();
+  cmd->add_option("--pose-iterations", a->options.pose.max_iterations, "pose step iterations (Ceres)")->capture_default_str();
+  cmd->add_option("--baseline", a->baseline, "solver: sinew, or facs for the FACS-blendshape baseline (DESIGN 5.9)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"sinew", "facs"}));
   cmd->callback([a] { RunSolve(*a); });
 }
 

@@ -481,6 +481,7 @@ void WritePuppet(const std::string& dir, Puppet* puppet) {
   for (const ControlRange& c : p.jaw_controls) jaw.push_back(RangeJson(c));
   j["jaw_controls"] = jaw;
   j["rest_jaw_controls"] = ToJson(p.rest_jaw_controls);
+  j["pupil_distance_mm"] = {p.pupil_distance_mm[0], p.pupil_distance_mm[1]};
   j["eye_yaw"] = RangeJson(p.eye_yaw);
   j["eye_pitch"] = RangeJson(p.eye_pitch);
   const TrainingRanges& tr = p.training_ranges;
@@ -583,6 +584,13 @@ Puppet ReadPuppet(const std::string& dir) {
   if (jaw.Size() != kNumJawControls) r.Fail("jaw_controls", "3 controls");
   for (size_t k = 0; k < jaw.Size(); ++k) p.jaw_controls.push_back(ReadRange(jaw.At(k)));
   p.rest_jaw_controls = r.Vector3("rest_jaw_controls");
+  if (r.Has("pupil_distance_mm")) {  // optional: older puppets have none
+    const std::vector<double> d = r.Doubles("pupil_distance_mm", 2);
+    for (int s = 0; s < 2; ++s) {
+      if (!std::isfinite(d[s]) || d[s] < 0) r.Fail("pupil_distance_mm", "two distances >= 0 (mm)");
+      p.pupil_distance_mm[s] = d[s];
+    }
+  }
   p.eye_yaw = ReadRange(r.At("eye_yaw"));
   p.eye_pitch = ReadRange(r.At("eye_pitch"));
   {

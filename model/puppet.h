@@ -115,6 +115,9 @@ class Puppet {
   std::vector<ControlRange> jaw_controls;  // 3
   ControlRange eye_yaw{"yaw", -0.6, 0.6}, eye_pitch{"pitch", -0.5, 0.4};
   Eigen::Vector3d rest_jaw_controls = Eigen::Vector3d::Zero();  // c*
+  // Distance (mm) from each eye's centre to its pupil centre along the gaze (+Z at rest), for the
+  // pose step's 2D pupil terms; 0 when unknown (then pupil tracks are not used). [left, right].
+  double pupil_distance_mm[2] = {0.0, 0.0};
   TrainingRanges training_ranges;
   Eigen::MatrixXd lbs_weights;       // N x 4
   Eigen::MatrixXd pose_correctives;  // 3N x 30

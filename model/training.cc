@@ -398,6 +398,13 @@ void Trainer::LoadAndValidate() {
   p_.faces = actor_.neutral.faces;
   p_.face_mask = actor_.face_mask;
   p_.joint_rest_positions = actor_.joint_rest_positions;
+  for (const RigidPart& part : actor_.parts) {
+    if (!part.is_eye) continue;
+    const int side = part.joint == Joint::kEyeLeft ? 0 : part.joint == Joint::kEyeRight ? 1 : -1;
+    if (side < 0) continue;
+    const double R = part.eye.eyeball_radius_mm, r = part.eye.pupil_radius_mm;
+    p_.pupil_distance_mm[side] = std::sqrt(std::max(0.0, R * R - r * r));  // the pupil disc on the eyeball
+  }
   p_.jaw_controls = actor_.jaw_controls;
   p_.eye_yaw = actor_.eye_yaw;
   p_.eye_pitch = actor_.eye_pitch;

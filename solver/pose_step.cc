@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <map>
 
+#include "core/error.h"
+#include "core/rigid.h"
 #include "solver/solve.h"
 
 namespace sinew {
@@ -191,7 +193,49 @@ class EyePriorCost : public ceres::SizedCostFunction<4, kNumPoseParameters> {
 
 ceres::CostFunction* MakeEyePriorCost(double w) { return new EyePriorCost(w); }
 
+struct PupilResidual {
+  CameraModel model;
+  std::vector<double> intrinsics;
+  Eigen::Matrix3d R;  // cam_from_head
+  Eigen::Vector3d t;
+  Eigen::Vector3d centre;
+  double distance;
+  int eye;
+  Eigen::Vector2d observed;
+  double weight;
+  template <typename T>
+  bool operator()(const T* theta, T* residual) const {
+    const T& yaw = theta[kThetaEyeLeft + 2 * eye];
+    const T& pitch = theta[kThetaEyeLeft + 2 * eye + 1];
+    const Eigen::Matrix<T, 3, 3> Re = YawPitchToRotation(yaw, pitch);
+    const Eigen::Matrix<T, 3, 1> p_head = centre.cast<T>() + Re.col(2) * T(distance);
+    const Eigen::Matrix<T, 3, 1> p_cam = R.cast<T>() * p_head + t.cast<T>();
+    std::vector<T> intr(intrinsics.begin(), intrinsics.end());
+    T px[2];
+    if (!ProjectPoint(model, intr.data(), p_cam.data(), px)) return false;
+    residual[0] = T(weight) * (px[0] - T(observed[0]));
+    residual[1] = T(weight) * (px[1] - T(observed[1]));
+    return true;
+  }
+};
+
 }  // namespace
+
+void PupilObservations::Check(int num_frames) const {
+  if (pixels.size() != cameras.size()) SINEW_THROW_INPUT() << "pupils: " << pixels.size() << " tracks for " << cameras.size() << " cameras";
+  for (const Eigen::MatrixXd& p : pixels)
+    if (p.rows() != num_frames || p.cols() != 4)
+      SINEW_THROW_INPUT() << "pupils: expected " << num_frames << " x 4 pixels per camera, got " << p.rows() << " x " << p.cols();
+  if (int(head_from_rig.size()) != num_frames || int(head_valid.size()) != num_frames)
+    SINEW_THROW_INPUT() << "pupils: expected head_from_rig for " << num_frames << " frames, got " << head_from_rig.size();
+}
+
+ceres::CostFunction* MakePupilCost(const Camera& camera, const Rigid3d& cam_from_head, const Eigen::Vector3d& eye_centre,
+                                   double pupil_distance_mm, int eye, const Eigen::Vector2d& observed, double weight) {
+  auto* r = new PupilResidual{camera.model, camera.Intrinsics(), cam_from_head.rotation, cam_from_head.translation,
+                              eye_centre, pupil_distance_mm, eye, observed, weight};
+  return new ceres::AutoDiffCostFunction<PupilResidual, 2, kNumPoseParameters>(r);
+}
 
 ceres::CostFunction* MakePoseTargetCost(PoseFrameEvaluator* evaluator, const PoseStepModel* model,
                                         Eigen::VectorXd target, double weight) {
@@ -210,7 +254,8 @@ PoseWindowResult SolvePoseWindow(const PoseStepModel& model, const Eigen::Matrix
                                  double fps, const PoseStepOptions& options,
                                  const std::vector<PoseParameters>* initial,
                                  const std::vector<Eigen::VectorXd>* unposed_offsets,
-                                 const std::map<int, Eigen::Vector3d>* jaw_keys) {
+                                 const std::map<int, Eigen::Vector3d>* jaw_keys,
+                                 const PupilObservations* pupils, int first_row) {
   const Puppet& puppet = *model.puppet;
   const int n = int(targets.rows());
   const int M = int(model.markers.size());
@@ -251,6 +296,22 @@ PoseWindowResult SolvePoseWindow(const PoseStepModel& model, const Eigen::Matrix
       // Huber on the weighted residual: scale in the weighted units.
       problem.AddResidualBlock(MakePoseMarkerCost(e, &model, k, obs, marker_w),
                                new ceres::HuberLoss(marker_w * options.marker_loss_scale_mm), p);
+    }
+    if (pupils != nullptr && options.pupil_weight > 0) {
+      const int row = first_row + t;
+      for (size_t c = 0; c < pupils->cameras.size(); ++c) {
+        if (!pupils->head_valid[row]) break;
+        const Rigid3d cam_from_head = pupils->cameras[c].cam_from_rig * pupils->head_from_rig[row].Inverse();
+        for (int eye = 0; eye < 2; ++eye) {
+          if (!(puppet.pupil_distance_mm[eye] > 0)) continue;
+          const Eigen::Vector2d obs = pupils->pixels[c].row(row).segment<2>(2 * eye).transpose();
+          if (!obs.allFinite()) continue;
+          problem.AddResidualBlock(
+              MakePupilCost(pupils->cameras[c], cam_from_head, puppet.joint_rest_positions[int(Joint::kEyeLeft) + eye],
+                            puppet.pupil_distance_mm[eye], eye, obs, options.pupil_weight),
+              new ceres::HuberLoss(options.pupil_weight * options.pupil_loss_scale_px), p);
+        }
+      }
     }
     if (options.eye_prior_weight > 0) {
       problem.AddResidualBlock(MakeEyePriorCost(std::sqrt(options.eye_prior_weight)), nullptr, p);

@@ -14,6 +14,7 @@
 #include <memory>
 #include <vector>
 
+#include "calibration/camera.h"
 #include "model/puppet.h"
 #include "solver/pseudo_inverse.h"
 
@@ -74,6 +75,25 @@ ceres::CostFunction* MakePoseMarkerCost(PoseFrameEvaluator* evaluator, const Pos
 // weights ⊙ (θ_{t−1} − 2θ_t + θ_{t+1}) (7 residuals, three θ blocks).
 ceres::CostFunction* MakePoseAccelerationCost(const PoseParameters& weights);
 
+// 2D pupil observations for the pose step (DESIGN §5.6 (c)): pupil centres tracked in the plates,
+// reprojected through the cameras from head space with the stabilisation. Rows are shot-relative
+// frames (0 … F−1).
+struct PupilObservations {
+  std::vector<Camera> cameras;
+  // Per camera: F × 4 (x_left, y_left, x_right, y_right) pixels, NaN where not observed.
+  std::vector<Eigen::MatrixXd> pixels;
+  std::vector<Rigid3d> head_from_rig;  // F; x_in_head = head_from_rig * x_in_rig
+  std::vector<bool> head_valid;        // F; frames whose stabilisation failed carry no pupil terms
+  int num_frames() const { return int(head_from_rig.size()); }
+  // Throws InputError on inconsistent sizes.
+  void Check(int num_frames) const;
+};
+
+// w (π_c(cam_from_head · (e + R(yaw, pitch) (0, 0, d))) − observed) for one eye and camera (2
+// residuals, one θ block; autodiff through the one templated projection, distortion included).
+ceres::CostFunction* MakePupilCost(const Camera& camera, const Rigid3d& cam_from_head, const Eigen::Vector3d& eye_centre,
+                                   double pupil_distance_mm, int eye, const Eigen::Vector2d& observed, double weight);
+
 struct PoseWindowResult {
   std::vector<PoseParameters> theta;
   int iterations = 0;
@@ -84,12 +104,14 @@ struct PoseWindowResult {
 // `visible` n × M. Started from `initial` (n poses) when given, else from the rest pose;
 // `unposed_offsets` (n vectors of 3m, model rows) are held-fixed strain displacements.
 // `jaw_keys` (window-relative frame → jaw controls) are hard constraints: those frames' jaw
-// controls are set to the key and held constant (eyes stay free).
+// controls are set to the key and held constant (eyes stay free). `pupils` (rows first_row …
+// first_row + n − 1 are this window) add the 2D pupil terms when the puppet knows its pupils.
 PoseWindowResult SolvePoseWindow(const PoseStepModel& model, const Eigen::MatrixXd& targets,
                                  const Eigen::MatrixXd& markers, const VisibilityMask& visible,
                                  double fps, const PoseStepOptions& options,
                                  const std::vector<PoseParameters>* initial = nullptr,
                                  const std::vector<Eigen::VectorXd>* unposed_offsets = nullptr,
-                                 const std::map<int, Eigen::Vector3d>* jaw_keys = nullptr);
+                                 const std::map<int, Eigen::Vector3d>* jaw_keys = nullptr,
+                                 const PupilObservations* pupils = nullptr, int first_row = 0);
 
 }  // namespace sinew

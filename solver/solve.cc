@@ -35,6 +35,9 @@ void PoseStepOptions::Check() const {
   RequireFiniteNonNegative(jaw_acceleration_weight, "pose.jaw_acceleration_weight");
   RequireFiniteNonNegative(eye_acceleration_weight, "pose.eye_acceleration_weight");
   RequireFiniteNonNegative(eye_prior_weight, "pose.eye_prior_weight");
+  RequireFiniteNonNegative(pupil_weight, "pose.pupil_weight");
+  if (!(pupil_loss_scale_px > 0) || !std::isfinite(pupil_loss_scale_px))
+    SINEW_THROW_INPUT() << "solve options: pose.pupil_loss_scale_px must be > 0, got " << pupil_loss_scale_px;
   RequireFiniteNonNegative(pose_sensitive_min_weight, "pose.pose_sensitive_min_weight");
   if (!(marker_loss_scale_mm > 0) || !std::isfinite(marker_loss_scale_mm))
     SINEW_THROW_INPUT() << "solve options: pose.marker_loss_scale_mm must be > 0, got " << marker_loss_scale_mm;
@@ -208,8 +211,15 @@ struct Fnv {
 
 }  // namespace
 
-std::string SolveSignature(const Puppet& puppet, const SolveMarkers& markers, const SolveOptions& o) {
+std::string SolveSignature(const Puppet& puppet, const SolveMarkers& markers, const SolveOptions& o,
+                           const PupilObservations* pupils) {
   Fnv h;
+  if (pupils != nullptr) {
+    for (const Eigen::MatrixXd& px : pupils->pixels)
+      for (int i = 0; i < int(px.size()); ++i)
+        if (std::isfinite(px.data()[i])) h.Double(px.data()[i]);
+    for (const Rigid3d& r : pupils->head_from_rig) h.Bytes(r.rotation.data(), 9 * sizeof(double));
+  }
   for (const std::string& n : markers.names) h.String(n);
   for (int f = 0; f < markers.num_frames(); ++f)
     for (int k = 0; k < markers.num_markers(); ++k) {
@@ -224,7 +234,8 @@ std::string SolveSignature(const Puppet& puppet, const SolveMarkers& markers, co
                    double(o.pseudo_inverse.outlier_passes), o.pseudo_inverse.outlier_min_mm,
                    o.pseudo_inverse.outlier_mad_factor, o.pose.target_weight, o.pose.marker_weight,
                    o.pose.marker_loss_scale_mm, o.pose.jaw_acceleration_weight, o.pose.eye_acceleration_weight,
-                   o.pose.eye_prior_weight, o.pose.pose_sensitive_min_weight, double(o.pose.max_iterations),
+                   o.pose.eye_prior_weight, o.pose.pupil_weight, o.pose.pupil_loss_scale_px,
+                   o.pose.pose_sensitive_min_weight, double(o.pose.max_iterations),
                    o.strain.target_weight, o.strain.autoencoder_weight, o.strain.smoothness_weight,
                    o.strain.ridge_weight, double(o.strain.max_iterations), o.strain.function_tolerance,
                    double(o.max_solve_vertices), double(o.solve_strains), double(o.alternations),
@@ -240,7 +251,8 @@ std::string SolveSignature(const Puppet& puppet, const SolveMarkers& markers, co
   return "puppet:" + puppet.content_hash + " " + buf;
 }
 
-SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const SolveOptions& options) {
+SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const SolveOptions& options,
+                  const PupilObservations* pupils) {
   options.Check();
   const auto t_start = std::chrono::steady_clock::now();
   const int F = markers.num_frames(), M = markers.num_markers(), S = puppet.num_strains();
@@ -250,6 +262,7 @@ SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const Solve
       markers.visible.cols() != M)
     SINEW_THROW_INPUT() << "solve: marker arrays have inconsistent sizes";
   if (puppet.prior.rank() < 1) SINEW_THROW_INPUT() << "solve: the puppet has no pseudo-inverse prior";
+  if (pupils != nullptr) pupils->Check(F);
   for (int f = 0; f < F; ++f)
     for (int k = 0; k < M; ++k)
       if (markers.visible(f, k) && !markers.xyz.row(f).segment<3>(3 * k).allFinite())
@@ -319,7 +332,7 @@ SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const Solve
   for (size_t wi = 0; wi < windows.size(); ++wi) to_solve[wi] = int(wi);
   std::string signature;
   if (!options.checkpoint_dir.empty()) {
-    signature = SolveSignature(puppet, markers, options);
+    signature = SolveSignature(puppet, markers, options, pupils);
     const std::vector<CheckpointStatus> status =
         CheckWindowCheckpoints(options.checkpoint_dir, windows, result.channels, signature);
     to_solve = WindowsToSolve(status, options.resume || options.blend_only);
@@ -372,7 +385,7 @@ SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const Solve
     for (const auto& [f, c] : options.jaw_keys)
       if (f >= w.begin && f < w.end) keys[f - w.begin] = c;
     PoseWindowResult pose = SolvePoseWindow(pose_model, window_targets, window_markers, window_visible, markers.fps,
-                                            options.pose, nullptr, nullptr, &keys);
+                                            options.pose, nullptr, nullptr, &keys, pupils, w.begin);
     ws.pose_iterations += pose.iterations;
     ws.pose_cost = pose.cost;
     ws.pose_time_s += Seconds(tw);
@@ -386,7 +399,7 @@ SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const Solve
           offsets[t] = round_model.strain_basis * puppet.ProjectStrains(gamma.row(t).transpose(), pose.theta[t]);
         const std::vector<PoseParameters> initial = pose.theta;
         pose = SolvePoseWindow(round_model, window_targets, window_markers, window_visible, markers.fps, options.pose,
-                               &initial, &offsets, &keys);
+                               &initial, &offsets, &keys, pupils, w.begin);
         ws.pose_iterations += pose.iterations;
         ws.pose_cost = pose.cost;
         ws.pose_time_s += Seconds(tw);

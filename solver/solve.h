@@ -21,6 +21,7 @@
 #include "capture/tracks.h"
 #include "core/json.h"
 #include "model/puppet.h"
+#include "solver/pose_step.h"
 #include "solver/pseudo_inverse.h"
 #include "solver/windows.h"
 
@@ -42,6 +43,10 @@ struct PoseStepOptions {
   // Pull of the eye angles towards straight ahead (per rad², normalised like the targets). Without
   // pupil tracks the eyes are seen only through the lids, which expressions move as well.
   double eye_prior_weight = 0.0;
+  // 2D pupil terms (when the shot has pupils2d/ and the puppet knows its pupils): weight per
+  // pixel of reprojection error, and the Huber scale (px) beyond which a detection pulls linearly.
+  double pupil_weight = 1.0;
+  double pupil_loss_scale_px = 2.0;
   // Vertices whose LBS weight on the jaw and eyes is at least this are pose-sensitive.
   double pose_sensitive_min_weight = 0.05;
   int max_iterations = 30;
@@ -167,8 +172,11 @@ PoseParameters ThetaFromValues(const Eigen::MatrixXd& values, int frame, int num
 
 // Fingerprint of everything a window's values depend on: the puppet's content hash, the markers
 // (names, samples, visibility, fps) and every option except threads and checkpoint handling.
-std::string SolveSignature(const Puppet& puppet, const SolveMarkers& markers, const SolveOptions& options);
+std::string SolveSignature(const Puppet& puppet, const SolveMarkers& markers, const SolveOptions& options,
+                           const PupilObservations* pupils = nullptr);
 
-SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const SolveOptions& options);
+// `pupils` (optional): 2D pupil observations of the same frames (rows 0 … F−1).
+SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const SolveOptions& options,
+                  const PupilObservations* pupils = nullptr);
 
 }  // namespace sinew

@@ -139,6 +139,69 @@ TEST(SolveEndToEnd, AccuracyThreadsAndSeams) {
   EXPECT_LE(inside, 1.5 * outside + 1e-9);
 }
 
+// Farm tasks (--window-index K, then --blend) and an interrupted solve resumed with --resume give
+// exactly the curves of one uninterrupted solve; jaw keys are honoured exactly.
+TEST(SolveEndToEnd, FarmResumeAndJawKeys) {
+  const SolveData& d = SolveData::Get();
+  const std::string windows = "--window 30 --overlap 8 --threads 2";
+  const std::string full = JoinPath(d.root, "solve_full"), farm = JoinPath(d.root, "solve_farm"),
+                    resumed = JoinPath(d.root, "solve_resumed");
+  std::string log;
+  ASSERT_EQ(RunCommand(SolveCommand(d, full, windows), &log), 0) << log;
+  const int num_windows = int(SplitIntoWindows(60, WindowOptions{30, 8}).size());
+  ASSERT_EQ(num_windows, 3);
+  // Blending before every window is solved is an input error naming the missing window.
+  ASSERT_EQ(RunCommand(SolveCommand(d, farm, windows + " --window-index 0"), &log), 0) << log;
+  EXPECT_FALSE(FileExists(JoinPath(farm, "curves.json")));
+  EXPECT_EQ(RunCommand(SolveCommand(d, farm, windows + " --blend"), &log), 2) << log;
+  EXPECT_NE(log.find("window 1"), std::string::npos) << log;
+  for (int k = 1; k < num_windows; ++k)
+    ASSERT_EQ(RunCommand(SolveCommand(d, farm, windows + " --window-index " + std::to_string(k)), &log), 0) << log;
+  ASSERT_EQ(RunCommand(SolveCommand(d, farm, windows + " --blend"), &log), 0) << log;
+  const Curves c_full = ReadCurvesJson(JoinPath(full, "curves.json"));
+  const Curves c_farm = ReadCurvesJson(JoinPath(farm, "curves.json"));
+  EXPECT_TRUE((c_full.values.array() == c_farm.values.array()).all());
+
+  // An interrupted solve: window 1 finished (its checkpoint exists), then the process died.
+  ASSERT_EQ(RunCommand(SolveCommand(d, resumed, windows + " --window-index 1"), &log), 0) << log;
+  ASSERT_EQ(RunCommand(SolveCommand(d, resumed, windows + " --resume"), &log), 0) << log;
+  EXPECT_NE(log.find("reused 1 window checkpoint"), std::string::npos) << log;
+  const Curves c_resumed = ReadCurvesJson(JoinPath(resumed, "curves.json"));
+  EXPECT_TRUE((c_full.values.array() == c_resumed.values.array()).all());
+  // A checkpoint made with other options is not reused.
+  ASSERT_EQ(RunCommand(SolveCommand(d, resumed, windows + " --resume --ae-weight 0.2"), &log), 0) << log;
+  EXPECT_EQ(log.find("reused"), std::string::npos) << log;
+
+  // Jaw keys: the keyed frames' jaw controls come out exactly as keyed.
+  const Puppet puppet = ReadPuppet(d.puppet_dir);
+  const int S = puppet.num_strains();
+  const int first = c_full.first_frame;
+  const std::string keys_path = JoinPath(d.root, "jaw_keys.json");
+  {
+    std::ofstream k(keys_path);
+    k << "{\"format\": \"sinew.jaw_keys\", \"version\": 1, \"controls\": [\"open\", \"lateral\", \"protrusion\"], "
+         "\"keys\": [{\"frame\": " << first + 10 << ", \"jaw_controls\": [0.3, 0.05, 0.1]}, {\"frame\": " << first + 24
+      << ", \"jaw_controls\": [0.0, 0.0, 0.0]}]}";
+  }
+  const std::string keyed = JoinPath(d.root, "solve_keyed");
+  ASSERT_EQ(RunCommand(SolveCommand(d, keyed, windows + " --jaw-keys " + keys_path), &log), 0) << log;
+  const Curves c_keyed = ReadCurvesJson(JoinPath(keyed, "curves.json"));
+  EXPECT_DOUBLE_EQ(c_keyed.values(10, S + 0), 0.3);
+  EXPECT_DOUBLE_EQ(c_keyed.values(10, S + 1), 0.05);
+  EXPECT_DOUBLE_EQ(c_keyed.values(10, S + 2), 0.1);
+  for (int q = 0; q < 3; ++q) EXPECT_DOUBLE_EQ(c_keyed.values(24, S + q), 0.0);  // frame 24 is in a blend region
+  // A key outside the shot is an input error naming the file.
+  {
+    std::ofstream k(keys_path);
+    k << "{\"format\": \"sinew.jaw_keys\", \"version\": 1, \"controls\": [\"open\", \"lateral\", \"protrusion\"], "
+         "\"keys\": [{\"frame\": " << first + 500 << ", \"jaw_controls\": [0.3, 0.0, 0.0]}]}";
+  }
+  EXPECT_EQ(RunCommand(SolveCommand(d, JoinPath(d.root, "solve_badkeys"), windows + " --jaw-keys " + keys_path), &log), 2)
+      << log;
+  EXPECT_NE(log.find("jaw_keys.json"), std::string::npos) << log;
+  EXPECT_FALSE(FileExists(JoinPath(d.root, "solve_badkeys")));
+}
+
 TEST(SolveEndToEnd, BadInput) {
   const SolveData& d = SolveData::Get();
   const Puppet puppet = ReadPuppet(d.puppet_dir);
