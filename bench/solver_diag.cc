@@ -76,6 +76,8 @@ int Main(int argc, char** argv) {
     else if (k == "ridge") options.strain.ridge_weight = v;
     else if (k == "vertices") options.max_solve_vertices = int(v);
     else if (k == "alt") options.alternations = int(v);
+    else if (k == "jaw_prior") options.pose.jaw_prior_weight = v;
+    else if (k == "psw") options.pose.pose_sensitive_min_weight = v;
     else if (k == "siters") options.strain.max_iterations = int(v);
     else if (k == "stol") options.strain.function_tolerance = v;
     else if (k == "piters") options.pose.max_iterations = int(v);

@@ -224,6 +224,9 @@ void AddSolveCommand(CLI::App& app) {
   cmd->add_option("--strain-iterations", a->options.strain.max_iterations, "strain step sweeps")->capture_default_str();
   cmd->add_flag("--pose-only", [a](int64_t) { a->options.solve_strains = false; }, "skip the strain step (γ = 0)");
   cmd->add_option("--jaw-acceleration", a->options.pose.jaw_acceleration_weight, "jaw acceleration penalty")->capture_default_str();
+  cmd->add_option("--jaw-prior", a->options.pose.jaw_prior_weight,
+                  "prior on lateral/protrusion jaw controls (mm^2 against the target error; 0: off)")
+      ->capture_default_str();
   cmd->add_option("--eye-prior", a->options.pose.eye_prior_weight, "pull of the eye angles towards straight ahead")->capture_default_str();
   cmd->add_flag("--write-meshes", a->write_meshes, "also write meshes.npy (F x N x 3 float32, head space)");
   cmd->add_option("--jaw-keys", a->jaw_keys_file, "jaw_keys.json (sinew review): jaw controls held at these frames");

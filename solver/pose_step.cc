@@ -193,6 +193,25 @@ class EyePriorCost : public ceres::SizedCostFunction<4, kNumPoseParameters> {
 
 ceres::CostFunction* MakeEyePriorCost(double w) { return new EyePriorCost(w); }
 
+// sqrt(w) · (c − c*) for the lateral and protrusion controls (2 residuals).
+class JawPriorCost : public ceres::SizedCostFunction<2, kNumPoseParameters> {
+ public:
+  JawPriorCost(const Eigen::Vector2d& w, const Eigen::Vector3d& rest) : w_(w), rest_(rest) {}
+  bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
+    for (int q = 0; q < 2; ++q) residuals[q] = w_[q] * (p[0][kThetaJaw + 1 + q] - rest_[1 + q]);
+    if (jacobians && jacobians[0]) {
+      Eigen::Map<Eigen::Matrix<double, 2, kNumPoseParameters, Eigen::RowMajor>> J(jacobians[0]);
+      J.setZero();
+      for (int q = 0; q < 2; ++q) J(q, kThetaJaw + 1 + q) = w_[q];
+    }
+    return true;
+  }
+
+ private:
+  Eigen::Vector2d w_;
+  Eigen::Vector3d rest_;
+};
+
 struct PupilResidual {
   CameraModel model;
   std::vector<double> intrinsics;
@@ -312,6 +331,16 @@ PoseWindowResult SolvePoseWindow(const PoseStepModel& model, const Eigen::Matrix
               new ceres::HuberLoss(options.pupil_weight * options.pupil_loss_scale_px), p);
         }
       }
+    }
+    if (options.jaw_prior_weight > 0) {
+      // A Gaussian prior with the spread seen in training, σ = (max − min) / 4 of each control.
+      Eigen::Vector2d w;
+      for (int q = 0; q < 2; ++q) {
+        double range = tr.jaw_controls_max[1 + q] - tr.jaw_controls_min[1 + q];
+        if (!(range > 0)) range = puppet.jaw_controls[1 + q].max - puppet.jaw_controls[1 + q].min;
+        w[q] = std::sqrt(options.jaw_prior_weight) / std::max(1e-6, range / 4.0);
+      }
+      problem.AddResidualBlock(new JawPriorCost(w, puppet.rest_jaw_controls), nullptr, p);
     }
     if (options.eye_prior_weight > 0) {
       problem.AddResidualBlock(MakeEyePriorCost(std::sqrt(options.eye_prior_weight)), nullptr, p);

@@ -35,6 +35,7 @@ void PoseStepOptions::Check() const {
   RequireFiniteNonNegative(jaw_acceleration_weight, "pose.jaw_acceleration_weight");
   RequireFiniteNonNegative(eye_acceleration_weight, "pose.eye_acceleration_weight");
   RequireFiniteNonNegative(eye_prior_weight, "pose.eye_prior_weight");
+  RequireFiniteNonNegative(jaw_prior_weight, "pose.jaw_prior_weight");
   RequireFiniteNonNegative(pupil_weight, "pose.pupil_weight");
   if (!(pupil_loss_scale_px > 0) || !std::isfinite(pupil_loss_scale_px))
     SINEW_THROW_INPUT() << "solve options: pose.pupil_loss_scale_px must be > 0, got " << pupil_loss_scale_px;
@@ -234,7 +235,7 @@ std::string SolveSignature(const Puppet& puppet, const SolveMarkers& markers, co
                    double(o.pseudo_inverse.outlier_passes), o.pseudo_inverse.outlier_min_mm,
                    o.pseudo_inverse.outlier_mad_factor, o.pose.target_weight, o.pose.marker_weight,
                    o.pose.marker_loss_scale_mm, o.pose.jaw_acceleration_weight, o.pose.eye_acceleration_weight,
-                   o.pose.eye_prior_weight, o.pose.pupil_weight, o.pose.pupil_loss_scale_px,
+                   o.pose.eye_prior_weight, o.pose.jaw_prior_weight, o.pose.pupil_weight, o.pose.pupil_loss_scale_px,
                    o.pose.pose_sensitive_min_weight, double(o.pose.max_iterations),
                    o.strain.target_weight, o.strain.autoencoder_weight, o.strain.smoothness_weight,
                    o.strain.ridge_weight, double(o.strain.max_iterations), o.strain.function_tolerance,

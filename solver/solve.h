@@ -43,6 +43,11 @@ struct PoseStepOptions {
   // Pull of the eye angles towards straight ahead (per rad², normalised like the targets). Without
   // pupil tracks the eyes are seen only through the lids, which expressions move as well.
   double eye_prior_weight = 0.0;
+  // Gaussian prior on the lateral and protrusion jaw controls around rest, with the spread seen
+  // in training (σ = range / 4): w ((c − c*) / σ)², w in mm² against the mean squared target
+  // error, i.e. the target noise variance the prior is weighed against. Lips pushed forward or
+  // sideways by muscles look like a protruded or shifted jaw to a pose fitted at γ = 0.
+  double jaw_prior_weight = 0.02;
   // 2D pupil terms (when the shot has pupils2d/ and the puppet knows its pupils): weight per
   // pixel of reprojection error, and the Huber scale (px) beyond which a detection pulls linearly.
   double pupil_weight = 1.0;
