@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <limits>
 #include <memory>
 
@@ -33,6 +34,30 @@ struct SolveArgs {
   SolveOptions options;
 };
 
+// Writes curves.{json,csv,anim}, solve_report.json and, when `mesh` is given, meshes.npy into dir.
+void WriteSolveOutputs(const std::string& dir, const Curves& curves, Json report, const std::string& markers_path,
+                       const Puppet& puppet, const SolveMarkers& markers, const Json& summary,
+                       const std::function<Eigen::MatrixX3d(int)>& mesh) {
+  curves.Check();
+  WriteCurvesJson(JoinPath(dir, "curves.json"), curves);
+  WriteCurvesCsv(JoinPath(dir, "curves.csv"), curves);
+  WriteCurvesAnim(JoinPath(dir, "curves.anim"), curves);
+  report["markers_file"] = markers_path;
+  report["puppet_hash"] = puppet.content_hash;
+  report["first_frame"] = markers.first_frame;
+  report["fps"] = markers.fps;
+  report["summary"] = summary;
+  WriteJson(JoinPath(dir, "solve_report.json"), report);
+  if (mesh) {
+    ClipMeshes meshes;
+    meshes.num_frames = markers.num_frames();
+    meshes.num_vertices = puppet.num_vertices();
+    meshes.data.resize(size_t(meshes.num_frames) * meshes.num_vertices * 3);
+    for (int f = 0; f < meshes.num_frames; ++f) meshes.SetFrame(f, mesh(f));
+    WriteClipMeshes(JoinPath(dir, "meshes.npy"), meshes);
+  }
+}
+
 // `--baseline facs` (DESIGN §5.9): the FACS-blendshape baseline on the puppet's facs_shapes, with
 // the same windows, threads and outputs as the sinew solve (channels facs/shape_###).
 void RunFacsBaseline(const SolveArgs& a, const Puppet& puppet, const SolveMarkers& markers,
@@ -53,26 +78,11 @@ void RunFacsBaseline(const SolveArgs& a, const Puppet& puppet, const SolveMarker
                        {"window", {{"length", o.window.length}, {"overlap", o.window.overlap}}},
                        {"ridge_weight", o.ridge_weight}, {"smoothness_weight", o.smoothness_weight},
                        {"marker_loss_scale_mm", o.marker_loss_scale_mm}};
-  curves.Check();
-  WriteCurvesJson(JoinPath(out.path(), "curves.json"), curves);
-  WriteCurvesCsv(JoinPath(out.path(), "curves.csv"), curves);
-  WriteCurvesAnim(JoinPath(out.path(), "curves.anim"), curves);
   Json report = MakeJsonDocument("sinew.solve_report", 1);
   report["baseline"] = "facs";
-  report["markers_file"] = markers_path;
-  report["puppet_hash"] = puppet.content_hash;
-  report["first_frame"] = markers.first_frame;
-  report["fps"] = markers.fps;
-  report["summary"] = r.summary.ToJson();
-  WriteJson(JoinPath(out.path(), "solve_report.json"), report);
-  if (a.write_meshes) {
-    ClipMeshes meshes;
-    meshes.num_frames = markers.num_frames();
-    meshes.num_vertices = puppet.num_vertices();
-    meshes.data.resize(size_t(meshes.num_frames) * meshes.num_vertices * 3);
-    for (int f = 0; f < meshes.num_frames; ++f) meshes.SetFrame(f, FacsMesh(rig, r.values.row(f).transpose()));
-    WriteClipMeshes(JoinPath(out.path(), "meshes.npy"), meshes);
-  }
+  std::function<Eigen::MatrixX3d(int)> mesh;
+  if (a.write_meshes) mesh = [&](int f) { return FacsMesh(rig, r.values.row(f).transpose()); };
+  WriteSolveOutputs(out.path(), curves, report, markers_path, puppet, markers, r.summary.ToJson(), mesh);
   out.Commit();
   std::printf("FACS baseline: solved %d frames, %d markers, %d shapes, %zu windows in %.1f s (%.1f fps)\n",
               r.summary.frames, r.summary.markers, r.summary.shapes, r.summary.windows.size(), r.summary.total_s,
@@ -174,26 +184,10 @@ void RunSolve(const SolveArgs& a) {
   curves.provenance = {{"sinew_version", SINEW_VERSION}, {"puppet", a.puppet_dir}, {"puppet_hash", puppet.content_hash},
                        {"shot", a.shot_dir}, {"markers", markers_path},
                        {"window", {{"length", a.options.window.length}, {"overlap", a.options.window.overlap}}}};
-  curves.Check();
-  WriteCurvesJson(JoinPath(out.path(), "curves.json"), curves);
-  WriteCurvesCsv(JoinPath(out.path(), "curves.csv"), curves);
-  WriteCurvesAnim(JoinPath(out.path(), "curves.anim"), curves);
-  Json report = MakeJsonDocument("sinew.solve_report", 1);
-  report["markers_file"] = markers_path;
-  report["puppet_hash"] = puppet.content_hash;
-  report["first_frame"] = markers.first_frame;
-  report["fps"] = markers.fps;
-  report["summary"] = r.summary.ToJson();
-  WriteJson(JoinPath(out.path(), "solve_report.json"), report);
-  if (a.write_meshes) {
-    ClipMeshes meshes;
-    meshes.num_frames = markers.num_frames();
-    meshes.num_vertices = puppet.num_vertices();
-    meshes.data.resize(size_t(meshes.num_frames) * meshes.num_vertices * 3);
-    for (int f = 0; f < meshes.num_frames; ++f)
-      meshes.SetFrame(f, puppet.EvaluateMesh(r.theta[f], r.gamma.row(f).transpose()));
-    WriteClipMeshes(JoinPath(out.path(), "meshes.npy"), meshes);
-  }
+  std::function<Eigen::MatrixX3d(int)> mesh;
+  if (a.write_meshes) mesh = [&](int f) { return puppet.EvaluateMesh(r.theta[f], r.gamma.row(f).transpose()); };
+  WriteSolveOutputs(out.path(), curves, MakeJsonDocument("sinew.solve_report", 1), markers_path, puppet, markers,
+                    r.summary.ToJson(), mesh);
   std::filesystem::rename(windows_dir, JoinPath(out.path(), "windows"));  // keep the checkpoints
   out.Commit();
   const SolveSummary& s = r.summary;
