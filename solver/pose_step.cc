@@ -212,6 +212,8 @@ class JawPriorCost : public ceres::SizedCostFunction<2, kNumPoseParameters> {
   Eigen::Vector3d rest_;
 };
 
+constexpr size_t kMaxIntrinsics = 16;  // 4 + the longest distortion (OpenCV rational, 8)
+
 struct PupilResidual {
   CameraModel model;
   std::vector<double> intrinsics;
@@ -229,9 +231,10 @@ struct PupilResidual {
     const Eigen::Matrix<T, 3, 3> Re = YawPitchToRotation(yaw, pitch);
     const Eigen::Matrix<T, 3, 1> p_head = centre.cast<T>() + Re.col(2) * T(distance);
     const Eigen::Matrix<T, 3, 1> p_cam = R.cast<T>() * p_head + t.cast<T>();
-    std::vector<T> intr(intrinsics.begin(), intrinsics.end());
+    T intr[kMaxIntrinsics];  // no allocation on this hot path
+    for (size_t i = 0; i < intrinsics.size(); ++i) intr[i] = T(intrinsics[i]);
     T px[2];
-    if (!ProjectPoint(model, intr.data(), p_cam.data(), px)) return false;
+    if (!ProjectPoint(model, intr, p_cam.data(), px)) return false;
     residual[0] = T(weight) * (px[0] - T(observed[0]));
     residual[1] = T(weight) * (px[1] - T(observed[1]));
     return true;
@@ -251,6 +254,7 @@ void PupilObservations::Check(int num_frames) const {
 
 ceres::CostFunction* MakePupilCost(const Camera& camera, const Rigid3d& cam_from_head, const Eigen::Vector3d& eye_centre,
                                    double pupil_distance_mm, int eye, const Eigen::Vector2d& observed, double weight) {
+  SINEW_CHECK(camera.Intrinsics().size() <= kMaxIntrinsics);
   auto* r = new PupilResidual{camera.model, camera.Intrinsics(), cam_from_head.rotation, cam_from_head.translation,
                               eye_centre, pupil_distance_mm, eye, observed, weight};
   return new ceres::AutoDiffCostFunction<PupilResidual, 2, kNumPoseParameters>(r);
