@@ -24,8 +24,11 @@ find_package(Threads REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-sign-compare)
 # Eigen's vectorised code paths; results must not depend on thread count, so no -ffast-math.
+# x86-64-v3 (AVX2, FMA: every x86 server and workstation since 2013) doubles Eigen's GEMM
+# throughput over SSE; -DSINEW_ARCH=x86-64-v2 builds for older CPUs (docs/decisions.md).
+set(SINEW_ARCH "x86-64-v3" CACHE STRING "target for -march (x86-64-v2, x86-64-v3, native, ...)")
 if(NOT CMAKE_CXX_FLAGS MATCHES "-march")
-  add_compile_options(-march=x86-64-v2)
+  add_compile_options(-march=${SINEW_ARCH})
 endif()
 
 set(SINEW_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")

@@ -1,7 +1,9 @@
 #include "core/npy.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <fstream>
 #include <limits>
 #include <sstream>
 
@@ -85,9 +87,10 @@ std::string HeaderValue(const std::string& header, const std::string& key,
   return v;
 }
 
-}  // namespace
-
-NpyArray ParseNpy(const std::string& contents, const std::string& name) {
+// Magic, version and header of `contents` (the file's first bytes at least up to the end of the
+// header): dtype and shape into *a (no bytes), the data offset and byte count.
+void ParseNpyHeader(const std::string& contents, const std::string& name, NpyArray* out, size_t* data_offset,
+                    size_t* data_bytes) {
   static const char kMagic[] = "\x93NUMPY";
   if (contents.size() < 10 || std::memcmp(contents.data(), kMagic, 6) != 0) {
     SINEW_THROW_INPUT() << name << ": not an NPY file (bad magic)";
@@ -111,7 +114,9 @@ NpyArray ParseNpy(const std::string& contents, const std::string& name) {
   const std::string header = contents.substr(offset, header_len);
   offset += header_len;
 
-  NpyArray a;
+  NpyArray& a = *out;
+  a.shape.clear();
+  a.bytes.clear();
   std::string descr = HeaderValue(header, "descr", name);
   if (descr.size() >= 2 && (descr.front() == '\'' || descr.front() == '"')) {
     descr = descr.substr(1, descr.size() - 2);
@@ -156,7 +161,16 @@ NpyArray ParseNpy(const std::string& contents, const std::string& name) {
       SINEW_THROW_INPUT() << name << ": NPY array too large " << a.ShapeString();
     }
   }
-  const size_t nbytes = static_cast<size_t>(total);
+  *data_offset = offset;
+  *data_bytes = static_cast<size_t>(total);
+}
+
+}  // namespace
+
+NpyArray ParseNpy(const std::string& contents, const std::string& name) {
+  NpyArray a;
+  size_t offset = 0, nbytes = 0;
+  ParseNpyHeader(contents, name, &a, &offset, &nbytes);
   if (contents.size() - offset < nbytes) {
     SINEW_THROW_INPUT() << name << ": truncated NPY data (shape " << a.ShapeString() << " needs "
                         << nbytes << " bytes, file has " << contents.size() - offset << ")";
@@ -166,6 +180,41 @@ NpyArray ParseNpy(const std::string& contents, const std::string& name) {
 }
 
 NpyArray ReadNpy(const std::string& path) { return ParseNpy(ReadFileToString(path), path); }
+
+NpyFileHeader ReadNpyHeader(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) SINEW_THROW_INPUT() << path << ": cannot open NPY file";
+  in.seekg(0, std::ios::end);
+  const int64_t file_size = int64_t(in.tellg());
+  in.seekg(0);
+  // The header (at most 12 + 2^32 bytes by the format, in practice a few hundred) is read first.
+  std::string prefix(size_t(std::min<int64_t>(file_size, 12)), '\0');
+  in.read(&prefix[0], std::streamsize(prefix.size()));
+  size_t header_len = 0;
+  if (prefix.size() >= 10) {
+    header_len = prefix[6] == 1 ? (uint8_t(prefix[8]) | (size_t(uint8_t(prefix[9])) << 8))
+                                : prefix.size() >= 12 ? (uint8_t(prefix[8]) | (size_t(uint8_t(prefix[9])) << 8) |
+                                                         (size_t(uint8_t(prefix[10])) << 16) |
+                                                         (size_t(uint8_t(prefix[11])) << 24))
+                                                      : 0;
+  }
+  const size_t want = size_t(std::min<int64_t>(file_size, int64_t(12 + std::min<size_t>(header_len, 1 << 24))));
+  if (want > prefix.size()) {
+    const size_t have = prefix.size();
+    prefix.resize(want);
+    in.read(&prefix[have], std::streamsize(want - have));
+  }
+  NpyFileHeader h;
+  NpyArray a;
+  ParseNpyHeader(prefix, path, &a, &h.data_offset, &h.data_bytes);
+  h.dtype = a.dtype;
+  h.shape = a.shape;
+  if (file_size - int64_t(h.data_offset) < int64_t(h.data_bytes)) {
+    SINEW_THROW_INPUT() << path << ": truncated NPY data (shape " << a.ShapeString() << " needs " << h.data_bytes
+                        << " bytes, file has " << file_size - int64_t(h.data_offset) << ")";
+  }
+  return h;
+}
 
 std::string SerializeNpy(const NpyArray& a) {
   SINEW_CHECK_EQ(static_cast<size_t>(a.size()) * DtypeSize(a.dtype), a.bytes.size());

@@ -28,6 +28,16 @@ struct NpyArray {
 // Throws InputError on a bad magic, header, dtype, Fortran order or truncated data.
 NpyArray ParseNpy(const std::string& contents, const std::string& name);
 NpyArray ReadNpy(const std::string& path);
+
+// An NPY file's header without its data: for streaming large arrays into buffers of one's own.
+struct NpyFileHeader {
+  NpyDtype dtype = NpyDtype::kFloat32;
+  std::vector<int64_t> shape;
+  size_t data_offset = 0;  // bytes from the start of the file
+  size_t data_bytes = 0;
+};
+// Checks what ParseNpy checks, and that the file holds all the data the shape needs.
+NpyFileHeader ReadNpyHeader(const std::string& path);
 std::string SerializeNpy(const NpyArray& array);
 // Writes atomically.
 void WriteNpy(const std::string& path, const NpyArray& array);

@@ -1,6 +1,8 @@
 #include "model/dataset.h"
 
+#include <cmath>
 #include <cstring>
+#include <fstream>
 #include <set>
 
 #include "core/error.h"
@@ -137,6 +139,38 @@ ClipMeshes ReadClipMeshes(const std::string& path, int expected_vertices, int ex
     for (int64_t i = 0; i < a.size(); ++i) m.data[i] = float(a.At(i));
   }
   return m;
+}
+
+void ReadClipMeshes(const std::string& path, int expected_vertices, int expected_frames, ClipMeshes* out) {
+  const NpyFileHeader h = ReadNpyHeader(path);
+  NpyArray shape_only;
+  shape_only.dtype = h.dtype;
+  shape_only.shape = h.shape;
+  CheckShape(shape_only, {expected_frames, expected_vertices, 3}, path);
+  if (h.dtype != NpyDtype::kFloat32) {
+    *out = ReadClipMeshes(path, expected_vertices, expected_frames);
+    return;
+  }
+  out->num_frames = int(h.shape[0]);
+  out->num_vertices = int(h.shape[1]);
+  out->data.resize(h.data_bytes / sizeof(float));
+  std::ifstream in(path, std::ios::binary);
+  in.seekg(std::streamoff(h.data_offset));
+  in.read(reinterpret_cast<char*>(out->data.data()), std::streamsize(h.data_bytes));
+  if (!in) SINEW_THROW_INPUT() << path << ": cannot read " << h.data_bytes << " bytes of mesh data";
+  const float* d = out->data.data();
+  const size_t n = out->data.size();
+  bool finite = true;
+  for (size_t i = 0; i < n; ++i) finite &= std::isfinite(d[i]);
+  if (!finite) {
+    for (size_t i = 0; i < n; ++i) {
+      if (!std::isfinite(d[i])) {
+        const size_t per_frame = size_t(out->num_vertices) * 3;
+        SINEW_THROW_INPUT() << path << ": non-finite value (NaN or Inf) at index [" << i / per_frame << ","
+                            << (i % per_frame) / 3 << "," << i % 3 << "]";
+      }
+    }
+  }
 }
 
 void WriteClipMeshes(const std::string& path, const ClipMeshes& meshes) {

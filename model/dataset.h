@@ -59,6 +59,10 @@ DatasetIndex ReadDatasetIndex(const std::string& dir);
 void WriteDatasetIndex(const std::string& dir, const DatasetIndex& index);
 // Reads and validates (shape F x N x 3 with N = expected_vertices, finite values).
 ClipMeshes ReadClipMeshes(const std::string& path, int expected_vertices, int expected_frames = -1);
+// The same into *out, keeping its storage: float32 files stream straight into the buffer (no
+// intermediate copies, no fresh pages), which is what reading a paper-scale dataset many times
+// needs.
+void ReadClipMeshes(const std::string& path, int expected_vertices, int expected_frames, ClipMeshes* out);
 void WriteClipMeshes(const std::string& path, const ClipMeshes& meshes);
 std::string ClipDir(const std::string& dataset_dir, const std::string& clip);
 

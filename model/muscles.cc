@@ -76,6 +76,75 @@ Eigen::VectorXd CurveLengths(const MuscleSet& muscles, const Eigen::MatrixX3d& V
   return lengths;
 }
 
+CurveLengthEvaluator::CurveLengthEvaluator(const MuscleSet& muscles, const FaceMatrix& F)
+    : muscles_(muscles), faces_(F) {
+  int num_vertices = F.size() > 0 ? F.maxCoeff() + 1 : 0;
+  local_.assign(num_vertices, -1);
+  for (const MuscleCurve& curve : muscles.curves) {
+    for (const SurfacePoint& p : curve.points) {
+      SINEW_CHECK(p.triangle >= 0 && p.triangle < F.rows());
+      for (int k = 0; k < 3; ++k) {
+        const int v = F(p.triangle, k);
+        if (local_[v] < 0) {
+          local_[v] = int(used_.size());
+          used_.push_back(v);
+        }
+      }
+    }
+  }
+  rings_.resize(used_.size());
+  for (int f = 0; f < F.rows(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      const int id = local_[F(f, k)];
+      if (id >= 0) rings_[id].push_back(f);
+    }
+  }
+}
+
+template <typename VertexFn>
+Eigen::VectorXd CurveLengthEvaluator::Evaluate(VertexFn vertex) const {
+  std::vector<Eigen::Vector3d> normals(used_.size());
+  for (size_t i = 0; i < used_.size(); ++i) {
+    Eigen::Vector3d n = Eigen::Vector3d::Zero();
+    for (int f : rings_[i]) {
+      const Eigen::Vector3d a = vertex(faces_(f, 0)), b = vertex(faces_(f, 1)), c = vertex(faces_(f, 2));
+      n += (b - a).cross(c - a);
+    }
+    const double len = n.norm();
+    normals[i] = len > 0 ? Eigen::Vector3d(n / len) : n;
+  }
+  Eigen::VectorXd lengths(muscles_.size());
+  for (int i = 0; i < muscles_.size(); ++i) {
+    double length = 0.0;
+    Eigen::Vector3d prev = Eigen::Vector3d::Zero();
+    const std::vector<SurfacePoint>& points = muscles_.curves[i].points;
+    for (size_t j = 0; j < points.size(); ++j) {
+      const SurfacePoint& p = points[j];
+      Eigen::Vector3d x = Eigen::Vector3d::Zero(), n = Eigen::Vector3d::Zero();
+      for (int k = 0; k < 3; ++k) {
+        const int id = faces_(p.triangle, k);
+        x += p.barycentric[k] * vertex(id);
+        n += p.barycentric[k] * normals[local_[id]];
+      }
+      const double len = n.norm();
+      if (len > 0) n /= len;
+      const Eigen::Vector3d q = x + p.depth_mm * n;
+      if (j > 0) length += (q - prev).norm();
+      prev = q;
+    }
+    lengths[i] = length;
+  }
+  return lengths;
+}
+
+Eigen::VectorXd CurveLengthEvaluator::Lengths(const Eigen::MatrixX3d& V) const {
+  return Evaluate([&](int v) { return Eigen::Vector3d(V.row(v).transpose()); });
+}
+
+Eigen::VectorXd CurveLengthEvaluator::Lengths(const float* V) const {
+  return Evaluate([&](int v) { return Eigen::Vector3d(V[3 * v], V[3 * v + 1], V[3 * v + 2]); });
+}
+
 Eigen::VectorXd Strains(const MuscleSet& muscles,
                         const Eigen::VectorXd& rest_lengths,
                         const Eigen::MatrixX3d& V,

@@ -49,6 +49,27 @@ double CurveLength(const MuscleCurve& curve,
                    const Eigen::MatrixX3d& normals);
 // Lengths of all curves on a mesh (normals computed here).
 Eigen::VectorXd CurveLengths(const MuscleSet& muscles, const Eigen::MatrixX3d& V, const FaceMatrix& F);
+// Curve lengths on many frames of one topology: normals only at the vertices the curves' triangles
+// use, so one evaluation costs O(curve points) rather than O(mesh). Equal to CurveLengths bit for
+// bit (the same sums in the same order).
+class CurveLengthEvaluator {
+ public:
+  CurveLengthEvaluator(const MuscleSet& muscles, const FaceMatrix& F);
+  Eigen::VectorXd Lengths(const Eigen::MatrixX3d& V) const;
+  // V as N x 3 row-major (the dataset's C-order float meshes).
+  Eigen::VectorXd Lengths(const float* V) const;
+
+ private:
+  template <typename VertexFn>
+  Eigen::VectorXd Evaluate(VertexFn vertex) const;
+
+  const MuscleSet& muscles_;
+  const FaceMatrix& faces_;
+  std::vector<int> local_;               // vertex -> index into used_ (-1: unused)
+  std::vector<int> used_;                // vertices whose normals are needed
+  std::vector<std::vector<int>> rings_;  // incident faces of each used vertex, ascending
+};
+
 // γ = (s − s̄) / s̄ per curve (§5.1); zero exactly when V is the mesh the rest lengths came from.
 Eigen::VectorXd Strains(const MuscleSet& muscles,
                         const Eigen::VectorXd& rest_lengths,

@@ -41,54 +41,6 @@ struct ClipData {
   Eigen::MatrixXd refined;    // F x S refined strains (stage 3)
 };
 
-// Shape of an NPY file from its header, without reading the data; checks the file size.
-std::vector<int64_t> NpyHeaderShape(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) SINEW_THROW_INPUT() << path << ": cannot open (missing clip meshes?)";
-  char head[12];
-  in.read(head, 12);
-  if (!in || std::memcmp(head, "\x93NUMPY", 6) != 0) SINEW_THROW_INPUT() << path << ": not an NPY file";
-  const int major = static_cast<uint8_t>(head[6]);
-  size_t header_len, offset;
-  if (major == 1) {
-    header_len = uint8_t(head[8]) | (size_t(uint8_t(head[9])) << 8);
-    offset = 10;
-  } else {
-    header_len = uint8_t(head[8]) | (size_t(uint8_t(head[9])) << 8) | (size_t(uint8_t(head[10])) << 16) |
-                 (size_t(uint8_t(head[11])) << 24);
-    offset = 12;
-  }
-  std::string header(header_len, ' ');
-  in.seekg(std::streamoff(offset));
-  in.read(&header[0], std::streamsize(header_len));
-  if (!in) SINEW_THROW_INPUT() << path << ": truncated NPY header";
-  const size_t s = header.find("'shape'");
-  const size_t open = header.find('(', s), close = header.find(')', open);
-  if (s == std::string::npos || open == std::string::npos || close == std::string::npos) {
-    SINEW_THROW_INPUT() << path << ": NPY header without a shape";
-  }
-  std::vector<int64_t> shape;
-  std::string dims = header.substr(open + 1, close - open - 1);
-  size_t pos = 0;
-  while (pos < dims.size()) {
-    const size_t comma = dims.find(',', pos);
-    const std::string tok = dims.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
-    if (tok.find_first_of("0123456789") != std::string::npos) shape.push_back(std::stoll(tok));
-    if (comma == std::string::npos) break;
-    pos = comma + 1;
-  }
-  const size_t elem = header.find("<f8") != std::string::npos ? 8 : 4;
-  int64_t count = 1;
-  for (int64_t d : shape) count *= d;
-  in.seekg(0, std::ios::end);
-  const int64_t size = int64_t(in.tellg());
-  if (size < int64_t(offset + header_len) + count * int64_t(elem)) {
-    SINEW_THROW_INPUT() << path << ": truncated: shape " << dims << " needs "
-                        << count * int64_t(elem) << " data bytes";
-  }
-  return shape;
-}
-
 // The true joint transforms (joint_from_rest) of a dataset frame.
 std::vector<Rigid3d> TrueTransforms(const Actor& actor, const FramePose& p) {
   std::vector<Rigid3d> t(kNumJoints);
@@ -123,11 +75,20 @@ void Blend(const Eigen::MatrixXd& W, int v, const std::vector<Rigid3d>& t, Eigen
   }
 }
 
+// A vertex that only the head moves: its blend is the head's identity (meshes are in head space).
+bool HeadOnly(const Eigen::MatrixXd& W, int v) {
+  return W(v, 0) == 1.0 && W(v, 1) == 0.0 && W(v, 2) == 0.0 && W(v, 3) == 0.0;
+}
+
 // Unposed residual W⁻¹(V) − T of one frame into r (3N).
 void UnposedResidual(const float* V, const Eigen::VectorXd& T, const Eigen::MatrixXd& W,
                      const std::vector<Rigid3d>& t, double* r) {
   const int N = int(W.rows());
   for (int v = 0; v < N; ++v) {
+    if (HeadOnly(W, v)) {  // A = I, b = 0: most of the face
+      for (int k = 0; k < 3; ++k) r[3 * v + k] = double(V[3 * v + k]) - T[3 * v + k];
+      continue;
+    }
     Eigen::Matrix3d A;
     Eigen::Vector3d b;
     Blend(W, v, t, &A, &b);
@@ -142,10 +103,15 @@ void UnposedResidual(const float* V, const Eigen::VectorXd& T, const Eigen::Matr
 void AddPosedErrors(const double* d, const Eigen::MatrixXd& W, const std::vector<Rigid3d>& t,
                     const std::vector<int>& mask, VertexErrorStats* stats) {
   for (int v : mask) {
+    const Eigen::Vector3d dv(d[3 * v], d[3 * v + 1], d[3 * v + 2]);
+    if (HeadOnly(W, v)) {
+      stats->Add(dv.norm());
+      continue;
+    }
     Eigen::Matrix3d A;
     Eigen::Vector3d b;
     Blend(W, v, t, &A, &b);
-    stats->Add((A * Eigen::Vector3d(d[3 * v], d[3 * v + 1], d[3 * v + 2])).norm());
+    stats->Add((A * dv).norm());
   }
 }
 
@@ -171,6 +137,15 @@ Eigen::MatrixXd TransposeTimes(const Eigen::MatrixXd& E, const Eigen::MatrixXd& 
   Eigen::MatrixXd out = Eigen::MatrixXd::Zero(E.cols(), Y.cols());
   for (const auto& p : partial) out += p;
   return out;
+}
+
+// Y (3N x B) -= E G for E 3N x k, G k x B.
+void SubtractTimes(const Eigen::MatrixXd& E, const Eigen::MatrixXd& G, Eigen::MatrixXd* Y, int threads) {
+  const int n = int(E.rows());
+  ParallelFor(0, kBlocks, threads, [&](int b) {
+    const int r0 = int(int64_t(n) * b / kBlocks), r1 = int(int64_t(n) * (b + 1) / kBlocks);
+    if (r1 > r0) Y->middleRows(r0, r1 - r0).noalias() -= E.middleRows(r0, r1 - r0) * G;
+  });
 }
 
 // E G (3N x B) for E 3N x k, G k x B.
@@ -257,8 +232,11 @@ class Trainer {
   // Calls fn(clip, meshes, f0, f1) for chunks of every selected clip.
   template <typename Fn>
   void ForEachChunk(const std::string& label, bool train, bool holdout, Fn fn);
-  // Residuals of frames [f0, f1): W⁻¹(V) − T (3N x B), in parallel over frames.
-  Eigen::MatrixXd Residuals(const ClipData& clip, const ClipMeshes& m, int f0, int f1) const;
+  // Residuals of frames [f0, f1): W⁻¹(V) − T (3N x B), in parallel over frames, into a buffer
+  // that keeps its storage from chunk to chunk.
+  void Residuals(const ClipData& clip, const ClipMeshes& m, int f0, int f1, Eigen::MatrixXd* R) const;
+  // Pose-corrected residuals Y = W⁻¹(V) − T − P ΔR (3N x B).
+  void CorrectedResiduals(const ClipData& clip, const ClipMeshes& m, int f0, int f1, Eigen::MatrixXd* Y) const;
   bool ReportFrame(const ClipData& clip, int f) const {
     return clip.holdout || (clip.first_train_index + f) % report_stride_ == 0;
   }
@@ -284,6 +262,11 @@ class Trainer {
   // Strided training frames for the prior and the FACS shapes (posed, float) with their poses.
   std::vector<std::vector<float>> prior_frames_;
   std::vector<FramePose> prior_poses_;
+  // Normal equations of the first strain-basis solve (measured strains against the pose-corrected
+  // residual), gathered in the pose-correctives pass: GᵀY = GᵀR − (G ΔRᵀ) Pᵀ once P is known.
+  Eigen::MatrixXd strain_gram_, strain_rhs_;
+  Eigen::MatrixXd chunk_;   // residual buffer reused by every pass
+  ClipMeshes clip_buffer_;  // the clip being streamed, storage reused
   TrainSummary summary_;
   Json report_;
 };
@@ -301,7 +284,8 @@ void Trainer::ForEachChunk(const std::string& label, bool train, bool holdout, F
   Progress progress("train: " + label, total, "frames");
   for (ClipData& c : clips_) {
     if (!((c.holdout && holdout) || (!c.holdout && train))) continue;
-    const ClipMeshes m = ReadClipMeshes(c.meshes_path, N_, c.info.num_frames);
+    ReadClipMeshes(c.meshes_path, N_, c.info.num_frames, &clip_buffer_);
+    const ClipMeshes& m = clip_buffer_;
     for (int f0 = 0; f0 < m.num_frames; f0 += o_.chunk_frames) {
       const int f1 = std::min(m.num_frames, f0 + o_.chunk_frames);
       fn(c, m, f0, f1);
@@ -311,13 +295,19 @@ void Trainer::ForEachChunk(const std::string& label, bool train, bool holdout, F
   progress.Finish();
 }
 
-Eigen::MatrixXd Trainer::Residuals(const ClipData& clip, const ClipMeshes& m, int f0, int f1) const {
-  Eigen::MatrixXd R(3 * N_, f1 - f0);
+void Trainer::Residuals(const ClipData& clip, const ClipMeshes& m, int f0, int f1, Eigen::MatrixXd* R) const {
+  R->resize(3 * N_, f1 - f0);
   ParallelFor(f0, f1, threads_, [&](int f) {
     UnposedResidual(m.data.data() + size_t(f) * 3 * N_, T_, p_.lbs_weights,
-                    TrueTransforms(actor_, clip.poses.frames[f]), R.col(f - f0).data());
+                    TrueTransforms(actor_, clip.poses.frames[f]), R->col(f - f0).data());
   });
-  return R;
+}
+
+void Trainer::CorrectedResiduals(const ClipData& clip, const ClipMeshes& m, int f0, int f1, Eigen::MatrixXd* Y) const {
+  Residuals(clip, m, f0, f1, Y);
+  Eigen::MatrixXd D(kNumPoseFeatures, f1 - f0);
+  for (int f = f0; f < f1; ++f) D.col(f - f0) = TrueFeatureDelta(clip.poses.frames[f]);
+  SubtractTimes(p_.pose_correctives, D, Y, threads_);
 }
 
 void Trainer::LoadAndValidate() {
@@ -354,7 +344,8 @@ void Trainer::LoadAndValidate() {
     c.meshes_path = JoinPath(dir, "meshes.npy");
     c.poses_path = JoinPath(dir, "poses.json");
     if (!FileExists(c.poses_path)) SINEW_THROW_INPUT() << c.poses_path << ": missing poses for clip '" << c.info.name << "'";
-    const std::vector<int64_t> shape = NpyHeaderShape(c.meshes_path);
+    if (!FileExists(c.meshes_path)) SINEW_THROW_INPUT() << c.meshes_path << ": cannot open (missing clip meshes?)";
+    const std::vector<int64_t> shape = ReadNpyHeader(c.meshes_path).shape;
     if (shape.size() != 3 || shape[1] != N_ || shape[2] != 3) {
       SINEW_THROW_INPUT() << c.meshes_path << ": expected shape (" << c.info.num_frames << ", " << N_ << ", 3)";
     }
@@ -442,10 +433,12 @@ void Trainer::StageLbs() {
   const int prior_stride = std::max(1, (train_frames_ + prior_cap - 1) / prior_cap);
   std::vector<Eigen::MatrixX3d> frames;
   std::vector<std::vector<Rigid3d>> transforms;
+  const CurveLengthEvaluator lengths(actor_.muscles, actor_.neutral.faces);
   ForEachChunk("measure strains", true, true, [&](ClipData& c, const ClipMeshes& m, int f0, int f1) {
     if (f0 == 0) c.measured.resize(m.num_frames, S_);
     ParallelFor(f0, f1, threads_, [&](int f) {
-      c.measured.row(f) = Strains(actor_.muscles, rest_lengths_, m.Frame(f), actor_.neutral.faces).transpose();
+      const Eigen::VectorXd s = lengths.Lengths(m.data.data() + size_t(f) * 3 * N_);
+      c.measured.row(f) = ((s - rest_lengths_).array() / rest_lengths_.array()).matrix().transpose();
     });
     if (!c.measured.middleRows(f0, f1 - f0).allFinite()) {
       SINEW_THROW_INPUT() << c.meshes_path << ": non-finite strains (degenerate curve on a frame?)";
@@ -523,8 +516,12 @@ void Trainer::StagePoseCorrectives() {
   }
   Eigen::MatrixXd ZtZ = Eigen::MatrixXd::Zero(kNumPoseFeatures, kNumPoseFeatures);
   Eigen::MatrixXd ZtR = Eigen::MatrixXd::Zero(kNumPoseFeatures, 3 * N_);
+  Eigen::MatrixXd GtD = Eigen::MatrixXd::Zero(S_, kNumPoseFeatures);
+  strain_gram_ = Eigen::MatrixXd::Zero(S_, S_);
+  strain_rhs_ = Eigen::MatrixXd::Zero(S_, 3 * N_);
   ForEachChunk("pose correctives", true, true, [&](ClipData& c, const ClipMeshes& m, int f0, int f1) {
-    const Eigen::MatrixXd R = Residuals(c, m, f0, f1);
+    Residuals(c, m, f0, f1, &chunk_);
+    const Eigen::MatrixXd& R = chunk_;
     const int B = f1 - f0;
     std::vector<VertexErrorStats> err(B);
     ParallelFor(0, B, threads_, [&](int b) {
@@ -534,13 +531,17 @@ void Trainer::StagePoseCorrectives() {
     });
     for (const auto& e : err) (c.holdout ? lbs_stage.holdout : lbs_stage.train).Merge(e);
     if (c.holdout) return;
-    Eigen::MatrixXd Z(kNumPoseFeatures, B);
+    Eigen::MatrixXd Z(kNumPoseFeatures, B), D(kNumPoseFeatures, B);
     for (int b = 0; b < B; ++b) {
-      const PoseFeatureVector d = TrueFeatureDelta(c.poses.frames[f0 + b]);
-      for (int k = 0; k < kNumPoseFeatures; ++k) Z(k, b) = feature_scale_[k] > 0 ? d[k] / feature_scale_[k] : 0.0;
+      D.col(b) = TrueFeatureDelta(c.poses.frames[f0 + b]);
+      for (int k = 0; k < kNumPoseFeatures; ++k) Z(k, b) = feature_scale_[k] > 0 ? D(k, b) / feature_scale_[k] : 0.0;
     }
     ZtZ.noalias() += Z * Z.transpose();
     AccumulateOuter(&ZtR, Z, R, threads_);
+    const Eigen::MatrixXd Gm = c.measured.middleRows(f0, B).transpose();  // S x B
+    strain_gram_.noalias() += Gm * Gm.transpose();
+    GtD.noalias() += Gm * D.transpose();
+    AccumulateOuter(&strain_rhs_, Gm, R, threads_);
   });
   LogStage(lbs_stage);
   StageReport& stage = NewStage("pose_correctives");
@@ -591,6 +592,13 @@ void Trainer::StagePoseCorrectives() {
     }
   });
   for (char h : has) corrected += h;
+  // GᵀY = GᵀR − (G ΔRᵀ) Pᵀ, in column blocks.
+  ParallelFor(0, kBlocks, threads_, [&](int b) {
+    const int c0 = int(int64_t(3 * N_) * b / kBlocks), c1 = int(int64_t(3 * N_) * (b + 1) / kBlocks);
+    if (c1 > c0) {
+      strain_rhs_.middleCols(c0, c1 - c0).noalias() -= GtD * p_.pose_correctives.middleRows(c0, c1 - c0).transpose();
+    }
+  });
   report_["pose_correctives"] = {{"vertices", corrected}, {"band_mm", o_.pose_band_mm}, {"ridge", o_.pose_ridge}};
   stage.seconds = SecondsSince(start);
 }
@@ -637,32 +645,8 @@ void Trainer::StageStrainBasis() {
         for (int r = 0; r < 3; ++r) p_.strain_basis(3 * v + r, act[a].first) = X(a, r);
     });
   };
-  auto features = [&](const ClipData& c, int f0, int f1) {
-    Eigen::MatrixXd D(kNumPoseFeatures, f1 - f0);
-    for (int f = f0; f < f1; ++f) D.col(f - f0) = TrueFeatureDelta(c.poses.frames[f]);
-    return D;
-  };
-  Eigen::MatrixXd GtG = Eigen::MatrixXd::Zero(S_, S_);
-  Eigen::MatrixXd GtY = Eigen::MatrixXd::Zero(S_, 3 * N_);
-  // Pass 1: errors of step 2; normal equations against the measured strains.
-  ForEachChunk("strain basis 1/" + std::to_string(o_.strain_alternations), true, true,
-               [&](ClipData& c, const ClipMeshes& m, int f0, int f1) {
-    Eigen::MatrixXd Y = Residuals(c, m, f0, f1);
-    Y -= Times(p_.pose_correctives, features(c, f0, f1), threads_);
-    const int B = f1 - f0;
-    std::vector<VertexErrorStats> err(B);
-    ParallelFor(0, B, threads_, [&](int b) {
-      if (!ReportFrame(c, f0 + b)) return;
-      const Eigen::VectorXd d = -Y.col(b);
-      AddPosedErrors(d.data(), p_.lbs_weights, TrueTransforms(actor_, c.poses.frames[f0 + b]), p_.face_mask, &err[b]);
-    });
-    for (const auto& e : err) (c.holdout ? pose_stage.holdout : pose_stage.train).Merge(e);
-    if (c.holdout) return;
-    const Eigen::MatrixXd Gm = c.measured.middleRows(f0, B).transpose();  // S x B
-    GtG.noalias() += Gm * Gm.transpose();
-    AccumulateOuter(&GtY, Gm, Y, threads_);
-  });
-  LogStage(pose_stage);
+  Eigen::MatrixXd GtG = std::move(strain_gram_);
+  Eigen::MatrixXd GtY = std::move(strain_rhs_);
   const auto strain_start = Clock::now();
   solve_basis(GtG, GtY);
   Json alternations = Json::array();
@@ -680,8 +664,8 @@ void Trainer::StageStrainBasis() {
                                                                  std::to_string(o_.strain_alternations);
     ForEachChunk(label, true, final_pass, [&](ClipData& c, const ClipMeshes& m, int f0, int f1) {
       const int B = f1 - f0;
-      Eigen::MatrixXd Y = Residuals(c, m, f0, f1);
-      Y -= Times(p_.pose_correctives, features(c, f0, f1), threads_);
+      CorrectedResiduals(c, m, f0, f1, &chunk_);
+      const Eigen::MatrixXd& Y = chunk_;
       const Eigen::MatrixXd Gm = c.measured.middleRows(f0, B).transpose();
       // (b) per-frame ridge refinement of γ_t towards the measured strains.
       const Eigen::MatrixXd Gr = refine.solve(TransposeTimes(p_.strain_basis, Y, threads_) + mu * Gm);
@@ -696,13 +680,16 @@ void Trainer::StageStrainBasis() {
           const Eigen::MatrixXd Ys = GatherCols(Y, cols);
           const Eigen::MatrixXd Dm = Times(p_.strain_basis, GatherCols(Gm, cols), threads_) - Ys;
           const Eigen::MatrixXd Dr = Times(p_.strain_basis, GatherCols(Gr, cols), threads_) - Ys;
-          std::vector<VertexErrorStats> em(cols.size()), er(cols.size());
+          std::vector<VertexErrorStats> ep(cols.size()), em(cols.size()), er(cols.size());
           ParallelFor(0, int(cols.size()), threads_, [&](int i) {
             const auto t = TrueTransforms(actor_, c.poses.frames[f0 + cols[i]]);
+            const Eigen::VectorXd d = -Ys.col(i);  // step 2's error: the residual left for E
+            AddPosedErrors(d.data(), p_.lbs_weights, t, p_.face_mask, &ep[i]);
             AddPosedErrors(Dm.col(i).data(), p_.lbs_weights, t, p_.face_mask, &em[i]);
             AddPosedErrors(Dr.col(i).data(), p_.lbs_weights, t, p_.face_mask, &er[i]);
           });
           for (size_t i = 0; i < cols.size(); ++i) {
+            (c.holdout ? pose_stage.holdout : pose_stage.train).Merge(ep[i]);
             (c.holdout ? stage.holdout : stage.train).Merge(em[i]);
             (c.holdout ? refined_stage.holdout : refined_stage.train).Merge(er[i]);
           }
@@ -715,6 +702,7 @@ void Trainer::StageStrainBasis() {
     alternations.push_back({{"solve", k}, {"relative_strain_change", std::sqrt(change / std::max(norm, 1e-300))}});
     if (!final_pass) solve_basis(GtG, GtY);
   }
+  LogStage(pose_stage);
   int nnz = 0;
   for (int v = 0; v < N_; ++v) nnz += int(active[v].size());
   report_["strain_basis"] = {{"alternations", alternations},

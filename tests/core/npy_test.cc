@@ -12,6 +12,8 @@
 namespace sinew {
 namespace {
 
+using testing::ErrorOf;
+
 TEST(Npy, Nominal) {
   testing::TempDir tmp;
   for (NpyDtype dtype : {NpyDtype::kFloat32, NpyDtype::kFloat64, NpyDtype::kInt32, NpyDtype::kUInt8}) {
@@ -85,6 +87,27 @@ TEST(Npy, RejectsBadFiles) {
   // Too small files.
   EXPECT_THROW(ParseNpy("", "x"), InputError);
   EXPECT_THROW(ReadNpy("/nonexistent/file.npy"), InputError);
+}
+
+TEST(Npy, HeaderWithoutData) {
+  testing::TempDir tmp;
+  const NpyArray a = MakeNpy({4, 3}, std::vector<float>(12, 1.0f));
+  const std::string good = SerializeNpy(a);
+  WriteFileAtomic(tmp.File("a.npy"), good);
+  const NpyFileHeader h = ReadNpyHeader(tmp.File("a.npy"));
+  EXPECT_EQ(h.dtype, NpyDtype::kFloat32);
+  EXPECT_EQ(h.shape, (std::vector<int64_t>{4, 3}));
+  EXPECT_EQ(h.data_bytes, 48u);
+  EXPECT_EQ(h.data_offset + h.data_bytes, good.size());
+  EXPECT_EQ(good.substr(h.data_offset), std::string(reinterpret_cast<const char*>(a.bytes.data()), a.bytes.size()));
+  // The same checks as ParseNpy, and the data must be all there.
+  WriteFileAtomic(tmp.File("cut.npy"), good.substr(0, good.size() - 1));
+  EXPECT_NE(ErrorOf([&] { ReadNpyHeader(tmp.File("cut.npy")); }).find("cut.npy: truncated NPY data"), std::string::npos);
+  WriteFileAtomic(tmp.File("head.npy"), good.substr(0, 20));
+  EXPECT_NE(ErrorOf([&] { ReadNpyHeader(tmp.File("head.npy")); }).find("head.npy: truncated NPY header"), std::string::npos);
+  WriteFileAtomic(tmp.File("empty.npy"), "");
+  EXPECT_THROW(ReadNpyHeader(tmp.File("empty.npy")), InputError);
+  EXPECT_THROW(ReadNpyHeader(tmp.File("absent.npy")), InputError);
 }
 
 TEST(Npy, CheckFiniteNamesIndex) {

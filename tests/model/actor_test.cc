@@ -103,6 +103,25 @@ TEST(Actor, StrainsZeroAtNeutralAndSignOfStretch) {
             std::string::npos);
 }
 
+TEST(Muscles, LengthEvaluatorMatchesFullMeshLengths) {
+  const Actor a = TinyActor();
+  const CurveLengthEvaluator eval(a.muscles, a.neutral.faces);
+  Eigen::MatrixX3d V = a.neutral.vertices;
+  for (int v = 0; v < V.rows(); ++v) V.row(v) += Eigen::RowVector3d(0.3 * std::sin(v), 0.2 * std::cos(3.0 * v), 0.1 * v);
+  const Eigen::VectorXd full = CurveLengths(a.muscles, V, a.neutral.faces);
+  const Eigen::VectorXd local = eval.Lengths(V);
+  ASSERT_EQ(local.size(), full.size());
+  EXPECT_LT((local - full).cwiseAbs().maxCoeff(), 1e-12 * full.cwiseAbs().maxCoeff());
+  std::vector<float> rows(3 * V.rows());
+  for (int v = 0; v < V.rows(); ++v)
+    for (int k = 0; k < 3; ++k) rows[3 * v + k] = float(V(v, k));
+  Eigen::MatrixX3d Vf(V.rows(), 3);
+  for (int v = 0; v < V.rows(); ++v)
+    for (int k = 0; k < 3; ++k) Vf(v, k) = rows[3 * v + k];
+  EXPECT_LT((eval.Lengths(rows.data()) - CurveLengths(a.muscles, Vf, a.neutral.faces)).cwiseAbs().maxCoeff(),
+            1e-12 * full.cwiseAbs().maxCoeff());
+}
+
 TEST(Actor, BadFilesNameFileAndField) {
   testing::TempDir tmp;
   WriteActor(tmp.path(), TinyActor());
@@ -171,6 +190,18 @@ TEST(Dataset, RoundTripAndBadFiles) {
   const std::string bytes = ReadFileToString(tmp.File("meshes.npy"));
   WriteFileAtomic(tmp.File("cut.npy"), bytes.substr(0, bytes.size() - 7));
   EXPECT_NE(ErrorOf([&] { ReadClipMeshes(tmp.File("cut.npy"), 5); }).find("cut.npy: truncated NPY data"), std::string::npos);
+  // The buffered reader: the same data and the same errors, storage reused.
+  ClipMeshes buffer;
+  buffer.data.assign(100, 0.0f);
+  ReadClipMeshes(tmp.File("meshes.npy"), 5, 2, &buffer);
+  m.data[7] = 1.5f;
+  EXPECT_EQ(buffer.data, m.data);
+  EXPECT_EQ(buffer.num_frames, 2);
+  EXPECT_NE(ErrorOf([&] { ReadClipMeshes(tmp.File("meshes.npy"), 6, -1, &buffer); }).find("expected shape (*, 6, 3)"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { ReadClipMeshes(tmp.File("int.npy"), 5, -1, &buffer); }).find("expected float32 or float64"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { ReadClipMeshes(tmp.File("nan.npy"), 5, -1, &buffer); }).find("nan.npy: non-finite value (NaN or Inf) at index [0,2,1]"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { ReadClipMeshes(tmp.File("cut.npy"), 5, -1, &buffer); }).find("cut.npy: truncated NPY data"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { ReadClipMeshes(tmp.File("absent.npy"), 5, -1, &buffer); }).find("absent.npy"), std::string::npos);
   // Poses: missing fields and bad lengths.
   PoseTrack p;
   p.frames.resize(2);
