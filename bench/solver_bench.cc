@@ -2,6 +2,7 @@
 //
 //   solver_bench accuracy  [--out DIR] [--scale demo|small] [--threads N] [--reuse]
 //   solver_bench tune-facs [--out DIR] [--scale demo|small] [--threads N] [--reuse]
+//   solver_bench speed     [--out DIR] [--scale paper|demo|small] [--threads N] [--reuse]
 //
 // accuracy: synthesises an actor (synth/, as `sinew demo`), trains the puppet (cached in
 // DIR/puppet; --reuse skips synthesis and training when it is there), synthesises three held-out
@@ -18,9 +19,19 @@
 // deltas W⁻¹(V) − T (to show what a rig without jaw rotation costs).
 // Table: mean (max) vertex error, mm, face mask; written to DIR/accuracy.{json,md}.
 //
+// speed: the paper-scale solve (DESIGN §8: 85,000 vertices, 178 strains, 340 markers, a 1,000-frame
+// shot; --scale paper, the default for this mode): actor and puppet as for accuracy (training a
+// paper-scale puppet takes about 15 minutes; --reuse keeps it), one held-out shot with 3D markers
+// (0.2 mm noise, 3 % dropouts), solved with default SolveOptions. Reports the puppet load, each
+// stage (pseudo-inverse; pose and strain steps summed over windows, in thread-seconds, since
+// windows run in parallel), the whole solve in frames per second, the mean vertex error and the
+// peak resident memory; written to DIR/speed.{json,md}.
+//
 // tune-facs: chooses α (ridge) and λ (smoothness) of the FACS baseline on the training dataset's
 // held-out clips (markers from the dataset meshes, 0.2 mm noise, 3 % dropouts), never on the
 // benchmark shots; writes DIR/tune_facs.{json,md}.
+#include <sys/resource.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -58,7 +69,7 @@ namespace {
 struct Args {
   std::string mode;
   std::string out = "solver_bench_out";
-  std::string scale = "small";
+  std::string scale;  // default: small, or paper for speed
   int threads = 0;
   bool reuse = false;
 };
@@ -69,14 +80,61 @@ double Since(std::chrono::steady_clock::time_point t) {
 
 int Usage() {
   std::fprintf(stderr,
-               "usage: solver_bench accuracy|tune-facs [--out DIR] [--scale demo|small] [--threads N] [--reuse]\n");
+               "usage: solver_bench accuracy|tune-facs|speed [--out DIR] [--scale paper|demo|small] [--threads N] "
+               "[--reuse]\n");
   return 2;
 }
 
 struct Scale {
   int vertices, dataset_frames, shot_frames;
 };
-Scale ScaleOf(const std::string& s) { return s == "demo" ? Scale{12000, 2400, 300} : Scale{3000, 600, 120}; }
+Scale ScaleOf(const std::string& s) {
+  if (s == "paper") return Scale{85000, 7000, 1000};
+  return s == "demo" ? Scale{12000, 2400, 300} : Scale{3000, 600, 120};
+}
+
+double PeakMemoryGb() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return double(u.ru_maxrss) / (1024.0 * 1024.0);  // ru_maxrss is in KiB on Linux
+}
+
+// Synthesises a held-out shot (and triangulates its generator tracks) unless --reuse finds it.
+void PrepareShot(const Args& a, const Actor& actor, const Eigen::MatrixX3d& neutral_markers,
+                 const std::string& shot_dir, uint64_t seed, int frames) {
+  if (a.reuse && FileExists(JoinPath(shot_dir, "shot.json"))) return;
+  synth::SynthShotOptions s;
+  s.actor_dir = JoinPath(a.out, "data");
+  s.out_dir = shot_dir;
+  s.frames = frames;
+  s.seed = seed;
+  s.noise_px = 0.2;
+  s.dropout = 0.03;
+  s.threads = a.threads;
+  std::fprintf(stderr, "solver_bench: synthesise %s (seed %llu, %d frames)\n", shot_dir.c_str(),
+               (unsigned long long)seed, frames);
+  synth::RunSynthShot(s);
+  ShotTriangulationOptions tri;
+  tri.triangulation.threads = a.threads;
+  tri.stabilization.threads = a.threads;
+  TriangulateShot(tri, shot_dir, actor.markers, neutral_markers);
+}
+
+// The shot's true markers in head space (F × 3M), from truth/markers3d.npy and the true slip.
+Eigen::MatrixXd HeadSpaceTruthMarkers(const ShotInfo& shot, int F, int M) {
+  const NpyArray rig = ReadNpy(shot.Path("truth/markers3d.npy"));
+  if (rig.shape.size() != 3 || rig.shape[0] != F || rig.shape[1] != M)
+    SINEW_THROW_INPUT() << shot.Path("truth/markers3d.npy") << ": expected " << F << " x " << M << " x 3";
+  const StabilizationResult slip = ReadHeadFromRig(shot.Path("truth/head_from_rig.json"));
+  Eigen::MatrixXd head(F, 3 * M);
+  for (int f = 0; f < F; ++f)
+    for (int k = 0; k < M; ++k) {
+      const int64_t i = (int64_t(f) * M + k) * 3;
+      const Eigen::Vector3d x(rig.At(i), rig.At(i + 1), rig.At(i + 2));
+      head.row(f).segment<3>(3 * k) = (slip.head_from_rig[f] * x).transpose();
+    }
+  return head;
+}
 
 // Actor, dataset and puppet in DIR (synthesised and trained unless --reuse finds them).
 void PrepareActor(const Args& a) {
@@ -259,40 +317,13 @@ int RunAccuracy(const Args& a) {
   for (int si = 0; si < 3; ++si) {
     const std::string shot_name = "shot" + std::to_string(si + 1);
     const std::string shot_dir = JoinPath(a.out, shot_name);
-    if (!(a.reuse && FileExists(JoinPath(shot_dir, "shot.json")))) {
-      synth::SynthShotOptions s;
-      s.actor_dir = JoinPath(a.out, "data");
-      s.out_dir = shot_dir;
-      s.frames = sc.shot_frames;
-      s.seed = seeds[si];
-      s.noise_px = 0.2;
-      s.dropout = 0.03;
-      s.threads = a.threads;
-      std::fprintf(stderr, "solver_bench: synthesise %s (seed %llu, %d frames)\n", shot_name.c_str(),
-                   (unsigned long long)seeds[si], s.frames);
-      synth::RunSynthShot(s);
-      ShotTriangulationOptions tri;
-      tri.triangulation.threads = a.threads;
-      tri.stabilization.threads = a.threads;
-      TriangulateShot(tri, shot_dir, actor.markers, neutral_markers);
-    }
+    PrepareShot(a, actor, neutral_markers, shot_dir, seeds[si], sc.shot_frames);
     const ShotInfo shot = ReadShot(shot_dir);
     const ClipMeshes truth_meshes = ReadClipMeshes(shot.Path("truth/meshes.npy"), puppet.num_vertices());
     std::vector<Eigen::MatrixX3d> truth(truth_meshes.num_frames);
     for (int f = 0; f < truth_meshes.num_frames; ++f) truth[f] = truth_meshes.Frame(f);
     const int F = int(truth.size());
-    // True markers in head space.
-    const NpyArray rig = ReadNpy(shot.Path("truth/markers3d.npy"));
-    if (rig.shape.size() != 3 || rig.shape[0] != F || rig.shape[1] != M)
-      SINEW_THROW_INPUT() << shot.Path("truth/markers3d.npy") << ": expected " << F << " x " << M << " x 3";
-    const StabilizationResult slip = ReadHeadFromRig(shot.Path("truth/head_from_rig.json"));
-    Eigen::MatrixXd head(F, 3 * M);
-    for (int f = 0; f < F; ++f)
-      for (int k = 0; k < M; ++k) {
-        const int64_t i = (int64_t(f) * M + k) * 3;
-        const Eigen::Vector3d x(rig.At(i), rig.At(i + 1), rig.At(i + 2));
-        head.row(f).segment<3>(3 * k) = (slip.head_from_rig[f] * x).transpose();
-      }
+    const Eigen::MatrixXd head = HeadSpaceTruthMarkers(shot, F, M);
     struct Variant {
       std::string name;
       Corruption c;
@@ -440,6 +471,73 @@ int RunTuneFacs(const Args& a) {
   return 0;
 }
 
+int RunSpeed(const Args& a) {
+  MakeDirectories(a.out);
+  PrepareActor(a);
+  const Scale sc = ScaleOf(a.scale);
+  auto t0 = std::chrono::steady_clock::now();
+  const Puppet puppet = ReadPuppet(JoinPath(a.out, "puppet"));
+  const double load_s = Since(t0);
+  const Actor actor = ReadActor(JoinPath(a.out, "data/actor"));
+  const Eigen::MatrixX3d neutral_markers = actor.markers.Evaluate(actor.neutral.vertices, actor.neutral.faces);
+  const std::vector<std::string> names = actor.markers.Names();
+  const std::string shot_dir = JoinPath(a.out, "speed_shot");
+  PrepareShot(a, actor, neutral_markers, shot_dir, 404, sc.shot_frames);
+  const ShotInfo shot = ReadShot(shot_dir);
+  const int F = sc.shot_frames, M = int(names.size());
+  const SolveMarkers markers = MatchMarkers(
+      puppet, actor.markers, Corrupt(HeadSpaceTruthMarkers(shot, F, M), names, neutral_markers, shot.fps, {}, 4040));
+  std::fprintf(stderr, "solver_bench: solving %d frames, %d markers, %d vertices, %d strains\n", F, M,
+               puppet.num_vertices(), puppet.num_strains());
+  SolveOptions so;
+  so.threads = a.threads;
+  t0 = std::chrono::steady_clock::now();
+  const SolveResult sr = Solve(puppet, markers, so);
+  const double solve_s = Since(t0);
+  const double peak_gb = PeakMemoryGb();
+  double pose_s = 0, strain_s = 0;
+  for (const WindowSolveSummary& w : sr.summary.windows) pose_s += w.pose_time_s, strain_s += w.strain_time_s;
+  // Accuracy for reference (not the point of this mode).
+  const ClipMeshes truth_meshes = ReadClipMeshes(shot.Path("truth/meshes.npy"), puppet.num_vertices());
+  std::vector<Eigen::MatrixX3d> truth(truth_meshes.num_frames);
+  for (int f = 0; f < truth_meshes.num_frames; ++f) truth[f] = truth_meshes.Frame(f);
+  const VertexErrorStats err = MeshVertexErrors(SinewMeshes(puppet, sr, a.threads), truth, puppet.face_mask);
+  const int threads = a.threads > 0 ? a.threads : DefaultThreadCount();
+  auto fps = [&](double s) { return s > 0 ? F / s : 0.0; };
+  char md[2048];
+  std::snprintf(md, sizeof(md),
+                "| stage | seconds | frames/s |\n|---|---|---|\n"
+                "| puppet load | %.2f | – |\n"
+                "| pseudo-inverse targets | %.2f | %.0f |\n"
+                "| pose step (thread-s over %zu windows) | %.2f | %.0f per thread |\n"
+                "| strain step (thread-s) | %.2f | %.0f per thread |\n"
+                "| windows (wall, %d threads) | %.2f | %.0f |\n"
+                "| **whole solve** (wall) | **%.2f** | **%.1f** |\n\n"
+                "%d vertices, %d strains, %d markers, %d frames; %d solve vertices, %d pose vertices; mean vertex "
+                "error %.3f mm (max %.2f); peak resident memory %.2f GB.\n",
+                load_s, sr.summary.pseudo_inverse_s, fps(sr.summary.pseudo_inverse_s), sr.summary.windows.size(), pose_s,
+                fps(pose_s), strain_s, fps(strain_s), threads, sr.summary.windows_s, fps(sr.summary.windows_s), solve_s,
+                fps(solve_s), puppet.num_vertices(), puppet.num_strains(), M, F, sr.summary.solve_vertices,
+                sr.summary.pose_vertices, err.mean_mm(), err.max_mm, peak_gb);
+  std::printf("%s", md);
+  Json doc = MakeJsonDocument("sinew.solver_bench_speed", 1);
+  doc["vertices"] = puppet.num_vertices();
+  doc["strains"] = puppet.num_strains();
+  doc["markers"] = M;
+  doc["frames"] = F;
+  doc["threads"] = threads;
+  doc["seconds"] = {{"puppet_load", load_s},         {"pseudo_inverse", sr.summary.pseudo_inverse_s},
+                    {"pose_step_thread", pose_s},    {"strain_step_thread", strain_s},
+                    {"windows", sr.summary.windows_s}, {"solve", solve_s}};
+  doc["fps"] = fps(solve_s);
+  doc["mean_vertex_error_mm"] = err.mean_mm();
+  doc["max_vertex_error_mm"] = err.max_mm;
+  doc["peak_memory_gb"] = peak_gb;
+  WriteJson(JoinPath(a.out, "speed.json"), doc);
+  WriteFileAtomic(JoinPath(a.out, "speed.md"), md);
+  return 0;
+}
+
 int Main(int argc, char** argv) {
   if (argc < 2) return Usage();
   Args a;
@@ -456,7 +554,10 @@ int Main(int argc, char** argv) {
     else if (k == "--reuse") a.reuse = true;
     else return Usage();
   }
-  if (a.scale != "demo" && a.scale != "small") return Usage();
+  if (a.scale.empty()) a.scale = a.mode == "speed" ? "paper" : "small";
+  if (a.scale != "demo" && a.scale != "small" && a.scale != "paper") return Usage();
+  if (a.mode == "speed") return RunSpeed(a);
+  if (a.scale == "paper") return Usage();  // accuracy and tune-facs run at demo or small scale
   if (a.mode == "accuracy") return RunAccuracy(a);
   if (a.mode == "tune-facs") return RunTuneFacs(a);
   return Usage();
