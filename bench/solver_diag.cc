@@ -81,6 +81,9 @@ int Main(int argc, char** argv) {
     else if (k == "siters") options.strain.max_iterations = int(v);
     else if (k == "stol") options.strain.function_tolerance = v;
     else if (k == "piters") options.pose.max_iterations = int(v);
+    else if (k == "ptol") options.pose.function_tolerance = v;
+    else if (k == "pupil") options.pose.pupil_weight = v;
+    else if (k == "huber") options.pose.marker_loss_scale_mm = v;
     else if (k == "alt_all") options.alternation_all_vertices = v != 0;
     else { std::fprintf(stderr, "unknown option %s\n", k.c_str()); return 2; }
   }

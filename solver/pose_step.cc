@@ -393,7 +393,7 @@ PoseWindowResult SolvePoseWindow(const PoseStepModel& model, const Eigen::Matrix
   so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
   so.max_num_iterations = options.max_iterations;
   so.num_threads = 1;
-  so.function_tolerance = 1e-7;
+  so.function_tolerance = options.function_tolerance;
   so.gradient_tolerance = 1e-12;
   so.parameter_tolerance = 1e-10;
   so.logging_type = ceres::SILENT;

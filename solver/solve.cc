@@ -44,6 +44,7 @@ void PoseStepOptions::Check() const {
     SINEW_THROW_INPUT() << "solve options: pose.marker_loss_scale_mm must be > 0, got " << marker_loss_scale_mm;
   if (target_weight + marker_weight <= 0) SINEW_THROW_INPUT() << "solve options: pose.target_weight and marker_weight are both 0";
   if (max_iterations < 1) SINEW_THROW_INPUT() << "solve options: pose.max_iterations must be >= 1";
+  RequireFiniteNonNegative(function_tolerance, "pose.function_tolerance");
 }
 
 void StrainStepOptions::Check() const {
@@ -236,7 +237,7 @@ std::string SolveSignature(const Puppet& puppet, const SolveMarkers& markers, co
                    o.pseudo_inverse.outlier_mad_factor, o.pose.target_weight, o.pose.marker_weight,
                    o.pose.marker_loss_scale_mm, o.pose.jaw_acceleration_weight, o.pose.eye_acceleration_weight,
                    o.pose.eye_prior_weight, o.pose.jaw_prior_weight, o.pose.pupil_weight, o.pose.pupil_loss_scale_px,
-                   o.pose.pose_sensitive_min_weight, double(o.pose.max_iterations),
+                   o.pose.pose_sensitive_min_weight, double(o.pose.max_iterations), o.pose.function_tolerance,
                    o.strain.target_weight, o.strain.autoencoder_weight, o.strain.smoothness_weight,
                    o.strain.ridge_weight, double(o.strain.max_iterations), o.strain.function_tolerance,
                    double(o.max_solve_vertices), double(o.solve_strains), double(o.alternations),

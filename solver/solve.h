@@ -55,6 +55,8 @@ struct PoseStepOptions {
   // Vertices whose LBS weight on the jaw and eyes is at least this are pose-sensitive.
   double pose_sensitive_min_weight = 0.05;
   int max_iterations = 30;
+  // Ceres stops when the relative cost decrease of an iteration falls below this.
+  double function_tolerance = 1e-7;
   void Check() const;  // Throws InputError naming the bad field.
 };
 
