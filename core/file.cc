@@ -13,8 +13,19 @@ namespace fs = std::filesystem;
 namespace sinew {
 
 std::string ReadFileToString(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
   if (!in) SINEW_THROW_INPUT() << path << ": cannot open file for reading";
+  // One read into a buffer of the file's size: a string stream would grow by doubling and copy
+  // the contents several times, which dominates loading a paper-scale puppet.
+  const std::streamoff size = in.tellg();
+  if (size > 0) {
+    std::string contents(static_cast<size_t>(size), '\0');
+    in.seekg(0);
+    in.read(&contents[0], size);
+    if (in.gcount() == size) return contents;
+    in.clear();
+  }
+  in.seekg(0);  // size unknown (a pipe, /proc) or the file changed while reading
   std::ostringstream ss;
   ss << in.rdbuf();
   if (in.bad()) SINEW_THROW_INPUT() << path << ": read error";
