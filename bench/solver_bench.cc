@@ -14,9 +14,10 @@
 //   outliers  3d + 5 % outliers (displaced 2–10 mm in a random direction) + 1 % label swaps
 //             (a marker takes its nearest neighbour's position)
 //   drop20    truth + 0.2 mm noise, 20 % dropouts
-// The FACS baseline runs twice: on posed shapes (head-space deltas V − T of training meshes, the
-// standard blendshape rig and the one reported as "FACS") and on the puppet's stored unposed
-// deltas W⁻¹(V) − T (to show what a rig without jaw rotation costs).
+// The FACS baseline runs twice, both rigs of 200 head-space deltas V − T of training meshes: frames
+// chosen by farthest-point sampling of the posed deltas ("FACS", the ratio's denominator), and
+// the puppet's own shapes, chosen on the unposed deltas W⁻¹(V) − T as DESIGN §5.9 says ("FACS,
+// puppet's shapes": what `sinew solve --baseline facs` runs).
 // Table: mean (max) vertex error, mm, face mask; written to DIR/accuracy.{json,md}.
 //
 // speed: the paper-scale solve (DESIGN §8: 85,000 vertices, 178 strains, 340 markers, a 1,000-frame
@@ -340,7 +341,7 @@ int RunAccuracy(const Args& a) {
       Row row = SolveOne(puppet, posed, unposed, markers, truth, a.threads);
       row.shot = shot_name;
       row.markers = v.name;
-      std::fprintf(stderr, "  sinew %s  FACS %s  FACS-unposed %s  targets %s  (sinew %.1f s, FACS %.1f s)\n",
+      std::fprintf(stderr, "  sinew %s  FACS %s  FACS-puppet %s  targets %s  (sinew %.1f s, FACS %.1f s)\n",
                    Cell(row.sinew).c_str(), Cell(row.facs).c_str(), Cell(row.facs_unposed).c_str(),
                    Cell(row.targets).c_str(), row.sinew_s, row.facs_s);
       rows.push_back(row);
@@ -352,10 +353,10 @@ int RunAccuracy(const Args& a) {
                                                     {"2d", "triangulated, 0.2 px 2D noise, 3% dropouts"},
                                                     {"outliers", "3D + 5% outliers + 1% swaps"},
                                                     {"drop20", "3D, 20% dropouts"}};
-  std::string md = "| shot | markers | sinew | FACS | sinew/FACS mean | FACS, unposed shapes | pseudo-inverse targets |"
+  std::string md = "| shot | markers | sinew | FACS | sinew/FACS mean | FACS, puppet's shapes | pseudo-inverse targets |"
                    " sinew s | FACS s |\n|---|---|---|---|---|---|---|---|---|\n";
   Json jrows = Json::array();
-  std::printf("%-6s %-9s %-16s %-16s %-7s %-16s %-16s\n", "shot", "markers", "sinew", "FACS", "ratio", "FACS-unposed",
+  std::printf("%-6s %-9s %-16s %-16s %-7s %-16s %-16s\n", "shot", "markers", "sinew", "FACS", "ratio", "FACS-puppet",
               "targets");
   for (const Row& r : rows) {
     const double ratio = r.sinew.mean / std::max(1e-12, r.facs.mean);
