@@ -387,6 +387,14 @@ void DotTrackerOptions::Check() const {
   positive("label_gate_mm", label_gate_mm);
   positive("field_sigma_mm", field_sigma_mm);
   positive("reacquire_gate_mm", reacquire_gate_mm);
+  if (!(isolated_gate_mm >= 0 && std::isfinite(isolated_gate_mm))) {
+    SINEW_THROW_INPUT() << "DotTrackerOptions.isolated_gate_mm: expected >= 0 (0 = off), got "
+                        << isolated_gate_mm;
+  }
+  if (!(isolated_ratio >= 1 && std::isfinite(isolated_ratio))) {
+    SINEW_THROW_INPUT() << "DotTrackerOptions.isolated_ratio: expected a number >= 1, got "
+                        << isolated_ratio;
+  }
   positive("max_forward_backward_px", max_forward_backward_px);
   positive("snap_radius_px", snap_radius_px);
   if (!(max_size_factor >= min_size_factor) || !std::isfinite(max_size_factor)) {
@@ -576,6 +584,8 @@ class CameraTracker {
         });
         for (size_t i = 0; i < candidates.size(); ++i) label[candidates[i]] = a[i];
       }
+      if (first && options_.isolated_gate_mm > 0)
+        IsolatedMatches(candidates, TakenDetections(label, used), &label);
       for (int m : candidates) {
         if (label[m] < 0) continue;
         if (first) {
@@ -606,6 +616,61 @@ class CameraTracker {
   const std::vector<Dot>& dots() const { return dots_; }
 
  private:
+  // Detections taken: by the markers LK carried (`used`) or labelled so far.
+  std::vector<bool> TakenDetections(const std::vector<int>& label,
+                                    const std::vector<bool>& used) const {
+    std::vector<bool> taken = used;
+    for (int j : label) {
+      if (j >= 0) taken[j] = true;
+    }
+    return taken;
+  }
+
+  // Unambiguous matches beyond the labelling gate (first frame): a marker the gated rounds left
+  // unlabelled takes a free detection within isolated_gate_mm of its prediction when each is
+  // clearly the other's nearest: the next free detection is isolated_ratio times farther from the
+  // prediction, and the next unlabelled prediction isolated_ratio times farther from the detection.
+  void IsolatedMatches(const std::vector<int>& candidates,
+                       std::vector<bool> taken,
+                       std::vector<int>* labels) const {
+    std::vector<int>& label = *labels;
+    std::vector<int> open;
+    std::vector<Eigen::Vector2d> predicted;
+    for (int m : candidates) {
+      if (label[m] >= 0) continue;
+      open.push_back(m);
+      predicted.push_back(proj_[m] + Field(m, label, options_.field_sigma_mm));
+    }
+    const double ratio = options_.isolated_ratio;
+    for (size_t i = 0; i < open.size(); ++i) {
+      const int m = open[i];
+      int best = -1;
+      double d1 = std::numeric_limits<double>::infinity(), d2 = d1;
+      for (size_t j = 0; j < dots_.size(); ++j) {
+        if (taken[j]) continue;
+        const double d = (dots_[j].center_px - predicted[i]).norm();
+        if (d < d1) {
+          d2 = d1;
+          d1 = d;
+          best = int(j);
+        } else if (d < d2) {
+          d2 = d;
+        }
+      }
+      if (best < 0 || d1 > options_.isolated_gate_mm * px_per_mm_[m] || d2 < ratio * d1 ||
+          !SizeOk(m, best))
+        continue;
+      bool clear = true;
+      for (size_t k = 0; k < open.size() && clear; ++k) {
+        if (k != i && label[open[k]] < 0)
+          clear = (dots_[best].center_px - predicted[k]).norm() >= ratio * d1;
+      }
+      if (!clear) continue;
+      label[m] = best;
+      taken[best] = true;
+    }
+  }
+
   // Distance from p (marker m's prediction) to the nearest prediction of another visible marker
   // among its head-space neighbours.
   double NearestPrediction(int m, const Eigen::Vector2d& p) const {

@@ -111,6 +111,11 @@ struct DotTrackerOptions {
   int label_rounds = 5;
   // Re-acquisition gate (mm on the face) for markers that are not tracked.
   double reacquire_gate_mm = 1.5;
+  // First frame, after the gated rounds: a still unlabelled marker takes a free detection up to
+  // isolated_gate_mm (on the face) from its prediction when the match is unambiguous: the next
+  // free detection and the next unlabelled prediction are isolated_ratio times farther. 0 = off.
+  double isolated_gate_mm = 6.0;
+  double isolated_ratio = 3.0;
 
   // Pyramidal Lucas–Kanade (cv::calcOpticalFlowPyrLK) window (pixels, odd) and pyramid levels.
   int lk_window_px = 21;

@@ -1,6 +1,8 @@
 #include "capture/shot_triangulation.h"
 
 #include <algorithm>
+#include <set>
+#include <tuple>
 
 #include "calibration/camera.h"
 #include "capture/shot.h"
@@ -8,6 +10,36 @@
 #include "core/error.h"
 
 namespace sinew {
+
+std::vector<std::vector<StableObservation>> StableObservations(
+    const Calibration& calibration,
+    const std::vector<Tracks2d>& tracks,
+    const TriangulationSummary& summary,
+    const Tracks3d& markers_in_rig,
+    const std::vector<std::string>& stable_names) {
+  std::set<std::tuple<int, std::string, std::string>> rejected;
+  for (const RejectedView& r : summary.rejected) rejected.insert({r.frame, r.marker, r.camera});
+  std::vector<std::vector<StableObservation>> out(markers_in_rig.num_frames());
+  for (const Tracks2d& t : tracks) {
+    const Camera* camera = &calibration.Get(t.camera);
+    for (size_t i = 0; i < stable_names.size(); ++i) {
+      const int m = t.MarkerIndex(stable_names[i]);
+      if (m < 0) continue;
+      for (int row = 0; row < t.num_frames(); ++row) {
+        const int frame = t.first_frame + row;
+        const int f = frame - markers_in_rig.first_frame;
+        if (f < 0 || f >= markers_in_rig.num_frames() || !t.Valid(row, m)) continue;
+        if (rejected.count({frame, stable_names[i], t.camera})) continue;
+        StableObservation o;
+        o.stable = int(i);
+        o.camera = camera;
+        o.pixel_px = Eigen::Vector2d(t.x_px(row, m), t.y_px(row, m));
+        if (o.pixel_px.allFinite()) out[f].push_back(o);
+      }
+    }
+  }
+  return out;
+}
 
 ShotTriangulationSummary TriangulateShot(const ShotTriangulationOptions& options,
                                          const std::string& shot_dir,
@@ -40,7 +72,17 @@ ShotTriangulationSummary TriangulateShot(const ShotTriangulationOptions& options
     stable_names.push_back(names[stable[i]]);
     stable_in_head.row(i) = neutral_markers_in_head.row(stable[i]);
   }
-  const StabilizationResult head = Stabilize(options.stabilization, markers_in_rig, stable_names, stable_in_head);
+  std::vector<std::vector<Eigen::Matrix3d>> information;
+  std::vector<std::vector<StableObservation>> observations;
+  if (options.pixel_refinement) {
+    observations =
+        StableObservations(calib, tracks, summary.triangulation, markers_in_rig, stable_names);
+  } else if (options.covariance_weighting) {
+    information = TriangulationInformation(calib, tracks, summary.triangulation, markers_in_rig,
+                                           stable_names);
+  }
+  const StabilizationResult head = Stabilize(options.stabilization, markers_in_rig, stable_names,
+                                             stable_in_head, information, observations);
 
   // Every file is complete before shot.json names it (each writer is atomic).
   summary.markers3d_path = shot.Path("markers3d.c3d");

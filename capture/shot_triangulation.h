@@ -12,8 +12,25 @@ namespace sinew {
 
 struct ShotTriangulationOptions {
   TriangulationOptions triangulation;
-  StabilizationOptions stabilization;
+  // Shot defaults differ from the library's: helmet slip is a slow rigid drift, so the per-frame
+  // fits are smoothed over kDefaultSmoothingFrames (docs/triangulation.md, "Stabilisation").
+  StabilizationOptions stabilization = DefaultShotStabilization();
+  // Refine each frame's fit on the stable markers' 2D observations (StableObservations): the
+  // maximum-likelihood fit under pixel noise, which also uses stable markers seen by one camera.
+  // Otherwise (false) the triangulated markers are weighted by their covariance when
+  // `covariance_weighting`, else isotropically.
+  bool pixel_refinement = true;
+  // Weight each triangulated stable marker by its covariance (TriangulationInformation) rather
+  // than isotropically: triangulated points are less certain in depth than across the view.
+  bool covariance_weighting = true;
   void Check() const { triangulation.Check(); stabilization.Check(); }
+
+  static constexpr int kDefaultSmoothingFrames = 31;
+  static StabilizationOptions DefaultShotStabilization() {
+    StabilizationOptions o;
+    o.smoothing_frames = kDefaultSmoothingFrames;
+    return o;
+  }
 };
 
 struct ShotTriangulationSummary {
@@ -22,6 +39,16 @@ struct ShotTriangulationSummary {
   double median_stabilization_rms_mm = -1.0;
   std::string markers3d_path, head_from_rig_path, markers_head_path;
 };
+
+// The 2D observations of the stable markers for Stabilize: per row of `markers_in_rig` (what
+// Triangulate returned for `tracks` and `summary`), every valid sample of `tracks` of a marker in
+// `stable_names`, less the views triangulation rejected. Cameras point into `calibration`.
+std::vector<std::vector<StableObservation>> StableObservations(
+    const Calibration& calibration,
+    const std::vector<Tracks2d>& tracks,
+    const TriangulationSummary& summary,
+    const Tracks3d& markers_in_rig,
+    const std::vector<std::string>& stable_names);
 
 // Reads the shot's calibration and 2D tracks, triangulates every marker of `layout`, stabilises
 // on its `stable` markers against `neutral_markers_in_head` (#markers x 3, the layout evaluated on

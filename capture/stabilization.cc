@@ -1,5 +1,6 @@
 #include "capture/stabilization.h"
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <Eigen/SVD>
@@ -7,6 +8,7 @@
 #include <cmath>
 #include <set>
 
+#include "capture/triangulation.h"
 #include "core/json.h"
 #include "core/parallel.h"
 
@@ -63,6 +65,10 @@ void StabilizationOptions::Check() const {
   }
   if (threads < 0) {
     SINEW_THROW_INPUT() << kPrefix << "threads: expected >= 0 (0 = all cores), got " << threads;
+  }
+  if (!positive(observation_huber_px)) {
+    SINEW_THROW_INPUT() << kPrefix << "observation_huber_px: expected a positive number, got "
+                        << observation_huber_px;
   }
 }
 
@@ -154,10 +160,100 @@ struct FrameFit {
   Eigen::VectorXd weights;
 };
 
-// Robust Kabsch of one frame: `from` valid stable markers in rig space, `to` their neutral.
+// Maximum-likelihood refinement of head_from_rig under per-marker rig-space information
+// matrices: Gauss-Newton on rig_from_head P with residuals e_i = from_i - P to_i, left
+// perturbation P <- Exp(omega, v) P, Jacobian [ [P to_i]x, -I ].
+Rigid3d RefineAnisotropic(const Rigid3d& head_from_rig,
+                          const Eigen::MatrixX3d& from,
+                          const Eigen::MatrixX3d& to,
+                          const Eigen::VectorXd& weights,
+                          const std::vector<Eigen::Matrix3d>& information) {
+  using Matrix6 = Eigen::Matrix<double, 6, 6>;
+  using Vector6 = Eigen::Matrix<double, 6, 1>;
+  Rigid3d P = head_from_rig.Inverse();
+  for (int it = 0; it < 10; ++it) {
+    Matrix6 A = Matrix6::Zero();
+    Vector6 b = Vector6::Zero();
+    for (int i = 0; i < int(from.rows()); ++i) {
+      if (weights[i] <= 0) continue;
+      const Eigen::Vector3d p = P * Eigen::Vector3d(to.row(i).transpose());
+      const Eigen::Vector3d e = from.row(i).transpose() - p;
+      Eigen::Matrix<double, 3, 6> J;
+      J.leftCols<3>() = Hat(p);
+      J.rightCols<3>() = -Eigen::Matrix3d::Identity();
+      const Eigen::Matrix<double, 6, 3> JtL = weights[i] * J.transpose() * information[i];
+      A += JtL * J;
+      b -= JtL * e;
+    }
+    const Eigen::LDLT<Matrix6> ldlt(A);
+    if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) break;
+    const Vector6 delta = ldlt.solve(b);
+    if (!delta.allFinite()) break;
+    P = Rigid3d(AxisAngleToRotation<double>(Eigen::Vector3d(delta.head<3>())), delta.tail<3>()) * P;
+    // Converged when no marker moves by more than a nanometre.
+    if (delta.head<3>().norm() * 200.0 + delta.tail<3>().norm() < 1e-6) break;
+  }
+  const Rigid3d refined = P.Inverse();
+  return refined.rotation.allFinite() && refined.translation.allFinite() ? refined : head_from_rig;
+}
+
+// Pixel-space refinement (multi-camera PnP) of head_from_rig on 2D observations of the stable
+// markers: Gauss-Newton / IRLS on rig_from_head P (left perturbation, as above) of the
+// reprojection residuals pi_c(P n_i) - u, Huber weights of scale huber_px, times marker_weight[i]
+// (0 leaves a marker out).
+Rigid3d RefineOnObservations(const Rigid3d& head_from_rig,
+                             const Eigen::MatrixX3d& neutral,
+                             const Eigen::VectorXd& marker_weight,
+                             const std::vector<StableObservation>& observations,
+                             double huber_px) {
+  using Matrix6 = Eigen::Matrix<double, 6, 6>;
+  using Vector6 = Eigen::Matrix<double, 6, 1>;
+  using Jet = ceres::Jet<double, 3>;
+  Rigid3d P = head_from_rig.Inverse();
+  for (int it = 0; it < 10; ++it) {
+    Matrix6 A = Matrix6::Zero();
+    Vector6 b = Vector6::Zero();
+    int used = 0;
+    for (const StableObservation& o : observations) {
+      const double w = marker_weight[o.stable];
+      if (w <= 0) continue;
+      const Eigen::Vector3d x = P * Eigen::Vector3d(neutral.row(o.stable).transpose());
+      const ReprojectionResidual residual(*o.camera, o.pixel_px);
+      Jet xj[3], rj[2];
+      for (int k = 0; k < 3; ++k) xj[k] = Jet(x[k], k);
+      if (!residual(xj, rj)) continue;
+      Eigen::Matrix<double, 2, 3> Jx;
+      for (int r = 0; r < 2; ++r) Jx.row(r) = rj[r].v.transpose();
+      const Eigen::Vector2d r(rj[0].a, rj[1].a);
+      if (!Jx.allFinite() || !r.allFinite()) continue;
+      Eigen::Matrix<double, 3, 6> dx;
+      dx.leftCols<3>() = -Hat(x);
+      dx.rightCols<3>() = Eigen::Matrix3d::Identity();
+      const Eigen::Matrix<double, 2, 6> J = Jx * dx;
+      const double n = r.norm();
+      const double h = w * (n <= huber_px ? 1.0 : huber_px / n);
+      A += h * J.transpose() * J;
+      b -= h * J.transpose() * r;
+      ++used;
+    }
+    if (used < 3) break;
+    const Eigen::LDLT<Matrix6> ldlt(A);
+    if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) break;
+    const Vector6 delta = ldlt.solve(b);
+    if (!delta.allFinite()) break;
+    P = Rigid3d(AxisAngleToRotation<double>(Eigen::Vector3d(delta.head<3>())), delta.tail<3>()) * P;
+    if (delta.head<3>().norm() * 200.0 + delta.tail<3>().norm() < 1e-6) break;
+  }
+  const Rigid3d refined = P.Inverse();
+  return refined.rotation.allFinite() && refined.translation.allFinite() ? refined : head_from_rig;
+}
+
+// Robust Kabsch of one frame: `from` valid stable markers in rig space, `to` their neutral;
+// `information` (empty or one per row) refines the fit anisotropically.
 FrameFit FitFrame(const StabilizationOptions& options,
                   const Eigen::MatrixX3d& from,
-                  const Eigen::MatrixX3d& to) {
+                  const Eigen::MatrixX3d& to,
+                  const std::vector<Eigen::Matrix3d>& information) {
   FrameFit fit;
   const int n = int(from.rows());
   if (n < options.min_markers) return fit;
@@ -197,6 +293,7 @@ FrameFit FitFrame(const StabilizationOptions& options,
     run_stage(RobustLoss::kHuber);
   }
   if (options.loss == RobustLoss::kTukey) run_stage(RobustLoss::kTukey);
+  if (!information.empty()) T = RefineAnisotropic(T, from, to, w, information);
   fit.valid = T.rotation.allFinite() && T.translation.allFinite();
   fit.head_from_rig = T;
   fit.weights = w;
@@ -205,10 +302,13 @@ FrameFit FitFrame(const StabilizationOptions& options,
 
 }  // namespace
 
-StabilizationResult Stabilize(const StabilizationOptions& options,
-                              const Tracks3d& markers_in_rig,
-                              const std::vector<std::string>& stable_names,
-                              const Eigen::MatrixX3d& stable_neutral_in_head) {
+StabilizationResult Stabilize(
+    const StabilizationOptions& options,
+    const Tracks3d& markers_in_rig,
+    const std::vector<std::string>& stable_names,
+    const Eigen::MatrixX3d& stable_neutral_in_head,
+    const std::vector<std::vector<Eigen::Matrix3d>>& stable_information_in_rig,
+    const std::vector<std::vector<StableObservation>>& stable_observations) {
   options.Check();
   const int num_stable = int(stable_names.size());
   if (stable_neutral_in_head.rows() != num_stable) {
@@ -237,6 +337,38 @@ StabilizationResult Stabilize(const StabilizationOptions& options,
   }
 
   const int num_frames = markers_in_rig.num_frames();
+  const bool anisotropic = !stable_information_in_rig.empty();
+  if (anisotropic) {
+    if (int(stable_information_in_rig.size()) != num_frames) {
+      SINEW_THROW_INPUT() << "Stabilize: stable marker information for "
+                          << stable_information_in_rig.size() << " frames, the tracks have "
+                          << num_frames;
+    }
+    for (int f = 0; f < num_frames; ++f) {
+      if (int(stable_information_in_rig[f].size()) != num_stable) {
+        SINEW_THROW_INPUT() << "Stabilize: frame row " << f << ": information for "
+                            << stable_information_in_rig[f].size() << " stable markers, expected "
+                            << num_stable;
+      }
+    }
+  }
+  const bool pixel_refinement = !stable_observations.empty();
+  if (pixel_refinement) {
+    if (int(stable_observations.size()) != num_frames) {
+      SINEW_THROW_INPUT() << "Stabilize: stable marker observations for "
+                          << stable_observations.size() << " frames, the tracks have "
+                          << num_frames;
+    }
+    for (int f = 0; f < num_frames; ++f) {
+      for (const StableObservation& o : stable_observations[f]) {
+        if (o.stable < 0 || o.stable >= num_stable || !o.camera || !o.pixel_px.allFinite()) {
+          SINEW_THROW_INPUT() << "Stabilize: frame row " << f
+                              << ": bad stable marker observation (index " << o.stable << " of "
+                              << num_stable << ")";
+        }
+      }
+    }
+  }
   StabilizationResult result;
   result.fps = markers_in_rig.fps;
   result.first_frame = markers_in_rig.first_frame;
@@ -252,11 +384,19 @@ StabilizationResult Stabilize(const StabilizationOptions& options,
   ParallelFor(0, num_frames, options.threads, [&](int f) {
     FrameData& d = frames[f];
     std::vector<int> rows;
+    std::vector<Eigen::Matrix3d> information;
     for (int i = 0; i < num_stable; ++i) {
-      if (markers_in_rig.Valid(f, columns[i]) &&
-          markers_in_rig.Position(f, columns[i]).allFinite()) {
-        rows.push_back(i);
+      if (!markers_in_rig.Valid(f, columns[i]) ||
+          !markers_in_rig.Position(f, columns[i]).allFinite()) {
+        continue;
       }
+      if (anisotropic) {
+        const Eigen::Matrix3d& L = stable_information_in_rig[f][i];
+        // A sample without usable information (zero, non-finite) does not enter the fit.
+        if (!L.allFinite() || !(L.trace() > 0)) continue;
+        information.push_back(0.5 * (L + L.transpose()));
+      }
+      rows.push_back(i);
     }
     d.from.resize(rows.size(), 3);
     d.to.resize(rows.size(), 3);
@@ -264,10 +404,19 @@ StabilizationResult Stabilize(const StabilizationOptions& options,
       d.from.row(k) = markers_in_rig.Position(f, columns[rows[k]]).transpose();
       d.to.row(k) = stable_neutral_in_head.row(rows[k]);
     }
-    d.fit = FitFrame(options, d.from, d.to);
+    d.fit = FitFrame(options, d.from, d.to, information);
+    if (pixel_refinement && d.fit.valid) {
+      // Markers the robust 3D fit rejected stay out; those it could not see (not triangulated)
+      // enter with the Huber loss alone.
+      Eigen::VectorXd weight = Eigen::VectorXd::Ones(num_stable);
+      for (size_t k = 0; k < rows.size(); ++k) weight[rows[k]] = d.fit.weights[k];
+      d.fit.head_from_rig =
+          RefineOnObservations(d.fit.head_from_rig, stable_neutral_in_head, weight,
+                               stable_observations[f], options.observation_huber_px);
+    }
   });
 
-  // Optional se(3) smoothing: a weighted Karcher mean over the contiguous valid neighbours.
+  // Optional se(3) smoothing over the contiguous valid neighbours (local-linear, see below).
   std::vector<Rigid3d> smoothed(num_frames);
   for (int f = 0; f < num_frames; ++f) smoothed[f] = frames[f].fit.head_from_rig;
   if (options.smoothing_frames > 1) {
@@ -278,20 +427,32 @@ StabilizationResult Stabilize(const StabilizationOptions& options,
       int lo = f, hi = f;
       while (lo - 1 >= 0 && f - (lo - 1) <= half && frames[lo - 1].fit.valid) --lo;
       while (hi + 1 < num_frames && (hi + 1) - f <= half && frames[hi + 1].fit.valid) ++hi;
-      Rigid3d mean = frames[f].fit.head_from_rig;
+      // Gaussian-weighted local-linear regression of the twists about the current estimate,
+      // xi_g ~ a + b (g - f), evaluated at f: a symmetric window gives the weighted Karcher mean;
+      // a window truncated at an end or a gap keeps a constant-velocity drift unbiased.
+      using Vector6 = Eigen::Matrix<double, 6, 1>;
+      Rigid3d estimate = frames[f].fit.head_from_rig;
       for (int it = 0; it < 3; ++it) {
-        const Rigid3d mean_inverse = mean.Inverse();
-        Eigen::Matrix<double, 6, 1> sum = Eigen::Matrix<double, 6, 1>::Zero();
-        double total = 0;
+        const Rigid3d estimate_inverse = estimate.Inverse();
+        Vector6 a0 = Vector6::Zero(), a1 = Vector6::Zero();
+        double s0 = 0, s1 = 0, s2 = 0;
         for (int g = lo; g <= hi; ++g) {
-          const double x = (g - f) / sigma;
-          const double w = std::exp(-0.5 * x * x);
-          sum += w * Se3Log(mean_inverse * frames[g].fit.head_from_rig);
-          total += w;
+          const double x = g - f;
+          const double w = std::exp(-0.5 * (x / sigma) * (x / sigma));
+          const Vector6 xi = Se3Log(estimate_inverse * frames[g].fit.head_from_rig);
+          s0 += w;
+          s1 += w * x;
+          s2 += w * x * x;
+          a0 += w * xi;
+          a1 += (w * x) * xi;
         }
-        mean = mean * Se3Exp(sum / total);
+        const double det = s0 * s2 - s1 * s1;
+        const Vector6 step = det > 1e-9 * s0 * std::max(s2, 1.0)
+                                 ? Vector6((s2 * a0 - s1 * a1) / det)
+                                 : Vector6(a0 / s0);
+        estimate = estimate * Se3Exp(step);
       }
-      smoothed[f] = mean;
+      smoothed[f] = estimate;
     });
   }
 

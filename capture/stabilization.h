@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "calibration/camera.h"
 #include "capture/tracks.h"
 #include "core/rigid.h"
 
@@ -42,6 +43,8 @@ struct StabilizationOptions {
   int smoothing_frames = 0;
   // Threads over frames; 0 = all cores. Results do not depend on it.
   int threads = 0;
+  // Huber scale of the reprojection residuals when 2D observations are given, pixels.
+  double observation_huber_px = 1.0;
 
   void Check() const;  // Throws InputError naming the bad field.
 };
@@ -67,10 +70,32 @@ struct StabilizationResult {
 // Stabilises `markers_in_rig`. `stable_names[i]` is the marker whose neutral head-space position
 // is row i of `stable_neutral_in_head` (#stable x 3, mm). Throws InputError for bad options,
 // duplicate names, names missing from the tracks or a row-count mismatch.
-StabilizationResult Stabilize(const StabilizationOptions& options,
-                              const Tracks3d& markers_in_rig,
-                              const std::vector<std::string>& stable_names,
-                              const Eigen::MatrixX3d& stable_neutral_in_head);
+//
+// `stable_information_in_rig` (optional: empty = isotropic) holds, per row of `markers_in_rig`
+// and stable marker i, the information matrix (inverse covariance, rig space, any common scale)
+// of that sample, e.g. from TriangulationInformation: triangulated points are several times less
+// certain in depth than across the view. After the robust fit each frame is refined by
+// Gauss-Newton on sum_i w_i e_i^T Lambda_i e_i (w_i the final IRLS weights, e_i the rig-space
+// residual), the maximum-likelihood rigid fit under that covariance.
+//
+// `stable_observations` (optional: empty = none) holds, per row, 2D observations of the stable
+// markers (StableObservation). When given, each frame is refined instead on the reprojection error
+// of those observations (a multi-camera PnP on the stable markers, Huber of scale
+// `observation_huber_px`, markers the robust 3D fit rejected left out), which is the
+// maximum-likelihood fit under pixel noise and also uses markers only one camera sees, which
+// cannot be triangulated. Frames still need `min_markers` triangulated stable markers to start.
+struct StableObservation {
+  int stable = 0;                                      // index into stable_names
+  const Camera* camera = nullptr;                      // must outlive the call
+  Eigen::Vector2d pixel_px = Eigen::Vector2d::Zero();  // distorted pixel
+};
+StabilizationResult Stabilize(
+    const StabilizationOptions& options,
+    const Tracks3d& markers_in_rig,
+    const std::vector<std::string>& stable_names,
+    const Eigen::MatrixX3d& stable_neutral_in_head,
+    const std::vector<std::vector<Eigen::Matrix3d>>& stable_information_in_rig = {},
+    const std::vector<std::vector<StableObservation>>& stable_observations = {});
 
 // The rigid transform minimising sum_i w_i |R from_i + t - to_i|^2 (rows of #P x 3 matrices,
 // weights #P, >= 0, positive sum). Always a proper rotation (det +1): when the best orthogonal

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <set>
+#include <tuple>
 
 #include "core/parallel.h"
 #include "core/progress.h"
@@ -152,46 +154,92 @@ bool TriangulatePoint(const std::vector<const Camera*>& cameras,
   const int min_views = std::max(2, options.min_views);
   if (n < min_views) return false;
 
-  std::vector<int> active(n);
-  for (int i = 0; i < n; ++i) active[i] = i;
-  while (int(active.size()) >= min_views) {
+  // Solves the views in `views` (DLT, then Huber refinement from a start they can all project);
+  // returns false when the DLT fails. `errors` receives each view's reprojection error.
+  const auto solve = [&](const std::vector<int>& views, Eigen::Vector3d* x,
+                         std::vector<double>* errors) {
     std::vector<const Camera*> sub_cameras;
     std::vector<Eigen::Vector2d> sub_pixels;
-    for (int v : active) {
+    for (int v : views) {
       sub_cameras.push_back(cameras[v]);
       sub_pixels.push_back(pixels[v]);
     }
-    Eigen::Vector3d x;
-    if (!TriangulateDlt(sub_cameras, sub_pixels, &x)) return false;
-    // Refine only from a start every active view can project; otherwise drop the worst view.
+    if (!TriangulateDlt(sub_cameras, sub_pixels, x)) return false;
     bool projectable = true;
-    for (int v : active) {
-      if (!std::isfinite(ReprojectionErrorPx(*cameras[v], pixels[v], x))) projectable = false;
+    for (int v : views) {
+      if (!std::isfinite(ReprojectionErrorPx(*cameras[v], pixels[v], *x))) projectable = false;
     }
-    if (projectable) RefinePoint(cameras, pixels, active, options, &x);
-    *point = x;
-
+    if (projectable) RefinePoint(cameras, pixels, views, options, x);
+    errors->clear();
+    for (int v : views) errors->push_back(ReprojectionErrorPx(*cameras[v], pixels[v], *x));
+    return true;
+  };
+  const auto worst_of = [](const std::vector<double>& errors) {
     int worst = 0;
-    double worst_error = -1, sum_squared = 0;
-    for (int k = 0; k < int(active.size()); ++k) {
-      const double e = ReprojectionErrorPx(*cameras[active[k]], pixels[active[k]], x);
-      sum_squared += e * e;
-      if (!(e <= worst_error)) {  // NaN/inf count as worst
-        worst_error = e;
+    double worst_error = -1;
+    for (int k = 0; k < int(errors.size()); ++k) {
+      if (!(errors[k] <= worst_error)) {  // NaN/inf count as worst
+        worst_error = errors[k];
         worst = k;
       }
     }
+    return std::make_pair(worst, worst_error);
+  };
+  const auto rms_of = [](const std::vector<double>& errors) {
+    double sum = 0;
+    for (double e : errors) sum += e * e;
+    return std::sqrt(sum / errors.size());
+  };
+
+  std::vector<int> active(n);
+  for (int i = 0; i < n; ++i) active[i] = i;
+  Eigen::Vector3d x;
+  std::vector<double> errors;
+  if (!solve(active, &x, &errors)) return false;
+  while (true) {
+    *point = x;
+    const auto [worst, worst_error] = worst_of(errors);
     if (worst_error <= options.max_reprojection_px) {
       if (inlier) {
         for (int v : active) (*inlier)[v] = true;
       }
-      if (rms_px) *rms_px = std::sqrt(sum_squared / active.size());
+      if (rms_px) *rms_px = rms_of(errors);
       return true;
     }
-    if (int(active.size()) == min_views) return false;
-    active.erase(active.begin() + worst);
+    if (int(active.size()) <= min_views) return false;
+    // Drop one view. The worst view of the joint solution is not always the bad one (an outlier
+    // displaced along one pair's epipolar line drags the point so that a good view looks worst),
+    // so each view is tried: the subset whose solution has every view within the threshold with
+    // the smallest RMS wins, else the one with the smallest worst error. Past 6 views, the worst.
+    std::vector<int> best_views;
+    Eigen::Vector3d best_x = Eigen::Vector3d::Zero();
+    std::vector<double> best_errors;
+    bool best_ok = false;
+    double best_score = std::numeric_limits<double>::infinity();
+    const int tries = active.size() <= 6 ? int(active.size()) : 1;
+    for (int t = 0; t < tries; ++t) {
+      const int drop = tries == 1 ? worst : t;
+      std::vector<int> views = active;
+      views.erase(views.begin() + drop);
+      Eigen::Vector3d y;
+      std::vector<double> e;
+      if (!solve(views, &y, &e)) continue;
+      const double max_error = worst_of(e).second;
+      const bool ok = max_error <= options.max_reprojection_px;
+      const double score = ok ? rms_of(e) : max_error;
+      if ((ok && !best_ok) || (ok == best_ok && score < best_score)) {
+        best_ok = ok;
+        best_score = score;
+        best_views = views;
+        best_x = y;
+        best_errors = e;
+      }
+    }
+    if (best_views.empty()) return false;
+    active = best_views;
+    x = best_x;
+    errors = best_errors;
   }
-  return false;
 }
 
 Tracks3d Triangulate(const TriangulationOptions& options,
@@ -365,6 +413,68 @@ Tracks3d Triangulate(const TriangulationOptions& options,
         median = 0.5 * (median + *std::max_element(rms.begin(), rms.begin() + mid));
       }
       summary->median_reprojection_px = median;
+    }
+  }
+  return out;
+}
+
+Eigen::Matrix3d TriangulationInformation(const std::vector<const Camera*>& cameras,
+                                         const Eigen::Vector3d& point,
+                                         double noise_px) {
+  SINEW_CHECK(noise_px > 0);
+  Eigen::Matrix3d information = Eigen::Matrix3d::Zero();
+  for (const Camera* camera : cameras) {
+    const ReprojectionResidual residual(*camera, Eigen::Vector2d::Zero());
+    using Jet = ceres::Jet<double, 3>;
+    Jet x[3], r[2];
+    for (int k = 0; k < 3; ++k) x[k] = Jet(point[k], k);
+    if (!residual(x, r)) continue;
+    Eigen::Matrix<double, 2, 3> J;
+    for (int i = 0; i < 2; ++i) J.row(i) = r[i].v.transpose();
+    if (J.allFinite()) information += J.transpose() * J;
+  }
+  return information / (noise_px * noise_px);
+}
+
+std::vector<std::vector<Eigen::Matrix3d>> TriangulationInformation(
+    const Calibration& calibration,
+    const std::vector<Tracks2d>& tracks,
+    const TriangulationSummary& summary,
+    const Tracks3d& markers,
+    const std::vector<std::string>& marker_names,
+    double noise_px) {
+  const int num_frames = markers.num_frames();
+  std::vector<std::vector<Eigen::Matrix3d>> out(
+      num_frames, std::vector<Eigen::Matrix3d>(marker_names.size(), Eigen::Matrix3d::Zero()));
+  std::vector<int> columns;
+  for (const std::string& name : marker_names) {
+    const int m = markers.MarkerIndex(name);
+    if (m < 0) SINEW_THROW_INPUT() << "TriangulationInformation: unknown marker '" << name << "'";
+    columns.push_back(m);
+  }
+  // Per camera, each requested marker's column in that camera's tracks (-1: not tracked there).
+  std::vector<const Camera*> cameras;
+  std::vector<std::vector<int>> camera_columns;
+  for (const Tracks2d& t : tracks) {
+    cameras.push_back(&calibration.Get(t.camera));
+    camera_columns.emplace_back();
+    for (const std::string& name : marker_names)
+      camera_columns.back().push_back(t.MarkerIndex(name));
+  }
+  std::set<std::tuple<int, std::string, std::string>> rejected;
+  for (const RejectedView& r : summary.rejected) rejected.insert({r.frame, r.marker, r.camera});
+  for (int f = 0; f < num_frames; ++f) {
+    const int frame = markers.first_frame + f;
+    for (size_t i = 0; i < marker_names.size(); ++i) {
+      if (!markers.Valid(f, columns[i])) continue;
+      std::vector<const Camera*> views;
+      for (size_t c = 0; c < tracks.size(); ++c) {
+        const int row = frame - tracks[c].first_frame, m = camera_columns[c][i];
+        if (m < 0 || row < 0 || row >= tracks[c].num_frames() || !tracks[c].Valid(row, m)) continue;
+        if (rejected.count({frame, marker_names[i], tracks[c].camera})) continue;
+        views.push_back(cameras[c]);
+      }
+      out[f][i] = TriangulationInformation(views, markers.Position(f, columns[i]), noise_px);
     }
   }
   return out;

@@ -95,6 +95,26 @@ Tracks3d Triangulate(const TriangulationOptions& options,
                      TriangulationSummary* summary,
                      const std::vector<std::string>& marker_order = {});
 
+// Information matrix (inverse covariance, rig space, 1/mm^2) of a point triangulated from
+// `cameras` under isotropic pixel noise of `noise_px`: sum_c J_c^T J_c / noise_px^2, J_c the 2x3
+// Jacobian of camera c's projection at `point` (the first-order covariance of the least-squares
+// point is its inverse). Cameras that cannot project the point contribute nothing.
+Eigen::Matrix3d TriangulationInformation(const std::vector<const Camera*>& cameras,
+                                         const Eigen::Vector3d& point,
+                                         double noise_px = 1.0);
+
+// For each row of `markers` (what Triangulate returned for `tracks` and `summary`) and each name
+// of `marker_names`: the information of that sample from the views triangulation kept (observed
+// and not in summary.rejected). Zero for invalid samples. Throws InputError for a name that is
+// not among the markers.
+std::vector<std::vector<Eigen::Matrix3d>> TriangulationInformation(
+    const Calibration& calibration,
+    const std::vector<Tracks2d>& tracks,
+    const TriangulationSummary& summary,
+    const Tracks3d& markers,
+    const std::vector<std::string>& marker_names,
+    double noise_px = 1.0);
+
 // Pixel reprojection error of a rig-space point in one camera.
 // Residual: 2 (pixels, projected - observed). Blocks: point_in_rig[3] (mm).
 // Evaluation fails (returns false) when the point is not in front of the camera.

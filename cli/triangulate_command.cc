@@ -54,8 +54,16 @@ void AddTriangulateCommand(CLI::App& app) {
   cmd->add_option("--huber-px", a->options.triangulation.huber_px, "Huber scale of the reprojection residual")
       ->capture_default_str();
   cmd->add_option("--min-views", a->options.triangulation.min_views, "views a point needs")->capture_default_str();
-  cmd->add_option("--smoothing-frames", a->options.stabilization.smoothing_frames,
-                  "temporal smoothing of head_from_rig (0: off)")->capture_default_str();
+  cmd->add_option(
+         "--smoothing-frames", a->options.stabilization.smoothing_frames,
+         "temporal smoothing window of head_from_rig, frames (local-linear in se(3); 0: off)")
+      ->capture_default_str();
+  cmd->add_flag("--pixel-refinement,!--no-pixel-refinement", a->options.pixel_refinement,
+                "refine head_from_rig on the stable markers' 2D observations (default: on)");
+  cmd->add_flag("--covariance-weighting,!--no-covariance-weighting",
+                a->options.covariance_weighting,
+                "without pixel refinement: weight stable markers by their triangulation covariance "
+                "(default: on)");
   cmd->add_option("--threads", a->options.triangulation.threads, "threads over frames (0: all cores)")->capture_default_str();
   cmd->callback([a] {
     a->options.stabilization.threads = a->options.triangulation.threads;

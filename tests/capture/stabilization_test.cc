@@ -252,9 +252,10 @@ TEST(Stabilization, SmoothingKeepsConstantTwistMotionAndReducesJitter) {
   StabilizationOptions options;
   options.smoothing_frames = 9;
   const StabilizationResult smooth = Stabilize(options, rig, StableNames(), StableNeutral());
-  const Errors interior = CompareToTruth(smooth, screw, 4, 25);
-  EXPECT_LT(interior.max_mm, 1e-9);
-  EXPECT_LT(interior.max_deg, 1e-9);
+  // Local-linear smoothing: the truncated windows at the ends keep the drift unbiased too.
+  const Errors all_frames = CompareToTruth(smooth, screw, 0, 29);
+  EXPECT_LT(all_frames.max_mm, 1e-9);
+  EXPECT_LT(all_frames.max_deg, 1e-9);
 
   // A fixed mount seen with 0.3 mm marker noise: smoothing averages the noise down.
   Random random(8);
@@ -274,6 +275,126 @@ TEST(Stabilization, SmoothingKeepsConstantTwistMotionAndReducesJitter) {
             << filtered.mean_mm << " mm with a 15-frame window\n";
   EXPECT_LT(filtered.mean_mm, 0.6 * raw.mean_mm);
   for (int f = 0; f < 60; ++f) EXPECT_GT(smoothed.rms_mm[f], 0.0);
+}
+
+// Triangulated markers are less certain in depth: weighting each by its information matrix
+// (the maximum-likelihood fit) beats the isotropic fit; exact data stays exact.
+TEST(Stabilization, CovarianceWeightingUsesAnisotropicNoise) {
+  const int F = 200;
+  Random random(12);
+  // Rig-space noise 0.04 mm across, 0.25 mm along a per-marker "depth" direction.
+  std::vector<Eigen::Vector3d> depth(10);
+  for (auto& d : depth)
+    d = Eigen::Vector3d(random.Uniform(-0.4, 0.4), random.Uniform(-0.4, 0.4), 1).normalized();
+  std::vector<std::vector<Eigen::Vector3d>> noise(F, std::vector<Eigen::Vector3d>(10));
+  for (int f = 0; f < F; ++f) {
+    for (int i = 0; i < 10; ++i) {
+      const Eigen::Vector3d n(random.Normal(), random.Normal(), random.Normal());
+      noise[f][i] = 0.04 * (n - depth[i] * depth[i].dot(n)) + 0.25 * depth[i] * depth[i].dot(n);
+    }
+  }
+  const Tracks3d exact = RigTracks(F, TrueHeadFromRig, NoOffset);
+  Tracks3d noisy = exact;
+  for (int f = 0; f < F; ++f) {
+    for (int i = 0; i < 10; ++i) noisy.Set(f, i, exact.Position(f, i) + noise[f][i], 0.1);
+  }
+  std::vector<std::vector<Eigen::Matrix3d>> information(F, std::vector<Eigen::Matrix3d>(10));
+  for (int i = 0; i < 10; ++i) {
+    const Eigen::Matrix3d P = depth[i] * depth[i].transpose();
+    const Eigen::Matrix3d L = (Eigen::Matrix3d::Identity() - P) / (0.04 * 0.04) + P / (0.25 * 0.25);
+    for (int f = 0; f < F; ++f) information[f][i] = L;
+  }
+  StabilizationOptions options;
+  const Errors exact_fit = CompareToTruth(
+      Stabilize(options, exact, StableNames(), StableNeutral(), information), TrueHeadFromRig);
+  EXPECT_LT(exact_fit.max_mm, 1e-9);
+  EXPECT_LT(exact_fit.max_deg, 1e-9);
+  const Errors isotropic =
+      CompareToTruth(Stabilize(options, noisy, StableNames(), StableNeutral()), TrueHeadFromRig);
+  const Errors weighted = CompareToTruth(
+      Stabilize(options, noisy, StableNames(), StableNeutral(), information), TrueHeadFromRig);
+  std::cerr << "[ measured ] mean translation error " << isotropic.mean_mm << " mm isotropic, "
+            << weighted.mean_mm << " mm covariance-weighted\n";
+  EXPECT_LT(weighted.mean_mm, 0.7 * isotropic.mean_mm);
+  // Sizes must match the tracks and the stable markers.
+  information.pop_back();
+  EXPECT_THROW(Stabilize(options, noisy, StableNames(), StableNeutral(), information), InputError);
+  information.push_back(std::vector<Eigen::Matrix3d>(9, Eigen::Matrix3d::Identity()));
+  EXPECT_THROW(Stabilize(options, noisy, StableNames(), StableNeutral(), information), InputError);
+}
+
+// Two pinhole cameras in rig space looking at the stable markers (mounted ~150 mm in front).
+Calibration TwoRigCameras() {
+  Calibration calibration;
+  for (int k = 0; k < 2; ++k) {
+    Camera c;
+    c.name = k == 0 ? "left" : "right";
+    c.model = CameraModel::kPinhole;
+    c.width = 1280;
+    c.height = 1280;
+    c.fx = c.fy = 800;
+    c.cx = c.cy = 639.5;
+    const Eigen::Vector3d centre(k == 0 ? 40 : -40, 0, 0), target(0, 0, 150);
+    const Eigen::Vector3d z = (target - centre).normalized();
+    const Eigen::Vector3d x = Eigen::Vector3d(0, -1, 0).cross(z).normalized();
+    Eigen::Matrix3d R;
+    R.row(0) = x.transpose();
+    R.row(1) = z.cross(x).transpose();
+    R.row(2) = z.transpose();
+    c.cam_from_rig = Rigid3d(R, -R * centre);
+    calibration.cameras.push_back(c);
+  }
+  return calibration;
+}
+
+// Pixel refinement: exact 2D observations recover the slip exactly from depth-corrupted 3D
+// markers, and a stable marker seen by one camera only (not triangulated) still counts.
+TEST(Stabilization, PixelRefinementFitsTheObservations) {
+  const Calibration calibration = TwoRigCameras();
+  // The head sits 150 mm in front of the cameras: head_from_rig = slip * (mount at z = 150).
+  const Rigid3d mount =
+      Rigid3d::FromAxisAngle(Eigen::Vector3d(0, M_PI, 0), Eigen::Vector3d(0, 60, 200));
+  const auto truth = [&](int f) {
+    return Rigid3d::FromAxisAngle(
+               Eigen::Vector3d(0.01 * std::sin(0.3 * f), 0.02 * std::cos(0.2 * f), 0.01),
+               Eigen::Vector3d(0.5 * std::sin(0.25 * f), -0.3, 0.4 * std::cos(0.4 * f))) *
+           mount;
+  };
+  const int F = 8;
+  Tracks3d rig = RigTracks(F, truth, NoOffset);
+  std::vector<std::vector<StableObservation>> observations(F);
+  Random random(4);
+  for (int f = 0; f < F; ++f) {
+    for (int i = 0; i < 10; ++i) {
+      const Eigen::Vector3d p = rig.Position(f, i);
+      for (const Camera& c : calibration.cameras) {
+        Eigen::Vector2d px;
+        ASSERT_TRUE(c.Project(p, &px));
+        if (i == 9 && c.name == "right") continue;  // stable9 is seen by the left camera only
+        observations[f].push_back({i, &c, px});
+      }
+      // Depth-like noise on the triangulated markers; stable9 is not triangulated.
+      rig.Set(f, i, p + 0.3 * random.Normal() * Eigen::Vector3d(0, 0, 1), 0.1);
+    }
+    rig.Invalidate(f, 9);
+  }
+  StabilizationOptions options;
+  const Errors plain =
+      CompareToTruth(Stabilize(options, rig, StableNames(), StableNeutral()), truth);
+  const Errors refined = CompareToTruth(
+      Stabilize(options, rig, StableNames(), StableNeutral(), {}, observations), truth);
+  std::cerr << "[ measured ] max " << plain.max_mm << " mm, " << plain.max_deg
+            << " deg from noisy 3D; " << refined.max_mm << " mm, " << refined.max_deg
+            << " deg refined on exact pixels\n";
+  EXPECT_GT(plain.max_mm, 0.05);
+  EXPECT_LT(refined.max_mm, 1e-6);
+  EXPECT_LT(refined.max_deg, 1e-6);
+  observations[3].push_back({10, &calibration.cameras[0], Eigen::Vector2d(1, 1)});
+  EXPECT_THROW(Stabilize(options, rig, StableNames(), StableNeutral(), {}, observations),
+               InputError);
+  observations.pop_back();
+  EXPECT_THROW(Stabilize(options, rig, StableNames(), StableNeutral(), {}, observations),
+               InputError);
 }
 
 TEST(Stabilization, IndependentOfThreadCount) {

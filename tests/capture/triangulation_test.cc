@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
 #include <algorithm>
 #include <chrono>
 #include <functional>
@@ -451,6 +453,112 @@ TEST(Triangulation, MatchesMarkersByNameAcrossFrameRanges) {
   EXPECT_FALSE(ordered.Valid(2, 2));
   // Per frame 4 of camera 0's and 2's markers, 5 of camera 1's; camera 3 has 3 frames of 4.
   EXPECT_EQ(summary.observations_ignored, 4 * 4 + 4 * 5 + 4 * 4 + 3 * 4);
+}
+
+// An outlier displaced along the epipolar line of one view pair drags the joint solution so that
+// a good view has the largest error; the view to drop is the one whose removal leaves a consistent
+// subset with the smallest residual, not the joint solution's worst.
+TEST(Triangulation, OutlierAlongAnEpipolarLineIsTheViewDropped) {
+  const Calibration calibration = FourCameras();
+  const std::vector<const Camera*> all = Pointers(calibration);
+  const std::vector<const Camera*> views = {all[0], all[1], all[2]};
+  int greedy_would_fail = 0;
+  for (const Eigen::Vector3d& truth : FacePoints(40, 33)) {
+    std::vector<Eigen::Vector2d> pixels;
+    for (const Camera* c : views) {
+      Eigen::Vector2d p;
+      ASSERT_TRUE(c->Project(truth, &p));
+      pixels.push_back(p);
+    }
+    // Move view 0's pixel 25 px along its epipolar line for view 1: the image in view 0 of
+    // points on view 1's ray through the truth.
+    const Eigen::Vector3d ray = (truth - views[1]->Center()).normalized();
+    Eigen::Vector2d q;
+    ASSERT_TRUE(views[0]->Project(truth + 5.0 * ray, &q));
+    const Eigen::Vector2d along = (q - pixels[0]).normalized();
+    pixels[0] += 25.0 * along;
+    Eigen::Vector3d point;
+    std::vector<bool> inlier;
+    ASSERT_TRUE(TriangulatePoint(views, pixels, TriangulationOptions(), &point, &inlier));
+    EXPECT_EQ(inlier, (std::vector<bool>{false, true, true})) << truth.transpose();
+    EXPECT_LT((point - truth).norm(), 1e-4);
+    // How often the joint solution's worst view is a good one (then dropping it would keep the
+    // outlier with view 1, which agrees with it).
+    Eigen::Vector3d joint;
+    ASSERT_TRUE(TriangulateDlt(views, pixels, &joint));
+    double worst = -1;
+    int worst_view = -1;
+    for (int k = 0; k < 3; ++k) {
+      Eigen::Vector2d p;
+      ASSERT_TRUE(views[k]->Project(joint, &p));
+      if ((p - pixels[k]).norm() > worst) {
+        worst = (p - pixels[k]).norm();
+        worst_view = k;
+      }
+    }
+    greedy_would_fail += worst_view != 0;
+  }
+  std::cerr << "[ measured ] joint worst view is a good one for " << greedy_would_fail
+            << " of 40 points\n";
+}
+
+// The information matrix predicts the scatter of noisy triangulations: its inverse matches the
+// Monte-Carlo covariance, two views are less certain in depth than across the view, and views the
+// triangulation rejected do not count.
+TEST(TriangulationInformation, PredictsTheCovarianceOfNoisyPoints) {
+  const Calibration calibration = FourCameras();
+  const std::vector<const Camera*> all = Pointers(calibration);
+  const std::vector<const Camera*> two = {all[0], all[1]};
+  const Eigen::Vector3d truth(5, 20, 40);
+  const double noise = 0.2;
+  Random random(21);
+  TriangulationOptions options;
+  for (const std::vector<const Camera*>& views : {all, two}) {
+    Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+    const int n = 1500;
+    for (int k = 0; k < n; ++k) {
+      std::vector<Eigen::Vector2d> pixels;
+      for (const Camera* c : views) {
+        Eigen::Vector2d p;
+        ASSERT_TRUE(c->Project(truth, &p));
+        pixels.push_back(p + noise * Eigen::Vector2d(random.Normal(), random.Normal()));
+      }
+      Eigen::Vector3d point;
+      ASSERT_TRUE(TriangulatePoint(views, pixels, options, &point));
+      scatter += (point - truth) * (point - truth).transpose() / n;
+    }
+    const Eigen::Matrix3d predicted = TriangulationInformation(views, truth, noise).inverse();
+    // Compare along the predicted principal axes (1500 samples: ~4% standard error on variances).
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> axes(predicted);
+    for (int a = 0; a < 3; ++a) {
+      const Eigen::Vector3d u = axes.eigenvectors().col(a);
+      EXPECT_NEAR(u.dot(scatter * u) / axes.eigenvalues()[a], 1.0, 0.15)
+          << views.size() << " views, axis " << a;
+    }
+    if (views.size() == 2) {
+      // Depth (the major axis, along the mean viewing direction) is several times less certain.
+      EXPECT_GT(std::sqrt(axes.eigenvalues()[2] / axes.eigenvalues()[0]), 2.0);
+    }
+  }
+  // Per-sample information from the tracks: a rejected view does not count, invalid samples are 0.
+  std::vector<std::vector<Eigen::Vector3d>> points = {{truth, Eigen::Vector3d(-10, 0, 30)}};
+  std::vector<Tracks2d> tracks = MakeTracks(calibration, points, 0.0, 3);
+  tracks[2].x_px(0, 0) += 30;  // lower_left's view of m0 is an outlier
+  tracks[3].weight(0, 1) = 0;
+  for (int c = 0; c < 3; ++c) tracks[c].weight(0, 1) = c == 0 ? 1 : 0;  // m1 seen once: invalid
+  TriangulationSummary summary;
+  const Tracks3d markers = Triangulate(options, calibration, tracks, &summary);
+  ASSERT_EQ(summary.views_rejected, 1);
+  const std::vector<std::vector<Eigen::Matrix3d>> info =
+      TriangulationInformation(calibration, tracks, summary, markers, {"m1", "m0"}, noise);
+  ASSERT_EQ(info.size(), 1u);
+  ASSERT_EQ(info[0].size(), 2u);
+  EXPECT_TRUE(info[0][0].isZero());
+  const std::vector<const Camera*> kept = {all[0], all[1], all[3]};
+  EXPECT_LT((info[0][1] - TriangulationInformation(kept, markers.Position(0, 0), noise)).norm(),
+            1e-9 * info[0][1].norm());
+  EXPECT_THROW(TriangulationInformation(calibration, tracks, summary, markers, {"nope"}),
+               InputError);
 }
 
 TEST(Triangulation, OptionsCheckNamesTheField) {

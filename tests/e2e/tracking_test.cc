@@ -1,6 +1,7 @@
 // Issue 4 end to end on the synthetic generator: dot tracking on rendered plates, triangulation,
 // stabilisation, outlier rejection, and the track / triangulate / tracks CLI commands.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -10,11 +11,11 @@
 #include <map>
 #include <opencv2/imgproc.hpp>
 #include <set>
-#include <unistd.h>
 
 #include "calibration/camera.h"
 #include "capture/dot_tracker.h"
 #include "capture/shot.h"
+#include "capture/shot_triangulation.h"
 #include "capture/stabilization.h"
 #include "capture/tracks.h"
 #include "capture/triangulation.h"
@@ -210,6 +211,12 @@ TEST(TrackDetection, BadOptionsAndImages) {
   DotTrackerOptions t;
   t.lk_window_px = 20;
   EXPECT_THROW(t.Check(), InputError);
+  DotTrackerOptions u;
+  u.isolated_ratio = 0.5;
+  EXPECT_THROW(u.Check(), InputError);
+  u = DotTrackerOptions();
+  u.isolated_gate_mm = -1;
+  EXPECT_THROW(u.Check(), InputError);
 }
 
 // Issue 4: labelling and sub-pixel accuracy of the dot tracker on synthetic plates.
@@ -276,24 +283,27 @@ TEST(TrackDots, SyntheticPlates) {
               "dot centre: median %.3f px, p90 %.3f px\n",
               Median(error_px), Percentile(error_px, 0.9), Median(error_dot_px),
               Percentile(error_dot_px, 0.9));
-  // Issue 4 asks >= 99% for both; this tracker reaches 97.9% / 94.9% on these plates
+  // Issue 4 asks >= 99% for both; this tracker reaches 97.9% / 95.1% on these plates
   // (docs/tracking.md lists what remains). The floors below keep what is reached from
   // regressing; the issue stays open until the targets hold.
   std::printf("[ target   ] issue 4: precision and recall >= 99%%: %s\n",
               precision >= 0.99 && recall >= 0.99 ? "met" : "NOT MET");
-  EXPECT_GE(precision, 0.975);
-  EXPECT_GE(recall, 0.945);
+  EXPECT_GE(precision, 0.978);
+  EXPECT_GE(recall, 0.951);
   EXPECT_LE(Median(error_px), 0.25);
 }
 
-// Triangulation of the generator's own 2D tracks (noise 0.2 px, no outliers) and stabilisation.
+// Triangulation of the generator's own 2D tracks (noise 0.2 px, no outliers) and stabilisation,
+// as `sinew triangulate` runs them (ShotTriangulationOptions defaults unless given).
 struct ShotSolve {
   Tracks3d markers;
   TriangulationSummary summary;
   StabilizationResult head;
 };
 
-ShotSolve SolveShot(const std::string& shot_dir, const Actor& actor) {
+ShotSolve SolveShot(const std::string& shot_dir,
+                    const Actor& actor,
+                    ShotTriangulationOptions options = ShotTriangulationOptions()) {
   const ShotInfo shot = ReadShot(shot_dir);
   const Calibration calib = ReadCalibration(shot.Path(shot.calibration));
   const std::vector<std::string> names = actor.markers.Names();
@@ -302,9 +312,9 @@ ShotSolve SolveShot(const std::string& shot_dir, const Actor& actor) {
     tracks.push_back(ReadTracks2dCsv(shot.Path(file), camera, shot.fps, names));
   }
   ShotSolve out;
-  TriangulationOptions options;
-  options.threads = 2;
-  out.markers = Triangulate(options, calib, tracks, &out.summary, names);
+  options.triangulation.threads = 2;
+  options.stabilization.threads = 2;
+  out.markers = Triangulate(options.triangulation, calib, tracks, &out.summary, names);
   const Eigen::MatrixX3d neutral = actor.markers.Evaluate(actor.neutral.vertices, actor.neutral.faces);
   std::vector<std::string> stable_names;
   const std::vector<int> stable = actor.markers.StableIndices();
@@ -313,9 +323,15 @@ ShotSolve SolveShot(const std::string& shot_dir, const Actor& actor) {
     stable_names.push_back(names[stable[i]]);
     stable_in_head.row(i) = neutral.row(stable[i]);
   }
-  StabilizationOptions so;
-  so.threads = 2;
-  out.head = Stabilize(so, out.markers, stable_names, stable_in_head);
+  std::vector<std::vector<Eigen::Matrix3d>> information;
+  std::vector<std::vector<StableObservation>> observations;
+  if (options.pixel_refinement) {
+    observations = StableObservations(calib, tracks, out.summary, out.markers, stable_names);
+  } else if (options.covariance_weighting) {
+    information = TriangulationInformation(calib, tracks, out.summary, out.markers, stable_names);
+  }
+  out.head = Stabilize(options.stabilization, out.markers, stable_names, stable_in_head,
+                       information, observations);
   return out;
 }
 
@@ -329,11 +345,40 @@ std::vector<double> PointErrors(const Tracks3d& markers, const std::vector<Eigen
   return e;
 }
 
+// Errors of an estimated head_from_rig against the truth, maxima over frames: translation at the
+// head origin, rotation angle, and the RMS displacement over the face (the neutral markers) that
+// the error causes in head space, |est * truth^-1 * x - x|.
+struct SlipErrors {
+  double origin_mm = 0, deg = 0, face_rms_mm = 0;
+  int invalid = 0;
+};
+
+SlipErrors CompareSlip(const StabilizationResult& est,
+                       const StabilizationResult& truth,
+                       const Eigen::MatrixX3d& face) {
+  SlipErrors e;
+  for (int f = 0; f < truth.num_frames(); ++f) {
+    if (!est.Valid(f)) {
+      ++e.invalid;
+      continue;
+    }
+    const Rigid3d& a = est.head_from_rig[f];
+    const Rigid3d& b = truth.head_from_rig[f];
+    e.origin_mm = std::max(e.origin_mm, (a.translation - b.translation).norm());
+    e.deg = std::max(e.deg, RotationAngleBetween(a.rotation, b.rotation) * 180.0 / M_PI);
+    const Eigen::MatrixX3d moved = (a * b.Inverse()).Apply(face);
+    e.face_rms_mm =
+        std::max(e.face_rms_mm, std::sqrt((moved - face).rowwise().squaredNorm().mean()));
+  }
+  return e;
+}
+
 TEST(TrackTriangulation, GeneratorTracksAndStabilisation) {
   const TrackingData& data = TrackingData::Get();
   const Actor actor = ReadActor(data.actor_dir);
   const ShotSolve s = SolveShot(data.clean_shot, actor);
-  const std::vector<double> e = PointErrors(s.markers, ReadTruthMarkers(data.clean_shot));
+  const std::vector<Eigen::MatrixX3d> truth_markers = ReadTruthMarkers(data.clean_shot);
+  const std::vector<double> e = PointErrors(s.markers, truth_markers);
   ASSERT_FALSE(e.empty());
   std::printf("[ triang   ] %d points, %d views rejected; median error %.4f mm, p99 %.4f mm; median "
               "reprojection %.3f px\n",
@@ -342,23 +387,54 @@ TEST(TrackTriangulation, GeneratorTracksAndStabilisation) {
   EXPECT_LE(Median(e), 0.1);
   const StabilizationResult truth = ReadHeadFromRig(JoinPath(data.clean_shot, "truth/head_from_rig.json"));
   ASSERT_EQ(truth.num_frames(), s.head.num_frames());
-  double max_t = 0, max_deg = 0;
+  const Eigen::MatrixX3d face = actor.markers.Evaluate(actor.neutral.vertices, actor.neutral.faces);
+  // The generator's stable markers stay put on the skull (skin motion in head space, truth).
+  const std::vector<int> stable = actor.markers.StableIndices();
+  double skin_mm = 0;
   for (int f = 0; f < truth.num_frames(); ++f) {
-    ASSERT_TRUE(s.head.Valid(f)) << f;
-    max_t = std::max(max_t, (s.head.head_from_rig[f].translation - truth.head_from_rig[f].translation).norm());
-    max_deg = std::max(max_deg, RotationAngleBetween(s.head.head_from_rig[f].rotation,
-                                                     truth.head_from_rig[f].rotation) * 180.0 / M_PI);
+    const Eigen::MatrixX3d head = truth.head_from_rig[f].Apply(truth_markers[f]);
+    for (int m : stable) skin_mm = std::max(skin_mm, (head.row(m) - face.row(m)).norm());
   }
-  std::printf("[ stabil   ] head_from_rig vs truth over %d frames: max translation %.4f mm, max rotation "
-              "%.4f deg\n",
-              truth.num_frames(), max_t, max_deg);
-  // Issue 4 asks 0.1 mm / 0.05° at the head origin; with four triangulated stable markers within
-  // ±18 mm of the midline (the only ones both upper cameras see) this reaches 0.97 mm / 0.62°.
-  // Floors against regression; the issue stays open (docs/triangulation.md).
-  std::printf("[ target   ] issue 4: slip within 0.1 mm and 0.05 deg: %s\n",
-              max_t <= 0.1 && max_deg <= 0.05 ? "met" : "NOT MET");
-  EXPECT_LE(max_t, 1.2);
-  EXPECT_LE(max_deg, 0.8);
+  int triangulated = 0;
+  for (int m : stable) triangulated += s.markers.Valid(truth.num_frames() / 2, m);
+  std::printf(
+      "[ stabil   ] %zu stable markers (%d triangulated mid-shot), skin motion max %.4f mm\n",
+      stable.size(), triangulated, skin_mm);
+  // Baselines: per-frame fits on the triangulated stable markers (isotropic, then weighted by
+  // their covariance), per-frame pixel refinement, then the shot default (pixel refinement and
+  // se(3) smoothing).
+  ShotTriangulationOptions isotropic;
+  isotropic.stabilization.smoothing_frames = 0;
+  isotropic.pixel_refinement = false;
+  isotropic.covariance_weighting = false;
+  ShotTriangulationOptions covariance = isotropic;
+  covariance.covariance_weighting = true;
+  ShotTriangulationOptions pixels = isotropic;
+  pixels.pixel_refinement = true;
+  const struct {
+    const char* name;
+    SlipErrors e;
+  } rows[] = {{"per frame, 3D isotropic",
+               CompareSlip(SolveShot(data.clean_shot, actor, isotropic).head, truth, face)},
+              {"per frame, 3D covariance",
+               CompareSlip(SolveShot(data.clean_shot, actor, covariance).head, truth, face)},
+              {"per frame, pixels",
+               CompareSlip(SolveShot(data.clean_shot, actor, pixels).head, truth, face)},
+              {"default (pixels, smoothed)", CompareSlip(s.head, truth, face)}};
+  for (const auto& r : rows) {
+    std::printf(
+        "[ stabil   ] %-27s max over %d frames: %.4f mm at the head origin, %.4f deg, face rms "
+        "%.4f mm\n",
+        r.name, truth.num_frames(), r.e.origin_mm, r.e.deg, r.e.face_rms_mm);
+  }
+  const SlipErrors& d = rows[3].e;
+  EXPECT_EQ(d.invalid, 0);
+  std::printf("[ target   ] issue 4: slip within 0.1 mm and 0.05 deg (head origin): %s\n",
+              d.origin_mm <= 0.1 && d.deg <= 0.05 ? "met" : "NOT MET");
+  EXPECT_LE(skin_mm, 0.01);
+  EXPECT_LE(d.origin_mm, 0.1);
+  EXPECT_LE(d.deg, 0.05);
+  EXPECT_LE(d.face_rms_mm, 0.1);
 }
 
 TEST(TrackTriangulation, OutliersAndSwapsAreRejected) {
@@ -401,12 +477,15 @@ TEST(TrackTriangulation, OutliersAndSwapsAreRejected) {
   std::printf("[ outliers ] %zu points: median error %.4f mm, p99 %.4f mm, max %.3f mm\n", e.size(), Median(e),
               Percentile(e, 0.99), Percentile(e, 1.0));
   ASSERT_GT(bad, 0);
-  // Issue 4 asks outliers and swaps to be rejected rather than averaged in; 93% are (the rest are
-  // mostly two-view points displaced along the epipolar line, which no triangulator can detect).
-  // Floors against regression; the issue stays open.
+  // Issue 4 asks outliers and swaps to be rejected rather than averaged in. Dropping the view whose
+  // removal leaves the most consistent subset (not the joint solution's worst view) raised this
+  // from 93.1% to 95.7%; what remains is mostly two-view points displaced along the epipolar line,
+  // which no per-point test can detect, and three-view points where an outlier on one pair's
+  // epipolar line makes two subsets consistent (docs/triangulation.md). Floors against
+  // regression; the issue stays open.
   std::printf("[ target   ] issue 4: >= 99%% of bad views rejected, p99 <= 0.5 mm: %s\n",
               bad_rate >= 0.99 && Percentile(e, 0.99) <= 0.5 ? "met" : "NOT MET");
-  EXPECT_GE(bad_rate, 0.92);
+  EXPECT_GE(bad_rate, 0.955);
   EXPECT_LE(Median(e), 0.1);
   EXPECT_LE(Percentile(e, 0.99), 3.0);
 }
