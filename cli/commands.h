@@ -24,6 +24,7 @@ void AddExportCommand(CLI::App& app);
 void AddReviewCommand(CLI::App& app);
 void AddActorCommand(CLI::App& app);
 void AddDatasetCommand(CLI::App& app);
+void AddFitMeshCommand(CLI::App& app);
 
 inline void AddAllCommands(CLI::App& app) {
   AddInfoCommand(app);
@@ -40,6 +41,7 @@ inline void AddAllCommands(CLI::App& app) {
   AddReviewCommand(app);
   AddActorCommand(app);
   AddDatasetCommand(app);
+  AddFitMeshCommand(app);
 }
 
 }  // namespace sinew::cli
