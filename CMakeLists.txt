@@ -24,11 +24,16 @@ find_package(Threads REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-sign-compare)
 # Eigen's vectorised code paths; results must not depend on thread count, so no -ffast-math.
-# x86-64-v3 (AVX2, FMA: every x86 server and workstation since 2013) doubles Eigen's GEMM
-# throughput over SSE; -DSINEW_ARCH=x86-64-v2 builds for older CPUs (docs/decisions.md).
-set(SINEW_ARCH "x86-64-v3" CACHE STRING "target for -march (x86-64-v2, x86-64-v3, native, ...)")
+# x86-64-v2 (SSE4) matches how Debian builds Ceres. A wider target (x86-64-v3: AVX2, FMA) makes
+# Eigen's GEMMs about twice as fast but changes Eigen's ABI against the packaged Ceres (a
+# GradientChecker result freed by our code crashes), so it is for experiments only
+# (docs/decisions.md).
+set(SINEW_ARCH "x86-64-v2" CACHE STRING "target for -march (x86-64-v2; others are not ABI-safe with Debian's Ceres)")
 if(NOT CMAKE_CXX_FLAGS MATCHES "-march")
   add_compile_options(-march=${SINEW_ARCH})
+  if(NOT SINEW_ARCH STREQUAL "x86-64-v2")
+    message(WARNING "SINEW_ARCH=${SINEW_ARCH}: Eigen's ABI differs from the packaged Ceres; tests may crash")
+  endif()
 endif()
 
 set(SINEW_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")

@@ -225,17 +225,18 @@ TEST(StrainAutoencoder, TrainingLossGradientMatchesFiniteDifferences) {
   const double loss = ae.TrainingLoss(noisy, clean, conds, &grad);
   EXPECT_GT(loss, 0.0);
   ASSERT_EQ(grad.size(), ae.num_parameters());
-  const double h = 1e-6;
+  // Fourth-order central differences: truncation O(h⁴), so h can be large enough that rounding
+  // in the loss (which depends on the compiler's FMA contraction) stays far below the bound.
+  const double h = 1e-4;
   double max_err = 0.0;
+  auto loss_at = [&](int i, double dx) {
+    Eigen::VectorXd p = params;
+    p[i] += dx;
+    ae.SetParameters(p);
+    return ae.TrainingLoss(noisy, clean, conds, nullptr);
+  };
   for (int i = 0; i < params.size(); ++i) {
-    Eigen::VectorXd pp = params, pm = params;
-    pp[i] += h;
-    pm[i] -= h;
-    ae.SetParameters(pp);
-    const double lp = ae.TrainingLoss(noisy, clean, conds, nullptr);
-    ae.SetParameters(pm);
-    const double lm = ae.TrainingLoss(noisy, clean, conds, nullptr);
-    const double fd = (lp - lm) / (2 * h);
+    const double fd = (-loss_at(i, 2 * h) + 8 * loss_at(i, h) - 8 * loss_at(i, -h) + loss_at(i, -2 * h)) / (12 * h);
     max_err = std::max(max_err, std::abs(fd - grad[i]) / (1e-6 + std::abs(fd) + std::abs(grad[i])));
     EXPECT_NEAR(fd, grad[i], 1e-6 * (1.0 + std::abs(fd))) << "parameter " << i;
   }
