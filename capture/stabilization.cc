@@ -160,6 +160,18 @@ struct FrameFit {
   Eigen::VectorXd weights;
 };
 
+// One Gauss-Newton step A δ = b on rig_from_head P with a left perturbation (rotation δ[0:3],
+// translation δ[3:6]). False when the system is singular or the step is below a nanometre at the
+// markers (converged): the caller stops iterating.
+bool Se3GaussNewtonStep(const Eigen::Matrix<double, 6, 6>& A, const Eigen::Matrix<double, 6, 1>& b, Rigid3d* P) {
+  const Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt(A);
+  if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) return false;
+  const Eigen::Matrix<double, 6, 1> delta = ldlt.solve(b);
+  if (!delta.allFinite()) return false;
+  *P = Rigid3d(AxisAngleToRotation<double>(Eigen::Vector3d(delta.head<3>())), delta.tail<3>()) * *P;
+  return delta.head<3>().norm() * 200.0 + delta.tail<3>().norm() >= 1e-6;
+}
+
 // Maximum-likelihood refinement of head_from_rig under per-marker rig-space information
 // matrices: Gauss-Newton on rig_from_head P with residuals e_i = from_i - P to_i, left
 // perturbation P <- Exp(omega, v) P, Jacobian [ [P to_i]x, -I ].
@@ -185,13 +197,7 @@ Rigid3d RefineAnisotropic(const Rigid3d& head_from_rig,
       A += JtL * J;
       b -= JtL * e;
     }
-    const Eigen::LDLT<Matrix6> ldlt(A);
-    if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) break;
-    const Vector6 delta = ldlt.solve(b);
-    if (!delta.allFinite()) break;
-    P = Rigid3d(AxisAngleToRotation<double>(Eigen::Vector3d(delta.head<3>())), delta.tail<3>()) * P;
-    // Converged when no marker moves by more than a nanometre.
-    if (delta.head<3>().norm() * 200.0 + delta.tail<3>().norm() < 1e-6) break;
+    if (!Se3GaussNewtonStep(A, b, &P)) break;
   }
   const Rigid3d refined = P.Inverse();
   return refined.rotation.allFinite() && refined.translation.allFinite() ? refined : head_from_rig;
@@ -237,12 +243,7 @@ Rigid3d RefineOnObservations(const Rigid3d& head_from_rig,
       ++used;
     }
     if (used < 3) break;
-    const Eigen::LDLT<Matrix6> ldlt(A);
-    if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) break;
-    const Vector6 delta = ldlt.solve(b);
-    if (!delta.allFinite()) break;
-    P = Rigid3d(AxisAngleToRotation<double>(Eigen::Vector3d(delta.head<3>())), delta.tail<3>()) * P;
-    if (delta.head<3>().norm() * 200.0 + delta.tail<3>().norm() < 1e-6) break;
+    if (!Se3GaussNewtonStep(A, b, &P)) break;
   }
   const Rigid3d refined = P.Inverse();
   return refined.rotation.allFinite() && refined.translation.allFinite() ? refined : head_from_rig;
