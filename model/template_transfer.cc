@@ -7,6 +7,7 @@
 #include <queue>
 
 #include "core/error.h"
+#include "core/logging.h"
 
 namespace sinew {
 
@@ -19,6 +20,21 @@ void TemplateTransferOptions::Check() const {
   }
   if (!(eye_side_radius_mm >= 0 && std::isfinite(eye_side_radius_mm))) {
     SINEW_THROW_INPUT() << "eye_side_radius_mm: expected >= 0, got " << eye_side_radius_mm;
+  }
+  if (!(rest_length_tolerance > 0)) {
+    SINEW_THROW_INPUT() << "rest_length_tolerance: expected > 0, got " << rest_length_tolerance;
+  }
+  if (marker_order_neighbours < 0) {
+    SINEW_THROW_INPUT() << "marker_order_neighbours: expected >= 0, got " << marker_order_neighbours;
+  }
+  if (!(marker_order_min_sine >= 0 && marker_order_min_sine <= 1)) {
+    SINEW_THROW_INPUT() << "marker_order_min_sine: expected in [0, 1], got " << marker_order_min_sine;
+  }
+  if (!(marker_order_margin >= 0 && marker_order_margin < marker_order_min_sine + 1e-12)) {
+    SINEW_THROW_INPUT() << "marker_order_margin: expected in [0, marker_order_min_sine], got " << marker_order_margin;
+  }
+  if (!(marker_max_move_mm >= 0 && std::isfinite(marker_max_move_mm))) {
+    SINEW_THROW_INPUT() << "marker_max_move_mm: expected >= 0, got " << marker_max_move_mm;
   }
 }
 
@@ -273,6 +289,173 @@ bool RayCast(const TriMesh& mesh, const Eigen::Vector3d& y, const Eigen::Vector3
   return true;
 }
 
+// Markers keep their neighbours' order (issue 7): for each marker m and each pair (i, j) of its
+// nearest template neighbours that is not nearly collinear there, the turning direction m → i → j
+// about the skin normal at m stays the template's, by a margin on the sine. A marker of a violated
+// pair is moved toward where its template neighbourhood, fitted onto the transferred one by a
+// similarity (Procrustes), puts it, and re-projected; greedily, one marker at a time, only while
+// the number of violated pairs falls, and never farther than marker_max_move_mm from its transfer.
+using MarkerProjector = std::function<SurfacePoint(int marker, const Eigen::Vector3d& y, double* distance_mm)>;
+
+void RestoreMarkerOrder(const Actor& tmpl,
+                        const TriMesh& target,
+                        const Eigen::MatrixX3d& dst_normals,
+                        const TemplateTransferOptions& options,
+                        double scale,
+                        const MarkerProjector& project,
+                        TemplateTransferResult* result) {
+  const int num_markers = tmpl.markers.size();
+  const int num_neighbours = std::min(options.marker_order_neighbours, num_markers - 1);
+  if (num_neighbours < 2) return;
+  auto normal_at = [](const SurfacePoint& sp, const FaceMatrix& F, const Eigen::MatrixX3d& N) {
+    Eigen::Vector3d n = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 3; ++k) n += sp.barycentric[k] * N.row(F(sp.triangle, k)).transpose();
+    return n;
+  };
+  const TriMesh& src = tmpl.neutral;
+  const Eigen::MatrixX3d src_normals = VertexNormals(src.vertices, src.faces);
+  std::vector<MarkerDefinition>& markers = result->markers.markers;
+  std::vector<Eigen::Vector3d> p_t(num_markers), n_t(num_markers), p_a(num_markers), n_a(num_markers);
+  for (int m = 0; m < num_markers; ++m) {
+    const SurfacePoint& st = tmpl.markers.markers[m].surface;
+    p_t[m] = EvaluateSurfacePoint(st, src.vertices, src.faces, src_normals);
+    n_t[m] = normal_at(st, src.faces, src_normals);
+    p_a[m] = EvaluateSurfacePoint(markers[m].surface, target.vertices, target.faces, dst_normals);
+    n_a[m] = normal_at(markers[m].surface, target.faces, dst_normals);
+  }
+  const std::vector<Eigen::Vector3d> p_transferred = p_a;
+  auto sine = [](const Eigen::Vector3d& pm, const Eigen::Vector3d& pi, const Eigen::Vector3d& pj,
+                 const Eigen::Vector3d& normal) {
+    const Eigen::Vector3d u = pi - pm, w = pj - pm;
+    const double d = u.norm() * w.norm() * normal.norm();
+    return d > 0 ? u.cross(w).dot(normal) / d : 0.0;
+  };
+  // Template neighbourhoods and the ordered pairs.
+  struct Pair {
+    int m, i, j;
+    double sign;
+  };
+  std::vector<std::vector<int>> neighbours(num_markers);
+  std::vector<Pair> pairs;
+  std::vector<std::vector<int>> pairs_of(num_markers);
+  for (int m = 0; m < num_markers; ++m) {
+    std::vector<std::pair<double, int>> nn;
+    for (int k = 0; k < num_markers; ++k)
+      if (k != m) nn.emplace_back((p_t[k] - p_t[m]).norm(), k);
+    std::partial_sort(nn.begin(), nn.begin() + num_neighbours, nn.end());
+    for (int x = 0; x < num_neighbours; ++x) neighbours[m].push_back(nn[x].second);
+    for (int x = 0; x < num_neighbours; ++x)
+      for (int y = x + 1; y < num_neighbours; ++y) {
+        const int i = nn[x].second, j = nn[y].second;
+        const double s = sine(p_t[m], p_t[i], p_t[j], n_t[m]);
+        if (std::abs(s) < options.marker_order_min_sine) continue;
+        for (int v : {m, i, j}) pairs_of[v].push_back(int(pairs.size()));
+        pairs.push_back({m, i, j, s > 0 ? 1.0 : -1.0});
+      }
+  }
+  // Violation of pair q with marker `moved` (if >= 0) at (p, n).
+  auto violated = [&](int q, int moved, const Eigen::Vector3d& p, const Eigen::Vector3d& n) {
+    const Pair& pr = pairs[q];
+    auto pos = [&](int v) -> const Eigen::Vector3d& { return v == moved ? p : p_a[v]; };
+    const Eigen::Vector3d& normal = pr.m == moved ? n : n_a[pr.m];
+    return pr.sign * sine(pos(pr.m), pos(pr.i), pos(pr.j), normal) < options.marker_order_margin;
+  };
+  auto count_violated = [&] {
+    int c = 0;
+    for (int q = 0; q < int(pairs.size()); ++q) c += violated(q, -1, {}, {});
+    return c;
+  };
+  // Where the template neighbourhood of m, fitted onto the current one, puts m.
+  auto procrustes = [&](int m) {
+    const std::vector<int>& nb = neighbours[m];
+    Eigen::Vector3d ct = Eigen::Vector3d::Zero(), ca = Eigen::Vector3d::Zero();
+    for (int v : nb) {
+      ct += p_t[v];
+      ca += p_a[v];
+    }
+    ct /= double(nb.size());
+    ca /= double(nb.size());
+    Eigen::Matrix3d H = Eigen::Matrix3d::Zero();
+    double norm_t = 0;
+    for (int v : nb) {
+      H += (p_t[v] - ct) * (p_a[v] - ca).transpose();
+      norm_t += (p_t[v] - ct).squaredNorm();
+    }
+    const Eigen::JacobiSVD<Eigen::Matrix3d> svd(H, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+    D(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1.0 : 1.0;
+    const Eigen::Matrix3d R = svd.matrixV() * D * svd.matrixU().transpose();
+    const double s = norm_t > 0 ? (svd.singularValues().asDiagonal() * D).trace() / norm_t : 1.0;
+    return Eigen::Vector3d(ca + s * R * (p_t[m] - ct));
+  };
+  result->marker_order_violations_before = count_violated();
+  const double max_move_mm = options.marker_max_move_mm * scale;
+  std::vector<char> moved(num_markers, 0);
+  bool ring_search = false;
+  for (int iteration = 0; iteration < 4 * num_markers; ++iteration) {
+    std::vector<char> candidate(num_markers, 0);
+    bool any = false;
+    for (int q = 0; q < int(pairs.size()); ++q)
+      if (violated(q, -1, {}, {})) {
+        for (int v : {pairs[q].m, pairs[q].i, pairs[q].j}) candidate[v] = 1;
+        any = true;
+      }
+    if (!any) break;
+    int best_marker = -1, best_delta = 0;
+    double best_move = 0;
+    SurfacePoint best_surface;
+    for (int x = 0; x < num_markers; ++x) {
+      if (!candidate[x]) continue;
+      int before = 0;
+      for (int q : pairs_of[x]) before += violated(q, -1, {}, {});
+      // Candidates: toward the Procrustes position, then (a fallback when none of those helps)
+      // rings about the marker in its tangent plane.
+      const Eigen::Vector3d goal = procrustes(x);
+      std::vector<Eigen::Vector3d> tries;
+      for (double alpha : {1.0, 0.75, 0.5, 0.25}) tries.push_back(p_a[x] + alpha * (goal - p_a[x]));
+      if (ring_search) {
+        const Eigen::Vector3d n = n_a[x].normalized();
+        const Eigen::Vector3d e1 = n.unitOrthogonal(), e2 = n.cross(e1);
+        for (double r : {0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0})
+          for (int k = 0; k < 12; ++k) {
+            const double a = 2.0 * M_PI * k / 12.0;
+            tries.push_back(p_a[x] + r * scale * (std::cos(a) * e1 + std::sin(a) * e2));
+          }
+      }
+      for (const Eigen::Vector3d& y : tries) {
+        double d = 0;
+        const SurfacePoint sp = project(x, y, &d);
+        const Eigen::Vector3d p = EvaluateSurfacePoint(sp, target.vertices, target.faces, dst_normals);
+        if ((p - p_transferred[x]).norm() > max_move_mm) continue;
+        const Eigen::Vector3d n = normal_at(sp, target.faces, dst_normals);
+        int after = 0;
+        for (int q : pairs_of[x]) after += violated(q, x, p, n);
+        const double move = (p - p_a[x]).norm();
+        if (after - before < best_delta || (after - before == best_delta && best_marker >= 0 && move < best_move)) {
+          best_delta = after - before;
+          best_marker = x;
+          best_move = move;
+          best_surface = sp;
+        }
+      }
+    }
+    if (best_marker < 0 && !ring_search) {
+      ring_search = true;
+      continue;
+    }
+    if (best_marker < 0) break;  // no move helps
+    ring_search = false;
+    markers[best_marker].surface = best_surface;
+    p_a[best_marker] = EvaluateSurfacePoint(best_surface, target.vertices, target.faces, dst_normals);
+    n_a[best_marker] = normal_at(best_surface, target.faces, dst_normals);
+    moved[best_marker] = 1;
+  }
+  result->marker_order_violations = count_violated();
+  result->markers_moved_for_order = int(std::count(moved.begin(), moved.end(), 1));
+  for (int m = 0; m < num_markers; ++m)
+    result->max_marker_move_mm = std::max(result->max_marker_move_mm, (p_a[m] - p_transferred[m]).norm());
+}
+
 }  // namespace
 
 Eigen::VectorXd OpeningSideField(const TriMesh& mesh,
@@ -333,6 +516,7 @@ TemplateTransferResult TransferTemplate(const Actor& tmpl,
                                     options.eye_side_radius_mm};
 
   const Eigen::MatrixX3d src_normals = VertexNormals(src.vertices, src.faces);
+  const Eigen::MatrixX3d dst_normals = VertexNormals(target.vertices, target.faces);
   const ClosestPointQuery query(target.vertices, target.faces);
   // Normals of the warped template and of the new face: a point may only land on skin that faces
   // the same way (cos > min_normal_cos), so an upper-lip point does not jump under a larger nose.
@@ -342,60 +526,180 @@ TemplateTransferResult TransferTemplate(const Actor& tmpl,
   constexpr double kMinNormalCos = 0.3;
   // Rays longer than this (mm, scaled by face size) fall back to the closest point.
   const double max_ray_mm = 8.0 * result.scale;
-  double sum = 0;
-  long count = 0;
-  auto transfer = [&](const SurfacePoint& sp) {
-    SurfacePoint on_skin = sp;
-    on_skin.depth_mm = 0.0;
-    const Eigen::Vector3d x = EvaluateSurfacePoint(on_skin, src.vertices, src.faces, src_normals);
-    // The nearest opening within its radius decides the side the point must keep.
+
+  // The side a template embedding must keep: the nearest opening within its radius.
+  struct SideRule {
     int opening = -1, want = 0;
-    double best_near = std::numeric_limits<double>::infinity();
+    double near = std::numeric_limits<double>::infinity();
+  };
+  auto side_of = [&](const SurfacePoint& sp) {
+    SideRule rule;
     for (int o = 0; o < kOpenings; ++o) {
       double side = 0, near = 0;
       for (int k = 0; k < 3; ++k) {
         side += sp.barycentric[k] * src_side[o][src.faces(sp.triangle, k)];
         near += sp.barycentric[k] * src_near[o][src.faces(sp.triangle, k)];
       }
-      if (near < radius[o] && near < best_near && side != 0) {
-        best_near = near;
-        opening = o;
-        want = side > 0 ? 1 : -1;
+      if (near < radius[o] && near < rule.near && side != 0) {
+        rule.near = near;
+        rule.opening = o;
+        rule.want = side > 0 ? 1 : -1;
       }
     }
+    return rule;
+  };
+  auto warped_normal = [&](const SurfacePoint& sp) {
     Eigen::Vector3d n = Eigen::Vector3d::Zero();
     for (int k = 0; k < 3; ++k) n += sp.barycentric[k] * warped_normals.row(src.faces(sp.triangle, k)).transpose();
-    n.normalize();
+    return Eigen::Vector3d(n.normalized());
+  };
+  // y (on the new face's side of the warp) onto the new skin: first along n, the warped template
+  // normal (the point keeps its place across the skin where the new face bulges or steepens, e.g.
+  // a larger nose base above the upper lip), then the closest point; always among triangles that
+  // face like n and, near an opening, lie on the rule's side. `cast` false: the closest point only
+  // (for small moves of a point already on the skin).
+  auto project = [&](const Eigen::Vector3d& y, const Eigen::Vector3d& n, const SideRule& rule, bool cast, double* d) {
     auto facing = [&](int f) { return dst_face_normals.row(f).dot(n) > kMinNormalCos; };
+    auto side_ok = [&](int f) { return rule.opening < 0 || dst_face_side[rule.opening][f] == rule.want; };
     SurfacePoint out;
-    double d = 0;
-    bool ok = false;
-    const Eigen::Vector3d y = warp.Apply(x);
-    auto side_ok = [&](int f) { return opening < 0 || dst_face_side[opening][f] == want; };
-    if (opening >= 0) ++result.side_constrained;
-    // First along the warped template normal (the point keeps its place across the skin where
-    // the new face bulges or steepens, e.g. a larger nose base above the upper lip), then the
-    // closest point.
-    ok = RayCast(target, y, n, max_ray_mm, [&](int f) { return side_ok(f) && facing(f); }, &out, &d);
-    if (!ok && opening >= 0) {
-      ok = query.Closest(y, &out, &d, [&](int f) { return side_ok(f) && facing(f); });
-    }
-    if (!ok) ok = query.Closest(y, &out, &d, facing);
-    if (!ok) SINEW_CHECK(query.Closest(y, &out, &d));
+    bool ok = cast && RayCast(target, y, n, max_ray_mm, [&](int f) { return side_ok(f) && facing(f); }, &out, d);
+    if (!ok && rule.opening >= 0) ok = query.Closest(y, &out, d, [&](int f) { return side_ok(f) && facing(f); });
+    if (!ok) ok = query.Closest(y, &out, d, facing);
+    if (!ok) SINEW_CHECK(query.Closest(y, &out, d));
+    return out;
+  };
+  // A template embedding onto the new skin, keeping its depth.
+  auto transfer = [&](const SurfacePoint& sp, double* d) {
+    SurfacePoint on_skin = sp;
+    on_skin.depth_mm = 0.0;
+    const Eigen::Vector3d x = EvaluateSurfacePoint(on_skin, src.vertices, src.faces, src_normals);
+    SurfacePoint out = project(warp.Apply(x), warped_normal(sp), side_of(sp), true, d);
     out.depth_mm = sp.depth_mm;
+    return out;
+  };
+  double sum = 0;
+  long count = 0;
+  auto record = [&](double d) {
     sum += d;
     ++count;
     result.max_projection_mm = std::max(result.max_projection_mm, d);
-    return out;
   };
+  for (const MarkerDefinition& m : tmpl.markers.markers) result.side_constrained += side_of(m.surface).opening >= 0;
+  for (const MuscleCurve& c : tmpl.muscles.curves)
+    for (const SurfacePoint& p : c.points) result.side_constrained += side_of(p).opening >= 0;
 
+  // Curves. A curve that comes out more than rest_length_tolerance longer or shorter than the
+  // template's (scaled by face size) is re-placed by arc length along its template path: point k
+  // at arc length s_k moves to s_a + f (s_k − s_a) (s_a the anchor: the end nearer to an opening
+  // when one lies within its side radius — the landmarks pin the lips and lids best — else the
+  // midpoint; beyond an end the path continues along its end segment), is embedded on the
+  // template skin and transferred like any point; f is bisected until the transferred rest length
+  // equals the template's scaled one.
+  const Eigen::VectorXd template_lengths = CurveLengths(tmpl.muscles, src.vertices, src.faces);
+  const ClosestPointQuery src_query(src.vertices, src.faces);
   result.muscles = tmpl.muscles;
-  for (MuscleCurve& c : result.muscles.curves) {
-    for (SurfacePoint& p : c.points) p = transfer(p);
+  for (int c = 0; c < result.muscles.size(); ++c) {
+    const MuscleCurve& tc = tmpl.muscles.curves[c];
+    MuscleCurve& curve = result.muscles.curves[c];
+    for (SurfacePoint& p : curve.points) {
+      double d = 0;
+      p = transfer(p, &d);
+      record(d);
+    }
+    const double want = template_lengths[c] * result.scale;
+    if (!(want > 0)) continue;
+    auto ratio_of = [&](const MuscleCurve& x) {
+      return CurveLength(x, target.vertices, target.faces, dst_normals) / want;
+    };
+    const double ratio = ratio_of(curve);
+    if (std::abs(ratio - 1.0) <= options.rest_length_tolerance) continue;
+    const int n = int(tc.points.size());
+    std::vector<Eigen::Vector3d> path(n);
+    std::vector<double> s(n, 0.0);
+    for (int k = 0; k < n; ++k) {
+      SurfacePoint on_skin = tc.points[k];
+      on_skin.depth_mm = 0.0;
+      path[k] = EvaluateSurfacePoint(on_skin, src.vertices, src.faces, src_normals);
+      if (k) s[k] = s[k - 1] + (path[k] - path[k - 1]).norm();
+    }
+    if (!(s[n - 1] > 0)) continue;
+    const double near_first = side_of(tc.points[0]).near, near_last = side_of(tc.points[n - 1]).near;
+    const int anchor = std::isfinite(std::min(near_first, near_last)) ? (near_first <= near_last ? 0 : n - 1) : -1;
+    const double s_anchor = anchor < 0 ? 0.5 * s[n - 1] : s[anchor];
+    auto replaced = [&](double f) {
+      MuscleCurve out = curve;
+      for (int k = 0; k < n; ++k) {
+        if (k == anchor) continue;
+        const double sk = s_anchor + f * (s[k] - s_anchor);
+        int i = 0;
+        while (i < n - 2 && sk > s[i + 1]) ++i;
+        const double len = s[i + 1] - s[i];
+        const double t = len > 0 ? (sk - s[i]) / len : 0.0;
+        SurfacePoint on_template;
+        double d = 0;
+        SINEW_CHECK(src_query.Closest(path[i] + t * (path[i + 1] - path[i]), &on_template, &d));
+        on_template.depth_mm = tc.points[k].depth_mm;
+        out.points[k] = transfer(on_template, &d);
+      }
+      return out;
+    };
+    // Bracket [lo, hi] with ratio(lo) < 1 < ratio(hi) for a long curve, the reverse for a short one.
+    const bool too_long = ratio > 1.0;
+    double lo = too_long ? 0.25 : 1.0, hi = too_long ? 1.0 : 2.0;
+    MuscleCurve best = curve;
+    double best_error = std::abs(ratio - 1.0);
+    for (int iteration = 0; iteration < 40 && best_error > 1e-4; ++iteration) {
+      const double f = iteration == 0 ? (too_long ? lo : hi) : 0.5 * (lo + hi);
+      const MuscleCurve x = replaced(f);
+      const double r = ratio_of(x);
+      if (std::abs(r - 1.0) < best_error) {
+        best_error = std::abs(r - 1.0);
+        best = x;
+      }
+      if (iteration == 0) {
+        if ((r - 1.0) * (ratio - 1.0) > 0) break;  // the bracket's far end does not cross
+        continue;
+      }
+      if (r > 1.0) {
+        hi = f;
+      } else {
+        lo = f;
+      }
+    }
+    curve = best;
+    result.replaced_curves.push_back({tc.name, ratio, ratio_of(best)});
+    SINEW_LOG(Info) << "template transfer: curve " << tc.name << " came out " << ratio
+                    << " x the template's rest length (scaled by face size); re-placed along its path: "
+                    << result.replaced_curves.back().ratio_after << " x";
   }
+
+  // Markers.
   result.markers = tmpl.markers;
-  for (MarkerDefinition& m : result.markers.markers) m.surface = transfer(m.surface);
+  for (MarkerDefinition& m : result.markers.markers) {
+    double d = 0;
+    m.surface = transfer(m.surface, &d);
+    record(d);
+  }
   result.mean_projection_mm = count ? sum / count : 0.0;
+  RestoreMarkerOrder(tmpl, target, dst_normals, options, result.scale,
+                     [&](int m, const Eigen::Vector3d& y, double* d) {
+                       const SurfacePoint& sp = tmpl.markers.markers[m].surface;
+                       SurfacePoint out = project(y, warped_normal(sp), side_of(sp), false, d);
+                       out.depth_mm = sp.depth_mm;
+                       return out;
+                     },
+                     &result);
+  if (result.marker_order_violations_before > 0) {
+    SINEW_LOG(Info) << "template transfer: moved " << result.markers_moved_for_order << " of "
+                    << result.markers.size() << " markers (at most " << result.max_marker_move_mm
+                    << " mm) to keep their neighbours' order; "
+                    << result.marker_order_violations_before << " neighbour pairs violated before, "
+                    << result.marker_order_violations << " after";
+  }
+  if (result.marker_order_violations > 0) {
+    SINEW_LOG(Warning) << "template transfer: " << result.marker_order_violations
+                       << " marker neighbour pairs change their order; check the landmarks";
+  }
 
   // Face mask: the mask indicator of the closest warped-template point.
   Eigen::VectorXd in_mask = Eigen::VectorXd::Zero(src.vertices.rows());

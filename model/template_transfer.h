@@ -5,10 +5,22 @@
 //   1. an RBF warp (biharmonic kernel φ(r) = r plus an affine part) that maps the template's
 //      landmark positions exactly onto the new face's;
 //   2. every embedded point (curve control point, marker) evaluated on the template surface,
-//      warped, and projected onto the closest point of the new surface (spatial grid), keeping
+//      warped, and projected onto the new surface along the warped template normal, else to the
+//      closest point (spatial grid), among triangles facing the same way, keeping
 //      its depth beneath the skin (mm) and its side of the mouth slit and of the eye openings
 //      (upper/lower lip, upper/lower lid);
-//   3. the face mask carried by closest points from the new surface to the warped template
+//   3. curves keep their rest length: one whose transferred rest length leaves 1 ± 15% of the
+//      template's (scaled by face size) is re-placed by arc length along its template path,
+//      shrunk or stretched about an anchor (the end nearer to the mouth or an eye when one lies
+//      within its side radius, else the midpoint), each point transferred as in 2, until it
+//      measures the template's scaled rest length;
+//   4. markers keep their neighbours' order: a marker in a pair of template neighbours whose
+//      turning direction (about the skin normal) the projection reversed is moved toward the
+//      position its template neighbourhood, fitted onto the transferred one by a similarity
+//      (Procrustes), gives it (failing that, the smallest move on rings about it in the tangent
+//      plane) and re-projected; one marker at a time, only while the number of reversed pairs
+//      falls, at most marker_max_move_mm from its projection;
+//   5. the face mask carried by closest points from the new surface to the warped template
 //      (interpolated mask indicator >= 0.5), then widened, as the template's is, to every vertex
 //      of a triangle that carries a curve point.
 // Curve names, regions (the upper/lower AE partition), sides, kinds and mirrors are kept, and
@@ -34,6 +46,19 @@ struct TemplateTransferOptions {
   double mouth_side_radius_mm = 20.0;
   // The same for the eye openings (upper/lower lid), around the lid landmarks.
   double eye_side_radius_mm = 12.0;
+  // A curve whose transferred rest length differs from the template's (scaled by face size) by
+  // more than this fraction is re-placed along its template path by arc length so that it keeps
+  // the template's scaled rest length (see TransferTemplate); infinity turns the rule off.
+  double rest_length_tolerance = 0.15;
+  // Markers keep the turning direction of each pair of their nearest template neighbours (this
+  // many; 0 turns the rule off) whose |sin| on the template is at least marker_order_min_sine
+  // (nearly collinear pairs have no reliable order), by |sin| >= marker_order_margin.
+  int marker_order_neighbours = 6;
+  double marker_order_min_sine = 0.2;
+  double marker_order_margin = 0.05;
+  // Most a marker may move from its transferred place to restore the order (mm on the template
+  // face, scaled by face size).
+  double marker_max_move_mm = 5.0;
   void Check() const;  // Throws InputError naming the bad field.
 };
 
@@ -107,6 +132,18 @@ struct TemplateTransferResult {
   int mask_added_for_curves = 0;
   // Points whose side of the mouth slit or an eye opening was enforced.
   int side_constrained = 0;
+  // Curves re-placed by arc length to keep their rest length: the ratio to the template's
+  // (scaled) rest length as projected and after re-placing.
+  struct ReplacedCurve {
+    std::string name;
+    double ratio_before = 1.0, ratio_after = 1.0;
+  };
+  std::vector<ReplacedCurve> replaced_curves;
+  // Marker neighbour pairs whose order was violated after projection, and still after the
+  // markers were moved; the number of markers moved.
+  int marker_order_violations_before = 0, marker_order_violations = 0, markers_moved_for_order = 0;
+  // The largest such move (mm).
+  double max_marker_move_mm = 0.0;
 };
 
 // Transfers `template_actor`'s muscles, markers and face mask onto `target` whose 68 landmark

@@ -122,9 +122,9 @@ TEST(ImportEndToEnd, TransferOntoASecondFace) {
   const Eigen::ArrayXd ratio = l1.array() / (l0.array() * scale);
   std::printf("face size %.3f x the template; rest-length ratio %.3f..%.3f (mean %.3f)\n", scale, ratio.minCoeff(),
               ratio.maxCoeff(), ratio.mean());
-  // Issue 7 asks for every curve within 15%. Reached (ray-cast transfer): 175 of 178; the three
-  // volume_orbicularis_oris_upper curves run up the philtrum into face B's larger nose base and
-  // come out 1.27–1.33×. The test guards what is reached and says whether the target is met.
+  // Issue 7 asks for every curve within 15%. Projected, three volume_orbicularis_oris_upper curves
+  // run up the philtrum into face B's larger nose base and come out 1.27–1.33×; the transfer
+  // re-places such curves along their template path by arc length (TransferTemplate).
   int outside = 0;
   for (int i = 0; i < int(ratio.size()); ++i)
     if (ratio[i] < 0.85 || ratio[i] > 1.15) {
@@ -133,9 +133,9 @@ TEST(ImportEndToEnd, TransferOntoASecondFace) {
     }
   std::printf("rest lengths within 15%%: %d of %d curves (target all: %s)\n", int(ratio.size()) - outside,
               int(ratio.size()), outside == 0 ? "met" : "NOT MET");
-  EXPECT_LE(outside, 3);
+  EXPECT_EQ(outside, 0);
   EXPECT_GT(ratio.minCoeff(), 0.85);
-  EXPECT_LT(ratio.maxCoeff(), 1.40);
+  EXPECT_LT(ratio.maxCoeff(), 1.15);
 
   const Json import_report = ReadJson(JoinPath(d.actor_dir, "import_report.json"));
   std::printf("face mask: %d vertices, %d added for curve triangles\n", int(a.face_mask.size()),
@@ -218,8 +218,9 @@ TEST(ImportEndToEnd, TransferOntoASecondFace) {
   std::printf("marker neighbour order: %d pairs checked, %d changed (target none: %s)\n", checked, flipped,
               flipped == 0 ? "met" : "NOT MET");
   EXPECT_GT(checked, 1000);
-  // Reached: 14 of 4,689 pairs (0.3%) flip, all between near-collinear neighbours at the lips.
-  EXPECT_LE(flipped, int(0.005 * checked));
+  // Projected, 13 pairs flip, between near-collinear neighbours at the lips and the nose; the
+  // transfer moves such markers toward their neighbourhood's Procrustes fit (TransferTemplate).
+  EXPECT_EQ(flipped, 0);
 }
 
 TEST(ImportEndToEnd, TrainAndSolveAHeldOutShot) {

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 #include <set>
 
@@ -32,6 +33,68 @@ TriMesh Deformed(const TriMesh& m) {
   TriMesh out = m;
   for (int v = 0; v < m.vertices.rows(); ++v) out.vertices.row(v) = Deform(m.vertices.row(v).transpose()).transpose();
   return out;
+}
+
+// A local swelling between the landmarks: around (cx, cy) the skin comes forward by amplitude_mm
+// and spreads by (1 + spread), with a Gaussian falloff of sigma_mm (a larger nose, a fuller cheek).
+TriMesh Swollen(const TriMesh& m, double cx, double cy, double amplitude_mm, double sigma_mm, double spread) {
+  TriMesh out = m;
+  for (int v = 0; v < m.vertices.rows(); ++v) {
+    const Eigen::Vector3d p = m.vertices.row(v).transpose();
+    const double w = std::exp(-(std::pow(p.x() - cx, 2) + std::pow(p.y() - cy, 2)) / (2 * sigma_mm * sigma_mm));
+    out.vertices.row(v) << cx + (p.x() - cx) * (1 + spread * w), cy + (p.y() - cy) * (1 + spread * w),
+        p.z() + amplitude_mm * w;
+  }
+  return out;
+}
+
+// Rest length of each transferred curve over the template's, scaled by face size.
+Eigen::ArrayXd RestLengthRatios(const Actor& t, const TriMesh& target, const TemplateTransferResult& r) {
+  const Eigen::VectorXd l0 = CurveLengths(t.muscles, t.neutral.vertices, t.neutral.faces);
+  const Eigen::VectorXd l1 = CurveLengths(r.muscles, target.vertices, target.faces);
+  return l1.array() / (l0.array() * r.scale);
+}
+
+// Marker neighbour pairs whose turning direction changes, counted as tests/e2e/import_test.cc
+// does: for each marker and each pair of its 6 nearest template neighbours, m → i → j about the
+// skin normal at m, pairs with |sin| < 0.2 on the template skipped.
+int NeighbourOrderFlips(const Actor& t, const TriMesh& target, const MarkerLayout& markers, int* checked) {
+  auto normals = [](const TriMesh& mesh, const MarkerLayout& layout) {
+    const Eigen::MatrixX3d n = VertexNormals(mesh.vertices, mesh.faces);
+    Eigen::MatrixX3d out(layout.size(), 3);
+    for (int m = 0; m < layout.size(); ++m) {
+      SurfacePoint a = layout.markers[m].surface, b = a;
+      a.depth_mm = 0.0;
+      b.depth_mm = 1.0;
+      out.row(m) = (EvaluateSurfacePoint(b, mesh.vertices, mesh.faces, n) -
+                    EvaluateSurfacePoint(a, mesh.vertices, mesh.faces, n)).transpose();
+    }
+    return out;
+  };
+  const Eigen::MatrixX3d pt = t.markers.Evaluate(t.neutral.vertices, t.neutral.faces);
+  const Eigen::MatrixX3d pa = markers.Evaluate(target.vertices, target.faces);
+  const Eigen::MatrixX3d nt = normals(t.neutral, t.markers), na = normals(target, markers);
+  int flipped = 0;
+  *checked = 0;
+  for (int m = 0; m < pt.rows(); ++m) {
+    std::vector<std::pair<double, int>> nn;
+    for (int k = 0; k < pt.rows(); ++k)
+      if (k != m) nn.emplace_back((pt.row(k) - pt.row(m)).norm(), k);
+    std::partial_sort(nn.begin(), nn.begin() + 6, nn.end());
+    for (int x = 0; x < 6; ++x)
+      for (int y = x + 1; y < 6; ++y) {
+        const int i = nn[x].second, j = nn[y].second;
+        auto sine = [&](const Eigen::MatrixX3d& P, const Eigen::Vector3d& normal) {
+          const Eigen::Vector3d u = (P.row(i) - P.row(m)).transpose(), w = (P.row(j) - P.row(m)).transpose();
+          return u.cross(w).dot(normal) / (u.norm() * w.norm());
+        };
+        const double st = sine(pt, nt.row(m).transpose()), sa = sine(pa, na.row(m).transpose());
+        if (std::abs(st) < 0.2) continue;
+        ++*checked;
+        flipped += (st > 0) != (sa > 0);
+      }
+  }
+  return flipped;
 }
 
 TEST(LandmarkWarp, InterpolatesCentresAndReproducesAffineMaps) {
@@ -158,6 +221,114 @@ TEST(TemplateTransfer, DeformedFaceWithKnownCorrespondence) {
   EXPECT_LT(differ, int(0.03 * t.face_mask.size()));
 }
 
+// A nose 12 mm fuller than the template's, between the nose landmarks: the curves running up the
+// philtrum into it come out far from their rest length (0.7x, 1.16x). Re-placed by arc length,
+// every curve keeps it within 15%; the others are untouched.
+TEST(TemplateTransfer, CurvesKeepTheirRestLengthOnAFullerNose) {
+  const Actor& t = Template();
+  const TriMesh target = Swollen(t.neutral, 0.0, -8.0, 12.0, 12.0, 0.3);
+  TemplateTransferOptions off;
+  off.rest_length_tolerance = std::numeric_limits<double>::infinity();
+  off.marker_order_neighbours = 0;
+  const TemplateTransferResult r0 = TransferTemplate(t, target, t.landmarks, off);
+  const Eigen::ArrayXd ratio0 = RestLengthRatios(t, target, r0);
+  std::set<std::string> outside;
+  for (int c = 0; c < ratio0.size(); ++c)
+    if (std::abs(ratio0[c] - 1.0) > 0.15) outside.insert(t.muscles.curves[c].name);
+  std::printf("projected: rest-length ratio %.3f..%.3f, %zu curves outside 15%%\n", ratio0.minCoeff(),
+              ratio0.maxCoeff(), outside.size());
+  ASSERT_GE(outside.size(), 2u);  // the case needs the rule
+  EXPECT_TRUE(r0.replaced_curves.empty());
+
+  const TemplateTransferResult r = TransferTemplate(t, target, t.landmarks);
+  const Eigen::ArrayXd ratio = RestLengthRatios(t, target, r);
+  std::printf("re-placed %zu curves: rest-length ratio %.3f..%.3f\n", r.replaced_curves.size(), ratio.minCoeff(),
+              ratio.maxCoeff());
+  EXPECT_GT(ratio.minCoeff(), 0.85);
+  EXPECT_LT(ratio.maxCoeff(), 1.15);
+  // Exactly the curves outside the band were re-placed, to the template's scaled rest length.
+  std::set<std::string> replaced;
+  for (const auto& rc : r.replaced_curves) {
+    replaced.insert(rc.name);
+    const int c = r.muscles.Find(rc.name);
+    ASSERT_GE(c, 0);
+    EXPECT_NEAR(rc.ratio_before, ratio0[c], 1e-9) << rc.name;
+    EXPECT_NEAR(rc.ratio_after, ratio[c], 1e-9) << rc.name;
+    EXPECT_NEAR(ratio[c], 1.0, 0.05) << rc.name;
+  }
+  EXPECT_EQ(replaced, outside);
+  // The mouth side of every point is kept (side field: positive on the lower lip's side).
+  const Eigen::VectorXd side_t = OpeningSideField(t.neutral, t.landmarks, FaceOpening::kMouth);
+  const Eigen::VectorXd side_a = OpeningSideField(target, t.landmarks, FaceOpening::kMouth);
+  auto side = [](const Eigen::VectorXd& field, const FaceMatrix& F, const SurfacePoint& p) {
+    double s = 0;
+    for (int k = 0; k < 3; ++k) s += p.barycentric[k] * field[F(p.triangle, k)];
+    return s;
+  };
+  for (int c = 0; c < r.muscles.size(); ++c) {
+    const MuscleCurve& a = r.muscles.curves[c];
+    if (!replaced.count(a.name)) {
+      // Untouched: the plain projection.
+      for (size_t k = 0; k < a.points.size(); ++k) {
+        EXPECT_EQ(a.points[k].triangle, r0.muscles.curves[c].points[k].triangle) << a.name;
+        EXPECT_TRUE(a.points[k].barycentric.isApprox(r0.muscles.curves[c].points[k].barycentric)) << a.name;
+      }
+      continue;
+    }
+    for (size_t k = 0; k < a.points.size(); ++k) {
+      EXPECT_EQ(a.points[k].depth_mm, t.muscles.curves[c].points[k].depth_mm);
+      const double st = side(side_t, t.neutral.faces, t.muscles.curves[c].points[k]);
+      const double sa = side(side_a, target.faces, a.points[k]);
+      EXPECT_EQ(st > 0, sa > 0) << a.name << " point " << k << ": side " << st << " -> " << sa;
+    }
+  }
+  EXPECT_LT(r.mask_added_for_curves, int(0.02 * r.face_mask.size()));
+}
+
+// A fuller right cheek between the landmarks folds the projection of its markers: neighbour pairs
+// change their turning direction. Moved toward their neighbourhood's Procrustes fit, none does,
+// and no marker moves more than marker_max_move_mm.
+TEST(TemplateTransfer, MarkersKeepTheirNeighboursOrder) {
+  const Actor& t = Template();
+  const TriMesh target = Swollen(t.neutral, -25.0, 0.0, 10.0, 6.0, 0.3);
+  TemplateTransferOptions off;
+  off.marker_order_neighbours = 0;
+  const TemplateTransferResult r0 = TransferTemplate(t, target, t.landmarks, off);
+  int checked0 = 0;
+  const int flipped0 = NeighbourOrderFlips(t, target, r0.markers, &checked0);
+  std::printf("projected: %d of %d neighbour pairs change order\n", flipped0, checked0);
+  ASSERT_GE(flipped0, 3);  // the case needs the rule
+  EXPECT_EQ(r0.markers_moved_for_order, 0);
+
+  const TemplateTransferResult r = TransferTemplate(t, target, t.landmarks);
+  int checked = 0;
+  const int flipped = NeighbourOrderFlips(t, target, r.markers, &checked);
+  std::printf("moved %d markers (at most %.2f mm): %d of %d pairs change order (%d violations before)\n",
+              r.markers_moved_for_order, r.max_marker_move_mm, flipped, checked, r.marker_order_violations_before);
+  EXPECT_EQ(checked, checked0);
+  EXPECT_EQ(flipped, 0);
+  EXPECT_EQ(r.marker_order_violations, 0);
+  EXPECT_GE(r.marker_order_violations_before, flipped0);
+  EXPECT_GT(r.markers_moved_for_order, 0);
+  const Eigen::MatrixX3d p0 = r0.markers.Evaluate(target.vertices, target.faces);
+  const Eigen::MatrixX3d p1 = r.markers.Evaluate(target.vertices, target.faces);
+  const double max_move = TemplateTransferOptions().marker_max_move_mm * r.scale;
+  int moved = 0;
+  for (int m = 0; m < p0.rows(); ++m) {
+    const double d = (p1.row(m) - p0.row(m)).norm();
+    EXPECT_LE(d, max_move + 1e-9) << t.markers.markers[m].name;
+    moved += d > 0;
+    EXPECT_EQ(r.markers.markers[m].name, t.markers.markers[m].name);
+    EXPECT_EQ(r.markers.markers[m].surface.depth_mm, t.markers.markers[m].surface.depth_mm);
+  }
+  EXPECT_EQ(moved, r.markers_moved_for_order);
+  EXPECT_NEAR(r.max_marker_move_mm, (p1 - p0).rowwise().norm().maxCoeff(), 1e-9);
+  // Curves are not the markers' business.
+  for (int c = 0; c < r.muscles.size(); ++c)
+    for (size_t k = 0; k < r.muscles.curves[c].points.size(); ++k)
+      EXPECT_EQ(r.muscles.curves[c].points[k].triangle, r0.muscles.curves[c].points[k].triangle);
+}
+
 TEST(TemplateTransfer, BadLandmarks) {
   const Actor& t = Template();
   std::vector<int> few(t.landmarks.begin(), t.landmarks.begin() + 60);
@@ -165,6 +336,12 @@ TEST(TemplateTransfer, BadLandmarks) {
   TemplateTransferOptions o;
   o.mouth_side_radius_mm = -1;
   EXPECT_INPUT_ERROR(TransferTemplate(t, t.neutral, t.landmarks, o), "mouth_side_radius_mm");
+  o = TemplateTransferOptions();
+  o.rest_length_tolerance = 0.0;
+  EXPECT_INPUT_ERROR(TransferTemplate(t, t.neutral, t.landmarks, o), "rest_length_tolerance");
+  o = TemplateTransferOptions();
+  o.marker_order_margin = 0.5;  // above marker_order_min_sine
+  EXPECT_INPUT_ERROR(TransferTemplate(t, t.neutral, t.landmarks, o), "marker_order_margin");
 }
 
 }  // namespace
