@@ -4,7 +4,8 @@
 //   solver_diag PUPPET SHOT [--markers FILE] [name=value ...]
 //
 // name=value overrides a solve option: eye_prior, jaw_acc, eye_acc, pose_target, pose_marker,
-// ae, smooth, ridge, vertices.
+// ae, smooth, ridge, vertices, alt, jaw_prior, psw, siters, stol, piters, ptol, pupil, huber, alt_all,
+// project (the projected first pose step, 0/1), pridge (its ridge), smarker (strain-step marker weight).
 //
 // Rows (mean and max vertex error, mm, face mask, against truth/meshes.npy):
 //   model floor        truth θ, truth strains through the rig (AE') and through E alone
@@ -24,6 +25,7 @@
 #include "core/npy.h"
 #include "model/dataset.h"
 #include "model/puppet.h"
+#include "solver/pose_step.h"
 #include "solver/solve.h"
 #include "solver/strain_step.h"
 
@@ -72,6 +74,7 @@ int Main(int argc, char** argv) {
     else if (k == "pose_target") options.pose.target_weight = v;
     else if (k == "pose_marker") options.pose.marker_weight = v;
     else if (k == "ae") options.strain.autoencoder_weight = v;
+    else if (k == "smarker") options.strain.marker_weight = v;
     else if (k == "smooth") options.strain.smoothness_weight = v;
     else if (k == "ridge") options.strain.ridge_weight = v;
     else if (k == "vertices") options.max_solve_vertices = int(v);
@@ -85,6 +88,8 @@ int Main(int argc, char** argv) {
     else if (k == "pupil") options.pose.pupil_weight = v;
     else if (k == "huber") options.pose.marker_loss_scale_mm = v;
     else if (k == "alt_all") options.alternation_all_vertices = v != 0;
+    else if (k == "project") options.pose.project_strains = v != 0;
+    else if (k == "pridge") options.pose.projection_ridge = v;
     else { std::fprintf(stderr, "unknown option %s\n", k.c_str()); return 2; }
   }
   const MarkerLayout layout = ReadMarkerLayout(shot.Path(shot.markers), int(puppet.faces.rows()));
@@ -172,13 +177,44 @@ int Main(int argc, char** argv) {
             return puppet.EvaluateMesh(theta_fit[f], g.row(f).transpose());
           }));
   }
+  // The pose step alone on the truth mesh at the solve vertices (no markers) and on the targets:
+  // how much of the pose error comes from the targets.
+  {
+    const PoseStepModel pm = MakePoseStepModel(puppet, ids, markers.embeddings, options.pose.pose_sensitive_min_weight);
+    Eigen::MatrixXd truth_at(F, 3 * ids.size());
+    for (int t = 0; t < F; ++t) {
+      const Eigen::MatrixX3d m = truth.Frame(t);
+      for (size_t i = 0; i < ids.size(); ++i) truth_at.block<1, 3>(t, 3 * i) = m.row(ids[i]);
+    }
+    const Eigen::MatrixXd no_markers(F, 3 * markers.num_markers());
+    const VisibilityMask none = VisibilityMask::Zero(F, markers.num_markers());
+    for (int src = 0; src < 2; ++src) {
+      const PoseWindowResult pr = SolvePoseWindow(pm, src == 0 ? truth_at : targets, no_markers, none, markers.fps,
+                                                  options.pose);
+      Eigen::Matrix<double, kNumPoseParameters, 1> e = Eigen::Matrix<double, kNumPoseParameters, 1>::Zero();
+      for (int f = 0; f < F; ++f) e += (pr.theta[f] - theta[f]).cwiseAbs();
+      e /= F;
+      std::printf("pose step on %s (no markers): jaw %.4f %.4f %.4f, eyes (deg) %.3f %.3f %.3f %.3f, %d iterations\n",
+                  src == 0 ? "truth" : "targets", e[0], e[1], e[2], e[3] * 57.2958, e[4] * 57.2958, e[5] * 57.2958,
+                  e[6] * 57.2958, pr.iterations);
+    }
+  }
   Eigen::Matrix<double, kNumPoseParameters, 1> abs_err = Eigen::Matrix<double, kNumPoseParameters, 1>::Zero();
   for (int f = 0; f < F; ++f) abs_err += (r.theta[f] - theta[f]).cwiseAbs();
   abs_err /= F;
   std::printf("pose step mean |error|: jaw %.4f %.4f %.4f, eyes (deg) %.3f %.3f %.3f %.3f\n", abs_err[0],
               abs_err[1], abs_err[2], abs_err[3] * 57.2958, abs_err[4] * 57.2958, abs_err[5] * 57.2958,
               abs_err[6] * 57.2958);
-  std::printf("solve %.2f s (%.1f fps)\n", secs, F / secs);
+  double pose_s = 0, strain_s = 0;
+  int pose_it = 0, strain_it = 0;
+  for (const WindowSolveSummary& w : r.summary.windows) {
+    pose_s += w.pose_time_s;
+    strain_s += w.strain_time_s;
+    pose_it += w.pose_iterations;
+    strain_it += w.strain_iterations;
+  }
+  std::printf("solve %.2f s (%.1f fps): pseudo-inverse %.2f s, pose %.2f s (%d iterations), strain %.2f s (%d)\n", secs,
+              F / secs, r.summary.pseudo_inverse_s, pose_s, pose_it, strain_s, strain_it);
   return 0;
 }
 

@@ -154,40 +154,6 @@ StrainWindowResult SolveFrameStrains(const FitMeshModel& model, const Eigen::Mat
   return result;
 }
 
-// The projected pose residual on the pose rows at θ: y(θ) = A(θ)⁻¹(x − b(θ)) − T − P(R(θ) −
-// R(θ*)) (3p) and, on request, ∂y/∂θ (3p × 7) with ∂(A⁻¹(x − b)) = −A⁻¹(∂A u + ∂b), u = A⁻¹(x − b).
-void UnposedPoseRows(const Puppet& puppet, const PuppetRows& rows, const PoseParameters& theta,
-                     const Eigen::VectorXd& posed, Eigen::VectorXd* y, Eigen::MatrixXd* jacobian) {
-  const int m = rows.size();
-  const bool want = jacobian != nullptr;
-  const PoseEvaluation pe = puppet.EvaluatePose(theta, want);
-  *y = -(rows.neutral + rows.pose_correctives * (pe.features - IdentityPoseFeatures()));
-  if (want) *jacobian = -(rows.pose_correctives * pe.d_features);
-  for (int v = 0; v < m; ++v) {
-    Eigen::Matrix3d A = Eigen::Matrix3d::Identity();
-    Eigen::Vector3d b = Eigen::Vector3d::Zero();
-    for (int j = 0; j < kNumJoints; ++j) {
-      const double w = rows.lbs_weights(v, j);
-      if (w == 0.0) continue;
-      A += w * (pe.joint_from_rest[j].rotation - Eigen::Matrix3d::Identity());
-      b += w * pe.joint_from_rest[j].translation;
-    }
-    const Eigen::PartialPivLU<Eigen::Matrix3d> lu(A);
-    const Eigen::Vector3d u = lu.solve(posed.segment<3>(3 * v) - b);
-    y->segment<3>(3 * v) += u;
-    if (!want) continue;
-    Eigen::Matrix<double, 3, kNumPoseParameters> D = Eigen::Matrix<double, 3, kNumPoseParameters>::Zero();
-    for (int j = 0; j < kNumJoints; ++j) {
-      const double w = rows.lbs_weights(v, j);
-      if (w == 0.0) continue;
-      const auto& d = pe.d_transform[j];
-      for (int r = 0; r < 3; ++r)
-        D.row(r) += w * (u[0] * d.row(4 * r) + u[1] * d.row(4 * r + 1) + u[2] * d.row(4 * r + 2) + d.row(4 * r + 3));
-    }
-    jacobian->middleRows<3>(3 * v) -= lu.solve(D);
-  }
-}
-
 // min_g ‖y − E g‖² + ρ‖g‖² = yᵀy − cᵀK⁻¹c, c = Eᵀy, K = EᵀE + ρI; per pose vertex (mm²).
 double ProjectedPoseCostAndHessian(const FitMeshModel& model, const PoseParameters& theta,
                                    const Eigen::VectorXd& posed, Eigen::VectorXd* gradient = nullptr,
@@ -198,7 +164,7 @@ double ProjectedPoseCostAndHessian(const FitMeshModel& model, const PoseParamete
   const double scale = 1.0 / std::max(1, rows.size());
   Eigen::VectorXd y;
   Eigen::MatrixXd J;
-  UnposedPoseRows(puppet, rows, theta, posed, &y, gradient || hessian ? &J : nullptr);
+  UnposedPoseResidual(puppet, rows, theta, posed, &y, gradient || hessian ? &J : nullptr);
   double cost = y.squaredNorm();
   Eigen::VectorXd g;
   if (E.cols() > 0) {
@@ -269,6 +235,11 @@ FitMeshOptions::FitMeshOptions() {
   pose.jaw_prior_weight = 0.0;
   pose.eye_prior_weight = 0.0;
   pose.max_iterations = 30;
+  // The first round has its own projected pose step (projected_pose_step); later rounds hold the
+  // strains' displacement fixed.
+  pose.project_strains = false;
+  // The target is the data (there are no markers).
+  pose.target_weight = 1.0;
   // One frame: no temporal terms.
   strain.smoothness_weight = 0.0;
   strain.max_iterations = 8;

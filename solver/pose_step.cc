@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <map>
 
+#include <Eigen/LU>
+
 #include "core/error.h"
 #include "core/rigid.h"
 #include "solver/solve.h"
@@ -35,6 +37,30 @@ PoseStepModel MakePoseStepModel(const Puppet& puppet, const std::vector<int>& so
   }
   model.markers = markers;
   model.rows = puppet.Rows(ids);
+  const int nt = int(model.target_rows.size()), M = int(markers.size()), S = puppet.num_strains();
+  if (S > 0) {
+    PuppetRows& pr = model.projection_rows;
+    const int R = nt + M;
+    pr.vertex_ids.assign(R, -1);
+    pr.neutral.setZero(3 * R);
+    pr.lbs_weights.setZero(R, model.rows.lbs_weights.cols());
+    pr.pose_correctives.setZero(3 * R, model.rows.pose_correctives.cols());
+    pr.strain_basis.setZero(3 * R, S);
+    auto blend = [&](int to, int row, double w) {
+      pr.neutral.segment<3>(3 * to) += w * model.rows.neutral.segment<3>(3 * row);
+      pr.lbs_weights.row(to) += w * model.rows.lbs_weights.row(row);
+      pr.pose_correctives.middleRows<3>(3 * to) += w * model.rows.pose_correctives.middleRows<3>(3 * row);
+      pr.strain_basis.middleRows<3>(3 * to) += w * model.rows.strain_basis.middleRows<3>(3 * row);
+    };
+    for (int k = 0; k < nt; ++k) {
+      pr.vertex_ids[k] = ids[model.target_rows[k]];
+      blend(k, model.target_rows[k], 1.0);
+    }
+    for (int k = 0; k < M; ++k)
+      for (int i = 0; i < 3; ++i) blend(nt + k, model.marker_rows[k][i], markers[k].weights[i]);
+    model.projection_target_gram = pr.strain_basis.topRows(3 * nt).transpose() * pr.strain_basis.topRows(3 * nt);
+    model.projection_marker_gram = pr.strain_basis.bottomRows(3 * M).transpose() * pr.strain_basis.bottomRows(3 * M);
+  }
   model.strain_basis = std::move(model.rows.strain_basis);
   model.rows.strain_basis.resize(3 * model.rows.size(), 0);
   auto pose = std::make_shared<Puppet>();
@@ -83,7 +109,95 @@ void PoseFrameEvaluator::Evaluate(const double* theta, const Eigen::VectorXd** v
   *jacobian = &jacobian_;
 }
 
+PuppetRows MarkerProjectionRows(const PoseStepModel& model) {
+  const PuppetRows& pr = model.projection_rows;
+  const int M = int(model.markers.size()), R = pr.size(), first = R - M;
+  PuppetRows rows;
+  if (R == 0) return rows;
+  rows.vertex_ids.assign(pr.vertex_ids.begin() + first, pr.vertex_ids.end());
+  rows.neutral = pr.neutral.tail(3 * M);
+  rows.lbs_weights = pr.lbs_weights.bottomRows(M);
+  rows.pose_correctives = pr.pose_correctives.bottomRows(3 * M);
+  rows.strain_basis = pr.strain_basis.bottomRows(3 * M);
+  return rows;
+}
+
+void UnposedPoseResidual(const Puppet& puppet, const PuppetRows& rows, const PoseParameters& theta,
+                         const Eigen::VectorXd& posed, Eigen::VectorXd* y, Eigen::MatrixXd* jacobian) {
+  const int m = rows.size();
+  SINEW_CHECK_EQ(posed.size(), 3 * long(m));
+  const bool want = jacobian != nullptr;
+  const PoseEvaluation pe = puppet.EvaluatePose(theta, want);
+  *y = -(rows.neutral + rows.pose_correctives * (pe.features - IdentityPoseFeatures()));
+  if (want) *jacobian = -(rows.pose_correctives * pe.d_features);
+  for (int v = 0; v < m; ++v) {
+    Eigen::Matrix3d A = Eigen::Matrix3d::Identity();
+    Eigen::Vector3d b = Eigen::Vector3d::Zero();
+    for (int j = 0; j < kNumJoints; ++j) {
+      const double w = rows.lbs_weights(v, j);
+      if (w == 0.0) continue;
+      A += w * (pe.joint_from_rest[j].rotation - Eigen::Matrix3d::Identity());
+      b += w * pe.joint_from_rest[j].translation;
+    }
+    const Eigen::PartialPivLU<Eigen::Matrix3d> lu(A);
+    const Eigen::Vector3d u = lu.solve(posed.segment<3>(3 * v) - b);
+    y->segment<3>(3 * v) += u;
+    if (!want) continue;
+    Eigen::Matrix<double, 3, kNumPoseParameters> D = Eigen::Matrix<double, 3, kNumPoseParameters>::Zero();
+    for (int j = 0; j < kNumJoints; ++j) {
+      const double w = rows.lbs_weights(v, j);
+      if (w == 0.0) continue;
+      const auto& d = pe.d_transform[j];
+      for (int r = 0; r < 3; ++r)
+        D.row(r) += w * (u[0] * d.row(4 * r) + u[1] * d.row(4 * r + 1) + u[2] * d.row(4 * r + 2) + d.row(4 * r + 3));
+    }
+    jacobian->middleRows<3>(3 * v) -= lu.solve(D);
+  }
+}
+
 namespace {
+
+class ProjectedPoseCost : public ceres::CostFunction {
+ public:
+  ProjectedPoseCost(const PoseStepModel* m, Eigen::VectorXd posed, Eigen::VectorXd w, const Eigen::MatrixXd& gram,
+                    double ridge)
+      : m_(m), posed_(std::move(posed)), w_(std::move(w)), llt_(gram), sqrt_ridge_(std::sqrt(ridge)) {
+    SINEW_CHECK(llt_.info() == Eigen::Success) << "pose step: the strain projection cannot be factored";
+    w3_.resize(3 * w_.size());
+    for (int k = 0; k < int(w_.size()); ++k) w3_.segment<3>(3 * k).setConstant(w_[k]);
+    set_num_residuals(int(posed_.size()) + int(m->projection_rows.strain_basis.cols()));
+    mutable_parameter_block_sizes()->push_back(kNumPoseParameters);
+  }
+  bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
+    const Eigen::MatrixXd& E = m_->projection_rows.strain_basis;
+    const int n = int(posed_.size()), S = int(E.cols());
+    const bool want = jacobians != nullptr && jacobians[0] != nullptr;
+    Eigen::VectorXd y;
+    Eigen::MatrixXd J;
+    UnposedPoseResidual(*m_->puppet, m_->projection_rows, Eigen::Map<const PoseParameters>(p[0]), posed_, &y,
+                        want ? &J : nullptr);
+    const Eigen::VectorXd w2 = w3_.cwiseAbs2();
+    const Eigen::VectorXd g = llt_.solve(E.transpose() * w2.cwiseProduct(y));
+    Eigen::Map<Eigen::VectorXd> r(residuals, n + S);
+    r.head(n) = w3_.cwiseProduct(y - E * g);
+    r.tail(S) = sqrt_ridge_ * g;
+    if (want) {
+      const Eigen::MatrixXd Jg = llt_.solve(E.transpose() * (w2.asDiagonal() * J));
+      Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, kNumPoseParameters, Eigen::RowMajor>> Jr(jacobians[0], n + S,
+                                                                                                 kNumPoseParameters);
+      Jr.topRows(n) = w3_.asDiagonal() * (J - E * Jg);
+      Jr.bottomRows(S) = sqrt_ridge_ * Jg;
+    }
+    return true;
+  }
+
+ private:
+  const PoseStepModel* m_;
+  Eigen::VectorXd posed_;
+  Eigen::VectorXd w_, w3_;
+  Eigen::LLT<Eigen::MatrixXd> llt_;
+  double sqrt_ridge_;
+};
 
 class PoseTargetCost : public ceres::CostFunction {
  public:
@@ -264,6 +378,13 @@ ceres::CostFunction* MakePoseTargetCost(PoseFrameEvaluator* evaluator, const Pos
                                         Eigen::VectorXd target, double weight) {
   return new PoseTargetCost(evaluator, model, std::move(target), weight);
 }
+ceres::CostFunction* MakeProjectedPoseCost(const PoseStepModel* model, Eigen::VectorXd posed,
+                                           Eigen::VectorXd row_weights, const Eigen::MatrixXd& gram, double ridge) {
+  SINEW_CHECK(model->projection_rows.size() > 0) << "pose step: the model has no strain projection";
+  SINEW_CHECK_EQ(posed.size(), 3 * long(model->projection_rows.size()));
+  SINEW_CHECK_EQ(row_weights.size(), long(model->projection_rows.size()));
+  return new ProjectedPoseCost(model, std::move(posed), std::move(row_weights), gram, ridge);
+}
 ceres::CostFunction* MakePoseMarkerCost(PoseFrameEvaluator* evaluator, const PoseStepModel* model,
                                         int marker, Eigen::Vector3d observed, double weight) {
   return new PoseMarkerCost(evaluator, model, marker, observed, weight);
@@ -300,6 +421,8 @@ PoseWindowResult SolvePoseWindow(const PoseStepModel& model, const Eigen::Matrix
   ceres::Problem problem(po);
 
   const int nt = int(model.target_rows.size());
+  // Strains eliminated (first round) or held (offsets given, or no projection).
+  const bool project = options.project_strains && unposed_offsets == nullptr && model.projection_rows.size() > 0;
   const double target_w = nt > 0 ? options.target_weight / std::sqrt(double(nt)) : 0.0;
   const double marker_w = M > 0 ? options.marker_weight / std::sqrt(double(M)) : 0.0;
   const TrainingRanges& tr = puppet.training_ranges;
@@ -311,9 +434,34 @@ PoseWindowResult SolvePoseWindow(const PoseStepModel& model, const Eigen::Matrix
     if (nt > 0) {
       Eigen::VectorXd target(3 * nt);
       for (int k = 0; k < nt; ++k) target.segment<3>(3 * k) = targets.row(t).segment<3>(3 * model.target_columns[k]).transpose();
-      problem.AddResidualBlock(MakePoseTargetCost(e, &model, std::move(target), target_w), nullptr, p);
+      if (!project) problem.AddResidualBlock(MakePoseTargetCost(e, &model, std::move(target), target_w), nullptr, p);
     }
-    for (int k = 0; k < M; ++k) {
+    if (project) {
+      // Targets and visible markers (minus their head-space offsets) in one projection.
+      const int R = model.projection_rows.size();
+      Eigen::VectorXd posed = Eigen::VectorXd::Zero(3 * R), w = Eigen::VectorXd::Zero(R);
+      for (int k = 0; k < nt; ++k) {
+        posed.segment<3>(3 * k) = targets.row(t).segment<3>(3 * model.target_columns[k]).transpose();
+        w[k] = target_w;
+      }
+      Eigen::MatrixXd K = (target_w * target_w) * model.projection_target_gram;
+      if (marker_w > 0) {
+        K += (marker_w * marker_w) * model.projection_marker_gram;
+        for (int k = 0; k < M; ++k) {
+          const auto Ek = model.projection_rows.strain_basis.middleRows<3>(3 * (nt + k));
+          if (!visible(t, k)) {
+            K.noalias() -= (marker_w * marker_w) * (Ek.transpose() * Ek);
+            continue;
+          }
+          posed.segment<3>(3 * (nt + k)) = markers.row(t).segment<3>(3 * k).transpose() - model.markers[k].offset_mm;
+          w[nt + k] = marker_w;
+        }
+      }
+      const double ridge = options.projection_ridge * w.squaredNorm();
+      K.diagonal().array() += ridge + 1e-12 * (1.0 + K.diagonal().cwiseAbs().maxCoeff());
+      problem.AddResidualBlock(MakeProjectedPoseCost(&model, std::move(posed), std::move(w), K, ridge), nullptr, p);
+    }
+    for (int k = 0; k < M && !project; ++k) {
       if (!visible(t, k)) continue;
       const Eigen::Vector3d obs = markers.row(t).segment<3>(3 * k).transpose();
       // Huber on the weighted residual: scale in the weighted units.

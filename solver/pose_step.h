@@ -8,6 +8,7 @@
 // Jacobians are analytic: every residual of a frame reads one cached Puppet::Evaluate of the
 // pose rows (value and ∂/∂θ), recomputed only when θ changes.
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <ceres/ceres.h>
 #include <map>
@@ -38,12 +39,29 @@ struct PoseStepModel {
   // E on `rows` (3m × S): the unposed strain displacement E·AE'(γ_t, θ_t) held fixed while the
   // pose is solved again (alternation, DESIGN §5.7).
   Eigen::MatrixXd strain_basis;
+  // The projected pose step (PoseStepOptions::project_strains), built when the puppet has
+  // strains: one row per target vertex (target_rows order), then one per marker, blended from
+  // its triangle (Σ_i b_i of T, B_P, W and E: LBS is linear in the weights, so this is the
+  // marker's own skinning up to second order in the weights' variation across the triangle);
+  // and the Gram matrices EᵀE of the target rows and of all marker rows.
+  PuppetRows projection_rows;
+  Eigen::MatrixXd projection_target_gram, projection_marker_gram;
 };
 
 // Builds the model: `solve_ids` are the solve vertices (targets are given at these), `markers`
 // the embeddings; pose-sensitive vertices are those with jaw + eye LBS weight >= min_weight.
 PoseStepModel MakePoseStepModel(const Puppet& puppet, const std::vector<int>& solve_ids,
                                 const std::vector<MarkerEmbedding>& markers, double min_weight);
+
+// The marker rows of the projection (the last #markers rows of model.projection_rows).
+PuppetRows MarkerProjectionRows(const PoseStepModel& model);
+
+// The unposed pose residual of `rows` at θ against posed positions x (3m, head space):
+// y(θ) = A(θ)⁻¹(x − b(θ)) − T − B_P(θ), the displacement the strains would have to supply
+// (A, b: the vertices' LBS blend), and on request ∂y/∂θ (3m × 7), with
+// ∂(A⁻¹(x − b)) = −A⁻¹(∂A u + ∂b), u = A⁻¹(x − b).
+void UnposedPoseResidual(const Puppet& puppet, const PuppetRows& rows, const PoseParameters& theta,
+                         const Eigen::VectorXd& posed, Eigen::VectorXd* y, Eigen::MatrixXd* jacobian);
 
 // M(θ, 0) (pose_puppet) on the model's rows with ∂/∂θ, cached on the last θ (exact comparison). Not thread
 // safe: one per frame, used by one Ceres problem solved on one thread. With an unposed offset d
@@ -69,6 +87,16 @@ class PoseFrameEvaluator {
 // `target` is 3·#target_rows, in target_rows order.
 ceres::CostFunction* MakePoseTargetCost(PoseFrameEvaluator* evaluator, const PoseStepModel* model,
                                         Eigen::VectorXd target, double weight);
+// The projected data cost of one frame (variable projection): the strains are eliminated rather
+// than held at 0. With y(θ) the unposed residual of the projection rows (UnposedPoseResidual;
+// `posed` holds each row's observation: the target, or the marker minus its offset), W the
+// per-row weights (`row_weights`, 0 for a missing marker), K = EᵀW²E + ρI (`gram`, factored) and
+// g*(θ) = K⁻¹EᵀW²y(θ), the residual is [W(y − E g*); √ρ g*], whose squared norm is
+// min_g ‖W(y − E g)‖² + ρ‖g‖²: the pose is judged by what no strain combination explains, so an
+// expression is not read as pose. E is constant, so the Jacobian [W(I − E K⁻¹EᵀW²) ∂y;
+// √ρ K⁻¹EᵀW² ∂y] is exact.
+ceres::CostFunction* MakeProjectedPoseCost(const PoseStepModel* model, Eigen::VectorXd posed,
+                                           Eigen::VectorXd row_weights, const Eigen::MatrixXd& gram, double ridge);
 // w (Σ_i b_i M(θ)_{v_i} + o − m) for one marker (3 residuals).
 ceres::CostFunction* MakePoseMarkerCost(PoseFrameEvaluator* evaluator, const PoseStepModel* model,
                                         int marker, Eigen::Vector3d observed, double weight);

@@ -45,11 +45,13 @@ void PoseStepOptions::Check() const {
   if (target_weight + marker_weight <= 0) SINEW_THROW_INPUT() << "solve options: pose.target_weight and marker_weight are both 0";
   if (max_iterations < 1) SINEW_THROW_INPUT() << "solve options: pose.max_iterations must be >= 1";
   RequireFiniteNonNegative(function_tolerance, "pose.function_tolerance");
+  RequireFiniteNonNegative(projection_ridge, "pose.projection_ridge");
 }
 
 void StrainStepOptions::Check() const {
   RequireFiniteNonNegative(target_weight, "strain.target_weight");
   RequireFiniteNonNegative(autoencoder_weight, "strain.autoencoder_weight");
+  RequireFiniteNonNegative(marker_weight, "strain.marker_weight");
   RequireFiniteNonNegative(smoothness_weight, "strain.smoothness_weight");
   RequireFiniteNonNegative(ridge_weight, "strain.ridge_weight");
   RequireFiniteNonNegative(function_tolerance, "strain.function_tolerance");
@@ -238,7 +240,8 @@ std::string SolveSignature(const Puppet& puppet, const SolveMarkers& markers, co
                    o.pose.marker_loss_scale_mm, o.pose.jaw_acceleration_weight, o.pose.eye_acceleration_weight,
                    o.pose.eye_prior_weight, o.pose.jaw_prior_weight, o.pose.pupil_weight, o.pose.pupil_loss_scale_px,
                    o.pose.pose_sensitive_min_weight, double(o.pose.max_iterations), o.pose.function_tolerance,
-                   o.strain.target_weight, o.strain.autoencoder_weight, o.strain.smoothness_weight,
+                   double(o.pose.project_strains), o.pose.projection_ridge,
+                   o.strain.target_weight, o.strain.marker_weight, o.strain.autoencoder_weight, o.strain.smoothness_weight,
                    o.strain.ridge_weight, double(o.strain.max_iterations), o.strain.function_tolerance,
                    double(o.max_solve_vertices), double(o.solve_strains), double(o.alternations),
                    double(o.alternation_all_vertices)})
@@ -252,6 +255,34 @@ std::string SolveSignature(const Puppet& puppet, const SolveMarkers& markers, co
                 static_cast<unsigned long long>(opt.h));
   return "puppet:" + puppet.content_hash + " " + buf;
 }
+
+namespace {
+
+// Adds the frame's markers to the strain step's data term, in the targets' units (ratio = marker
+// weight per marker / target weight per solve vertex): G += ratio Σ_k E_kᵀE_k, b += ratio Σ_k
+// E_kᵀy_k, yᵀy += ratio Σ_k ‖y_k‖² over the inlier markers, y_k the unposed observation.
+void AddMarkerStrainTerm(const Puppet& puppet, const PuppetRows& rows, const Eigen::MatrixXd& gram,
+                         const Eigen::MatrixXd& marker_gram, double ratio, const SolveMarkers& markers,
+                         const VisibilityMask& inliers, int f, StrainFrameData* frame) {
+  const int M = markers.num_markers();
+  Eigen::VectorXd posed = Eigen::VectorXd::Zero(3 * M);
+  for (int k = 0; k < M; ++k)
+    if (inliers(f, k)) posed.segment<3>(3 * k) = markers.xyz.row(f).segment<3>(3 * k).transpose() - markers.embeddings[k].offset_mm;
+  Eigen::VectorXd y;
+  UnposedPoseResidual(puppet, rows, frame->theta, posed, &y, nullptr);
+  frame->gram = gram + ratio * marker_gram;
+  for (int k = 0; k < M; ++k) {
+    const auto Ek = rows.strain_basis.middleRows<3>(3 * k);
+    if (!inliers(f, k)) {
+      frame->gram.noalias() -= ratio * (Ek.transpose() * Ek);
+      y.segment<3>(3 * k).setZero();
+    }
+  }
+  frame->b.noalias() += ratio * (rows.strain_basis.transpose() * y);
+  frame->yy += ratio * y.squaredNorm();
+}
+
+}  // namespace
 
 SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const SolveOptions& options,
                   const PupilObservations* pupils) {
@@ -300,12 +331,14 @@ SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const Solve
   summary.solve_vertices = int(solve_ids.size());
 
   // Shared models.
+  // Without a target weight the pose step sees the markers alone: no target rows to evaluate.
+  const std::vector<int> pose_target_ids = options.pose.target_weight > 0 ? solve_ids : std::vector<int>();
   const PoseStepModel pose_model =
-      MakePoseStepModel(puppet, solve_ids, markers.embeddings, options.pose.pose_sensitive_min_weight);
+      MakePoseStepModel(puppet, pose_target_ids, markers.embeddings, options.pose.pose_sensitive_min_weight);
   summary.pose_vertices = int(pose_model.target_rows.size());
   const PoseStepModel alternation_model =
       options.alternation_all_vertices && options.alternations > 0
-          ? MakePoseStepModel(puppet, solve_ids, markers.embeddings, 0.0)
+          ? MakePoseStepModel(puppet, pose_target_ids, markers.embeddings, 0.0)
           : PoseStepModel();
   const PoseStepModel& round_model = options.alternation_all_vertices ? alternation_model : pose_model;
   const PuppetRows solve_rows = puppet.Rows(solve_ids);
@@ -323,6 +356,11 @@ SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const Solve
   }
   lower = lower.cwiseMin(0.0);
   upper = upper.cwiseMax(0.0);
+
+  // Markers in the strain step: their blended rows, Gram, and weight relative to the targets'.
+  const PuppetRows marker_strain_rows = MarkerProjectionRows(pose_model);
+  const Eigen::MatrixXd marker_gram = marker_strain_rows.strain_basis.transpose() * marker_strain_rows.strain_basis;
+  const double marker_ratio = S > 0 && M > 0 ? (options.strain.marker_weight / M) / sw.data : 0.0;
 
   // 2–3. Windows.
   const std::vector<Window> windows = SplitIntoWindows(F, options.window);
@@ -413,6 +451,9 @@ SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const Solve
         const Eigen::VectorXd y = puppet.UnposedStrainTarget(solve_rows, pose.theta[t], targets.row(w.begin + t).transpose());
         frames[t].b = solve_rows.strain_basis.transpose() * y;
         frames[t].yy = y.squaredNorm();
+        if (marker_ratio > 0)
+          AddMarkerStrainTerm(puppet, marker_strain_rows, gram, marker_gram, marker_ratio, markers, inliers, w.begin + t,
+                              &frames[t]);
       }
       // Round 0 starts from the linear solution, later rounds from the previous strains.
       const StrainWindowResult sr =

@@ -30,7 +30,9 @@ namespace sinew {
 struct PoseStepOptions {
   // Weight of a target-vertex coordinate residual (per mm) on pose-sensitive solve vertices;
   // the sum is normalised by the number of those vertices, so this is a per-vertex mean.
-  double target_weight = 1.0;
+  // 0 by default: the pseudo-inverse targets carry the training prior's reading of the jaw (a
+  // blend of training shapes), measured to bias it (docs/solver.md); the markers are the data.
+  double target_weight = 0.0;
   // Weight of a marker residual (per mm), normalised by the number of markers.
   double marker_weight = 1.0;
   // Huber scale of marker residuals (mm): a marker further than this pulls linearly, not
@@ -54,6 +56,16 @@ struct PoseStepOptions {
   double pupil_loss_scale_px = 2.0;
   // Vertices whose LBS weight on the jaw and eyes is at least this are pose-sensitive.
   double pose_sensitive_min_weight = 0.05;
+  // The first pose step of every window eliminates the strains instead of fixing them at 0
+  // (variable projection, MakeProjectedPoseCost): targets and markers are compared in unposed
+  // space with whatever linear strain displacement fits them best, so a lip pushed forward by a
+  // muscle is not read as a protruded jaw. Markers enter least squares there (the pseudo-inverse
+  // has already left out the outliers), with the same weights as below. Alternation rounds fit
+  // the pose with the strains' displacement held fixed. false: the first pose step at γ = 0.
+  bool project_strains = true;
+  // Ridge on the eliminated strains, ρ = projection_ridge · Σ row weights² (the targets' and
+  // markers' weights below; γ unitless).
+  double projection_ridge = 1e-5;
   int max_iterations = 30;
   // Ceres stops when the relative cost decrease of an iteration falls below this.
   double function_tolerance = 1e-7;
@@ -63,6 +75,12 @@ struct PoseStepOptions {
 struct StrainStepOptions {
   // Data term ‖E AE'(γ,θ) − y‖² in unposed space, divided by the number of solve vertices (mm²).
   double target_weight = 1.0;
+  // Markers directly, in unposed space at the solved pose, in the same units (per-marker mean):
+  // w_m/M Σ_k ‖E_k AE'(γ, θ) − y_k‖², E_k the marker's blended rows and y_k its inverse-skinned
+  // observation (minus its offset) less T + B_P(θ); the pseudo-inverse's outliers left out. The
+  // targets interpolate between markers with the training prior; the markers are the
+  // measurement. 0: targets only.
+  double marker_weight = 1.0;
   // AE prior w‖AE'(γ, θ) − γ‖² (γ unitless).
   double autoencoder_weight = 0.1;
   // Velocity smoothness w‖γ_t − γ_{t−1}‖² (at 60 fps, scaled by (fps/60)²).

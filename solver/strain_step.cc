@@ -9,9 +9,10 @@
 
 namespace sinew {
 
-double StrainFrameCost(const Puppet& puppet, const Eigen::MatrixXd& gram, const StrainFrameData& frame,
+double StrainFrameCost(const Puppet& puppet, const Eigen::MatrixXd& shared_gram, const StrainFrameData& frame,
                        const StrainWeights& w, const Eigen::VectorXd& gamma,
                        Eigen::VectorXd* gradient, Eigen::MatrixXd* hessian) {
+  const Eigen::MatrixXd& gram = frame.gram.size() > 0 ? frame.gram : shared_gram;
   const int S = int(gamma.size());
   Eigen::MatrixXd A;
   const bool derivatives = gradient || hessian;
@@ -52,7 +53,14 @@ StrainWindowResult SolveStrainWindow(const Puppet& puppet, const Eigen::MatrixXd
     H.diagonal().array() += w.ridge + 1e-12 * (1.0 + H.diagonal().cwiseAbs().maxCoeff());
     const Eigen::LLT<Eigen::MatrixXd> llt(H);
     for (int t = 0; t < n; ++t) {
-      const Eigen::VectorXd g = llt.solve(w.data * frames[t].b);
+      Eigen::VectorXd g;
+      if (frames[t].gram.size() > 0) {
+        Eigen::MatrixXd Ht = w.data * frames[t].gram;
+        Ht.diagonal().array() += w.ridge + 1e-12 * (1.0 + Ht.diagonal().cwiseAbs().maxCoeff());
+        g = Ht.llt().solve(w.data * frames[t].b);
+      } else {
+        g = llt.solve(w.data * frames[t].b);
+      }
       result.gamma.row(t) = g.cwiseMax(lower).cwiseMin(upper).transpose();
     }
   }

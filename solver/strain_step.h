@@ -25,6 +25,9 @@ struct StrainFrameData {
   PoseParameters theta = PoseParameters::Zero();
   Eigen::VectorXd b;  // Eᵀ y (S)
   double yy = 0;      // yᵀ y
+  // The frame's own G when not empty (S × S), used instead of the window's shared one: a data
+  // term whose rows change from frame to frame, e.g. the markers seen at this frame.
+  Eigen::MatrixXd gram;
 };
 
 struct StrainWeights {
@@ -32,7 +35,8 @@ struct StrainWeights {
   double autoencoder = 1, ridge = 0, smoothness = 0;
 };
 
-// f_t at γ (without the smoothness term); gradient and Gauss–Newton Hessian on request.
+// f_t at γ (without the smoothness term); gradient and Gauss–Newton Hessian on request. `gram`
+// is the shared G, replaced by frame.gram when that is set.
 double StrainFrameCost(const Puppet& puppet, const Eigen::MatrixXd& gram, const StrainFrameData& frame,
                        const StrainWeights& w, const Eigen::VectorXd& gamma,
                        Eigen::VectorXd* gradient = nullptr, Eigen::MatrixXd* hessian = nullptr);
