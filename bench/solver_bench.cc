@@ -15,9 +15,11 @@
 //             (a marker takes its nearest neighbour's position)
 //   drop20    truth + 0.2 mm noise, 20 % dropouts
 // The FACS baseline runs twice, both rigs of 200 head-space deltas V − T of training meshes: frames
-// chosen by farthest-point sampling of the posed deltas ("FACS", the ratio's denominator), and
-// the puppet's own shapes, chosen on the unposed deltas W⁻¹(V) − T as DESIGN §5.9 says ("FACS,
-// puppet's shapes": what `sinew solve --baseline facs` runs).
+// chosen by farthest-point sampling of the posed deltas ("FACS"), and the puppet's own shapes,
+// chosen on the unposed deltas W⁻¹(V) − T as DESIGN §5.9 says ("FACS, puppet's shapes": what
+// `sinew solve --baseline facs` runs); the ratio is against the better of the two on each row.
+// The rig's floor per shot (RigFloor): every truth frame at its true pose with any strain
+// displacement (linear least squares on the face mask), more freedom than any solve has.
 // Table: mean (max) vertex error, mm, face mask; written to DIR/accuracy.{json,md}.
 //
 // speed: the paper-scale solve (DESIGN §8: 85,000 vertices, 178 strains, 340 markers, a 1,000-frame
@@ -296,6 +298,45 @@ std::string Cell(const Stat& s) {
   return b;
 }
 
+// The rig's floor on a shot: every truth frame at its true pose, with the strain displacement g
+// free (any vector of S, no autoencoder, no bounds) fitted by linear least squares to the truth
+// mesh on the whole face mask: M(θ, g) = LBS(T + B_P(θ) + E g, θ) is affine in g at fixed θ. The
+// rig's AE'(γ) is one such g, so no solve through this puppet at the true pose fits better in
+// the least-squares sense; the table reports its mean (max) vertex error like the solves'.
+Stat RigFloor(const Puppet& puppet, const ShotInfo& shot, const std::vector<Eigen::MatrixX3d>& truth, int threads) {
+  const PoseTrack poses = ReadPoses(shot.Path("truth/poses.json"));
+  const int F = int(truth.size()), S = puppet.num_strains();
+  if (int(poses.frames.size()) != F) SINEW_THROW_INPUT() << shot.Path("truth/poses.json") << ": expected " << F << " frames";
+  const PuppetRows rows = puppet.Rows(puppet.face_mask);
+  const int m = rows.size();
+  std::vector<double> mean(F), worst(F);
+  ParallelFor(0, F, threads, [&](int f) {
+    const PoseParameters theta = PoseParametersFromFrame(poses.frames[f]);
+    PuppetJacobians j;
+    const Eigen::VectorXd base = puppet.Evaluate(rows, theta, Eigen::VectorXd::Zero(S), &j, StrainMapping::kLinear);
+    Eigen::VectorXd x(3 * m);
+    for (int i = 0; i < m; ++i) x.segment<3>(3 * i) = truth[f].row(rows.vertex_ids[i]).transpose();
+    Eigen::MatrixXd H = j.d_gamma.transpose() * j.d_gamma;
+    H.diagonal().array() += 1e-12 * (1.0 + H.diagonal().maxCoeff());
+    const Eigen::VectorXd g = H.ldlt().solve(j.d_gamma.transpose() * (x - base));
+    const Eigen::VectorXd e = base + j.d_gamma * g - x;
+    double sum = 0, mx = 0;
+    for (int i = 0; i < m; ++i) {
+      const double d = e.segment<3>(3 * i).norm();
+      sum += d;
+      mx = std::max(mx, d);
+    }
+    mean[f] = sum / std::max(1, m);
+    worst[f] = mx;
+  });
+  Stat s;
+  for (int f = 0; f < F; ++f) {
+    s.mean += mean[f] / F;
+    s.max = std::max(s.max, worst[f]);
+  }
+  return s;
+}
+
 int RunAccuracy(const Args& a) {
   const auto start = std::chrono::steady_clock::now();
   MakeDirectories(a.out);
@@ -314,6 +355,8 @@ int RunAccuracy(const Args& a) {
   const int M = int(names.size());
 
   std::vector<Row> rows;
+  // The rig's floor per shot (RigFloor): more freedom than any solve through this puppet has.
+  std::vector<Stat> floors;
   const uint64_t seeds[3] = {101, 202, 303};
   for (int si = 0; si < 3; ++si) {
     const std::string shot_name = "shot" + std::to_string(si + 1);
@@ -325,6 +368,9 @@ int RunAccuracy(const Args& a) {
     for (int f = 0; f < truth_meshes.num_frames; ++f) truth[f] = truth_meshes.Frame(f);
     const int F = int(truth.size());
     const Eigen::MatrixXd head = HeadSpaceTruthMarkers(shot, F, M);
+    floors.push_back(RigFloor(puppet, shot, truth, a.threads));
+    std::fprintf(stderr, "solver_bench: %s: the rig fitted to every truth frame: %s\n", shot_name.c_str(),
+                 Cell(floors.back()).c_str());
     struct Variant {
       std::string name;
       Corruption c;
@@ -353,25 +399,42 @@ int RunAccuracy(const Args& a) {
                                                     {"2d", "triangulated, 0.2 px 2D noise, 3% dropouts"},
                                                     {"outliers", "3D + 5% outliers + 1% swaps"},
                                                     {"drop20", "3D, 20% dropouts"}};
-  std::string md = "| shot | markers | sinew | FACS | sinew/FACS mean | FACS, puppet's shapes | pseudo-inverse targets |"
+  std::string md = "| shot | markers | sinew | FACS | FACS, puppet's shapes | sinew / best FACS | pseudo-inverse targets |"
                    " sinew s | FACS s |\n|---|---|---|---|---|---|---|---|---|\n";
   Json jrows = Json::array();
   std::printf("%-6s %-9s %-16s %-16s %-7s %-16s %-16s\n", "shot", "markers", "sinew", "FACS", "ratio", "FACS-puppet",
               "targets");
   for (const Row& r : rows) {
-    const double ratio = r.sinew.mean / std::max(1e-12, r.facs.mean);
+    // Against the better of the two FACS rigs on this row.
+    const double ratio = r.sinew.mean / std::max(1e-12, std::min(r.facs.mean, r.facs_unposed.mean));
     std::printf("%-6s %-9s %-16s %-16s %-7.2f %-16s %-16s\n", r.shot.c_str(), r.markers.c_str(), Cell(r.sinew).c_str(),
                 Cell(r.facs).c_str(), ratio, Cell(r.facs_unposed).c_str(), Cell(r.targets).c_str());
     char line[512];
-    std::snprintf(line, sizeof(line), "| %s | %s | %s | %s | %.2f | %s | %s | %.1f | %.1f |\n", r.shot.c_str(),
-                  label.at(r.markers).c_str(), Cell(r.sinew).c_str(), Cell(r.facs).c_str(), ratio,
-                  Cell(r.facs_unposed).c_str(), Cell(r.targets).c_str(), r.sinew_s, r.facs_s);
+    std::snprintf(line, sizeof(line), "| %s | %s | %s | %s | %s | %.2f | %s | %.1f | %.1f |\n", r.shot.c_str(),
+                  label.at(r.markers).c_str(), Cell(r.sinew).c_str(), Cell(r.facs).c_str(),
+                  Cell(r.facs_unposed).c_str(), ratio, Cell(r.targets).c_str(), r.sinew_s, r.facs_s);
     md += line;
     jrows.push_back({{"shot", r.shot}, {"markers", r.markers}, {"sinew", r.sinew.ToJson()}, {"facs", r.facs.ToJson()},
                      {"facs_unposed", r.facs_unposed.ToJson()}, {"targets", r.targets.ToJson()},
                      {"sinew_over_facs_mean", ratio}, {"sinew_s", r.sinew_s}, {"facs_s", r.facs_s},
                      {"seams", {{"max_acceleration_blend", r.seam_blend}, {"max_acceleration_other", r.seam_other},
                                 {"truth_max_acceleration_blend", r.seam_truth}}}});
+  }
+  // The rig's floor against the FACS baseline: sinew cannot beat its own rig fitted to the truth.
+  md += "\nThe rig's floor (every truth frame at its true pose, any strain displacement, least squares on the "
+        "face mask) against the best FACS row of the shot:\n\n"
+        "| shot | rig fitted to truth | best FACS (any markers) | floor / best FACS |\n|---|---|---|---|\n";
+  Json jfloors = Json::array();
+  for (int si = 0; si < int(floors.size()); ++si) {
+    const std::string shot_name = "shot" + std::to_string(si + 1);
+    double best = 1e300;
+    for (const Row& r : rows)
+      if (r.shot == shot_name) best = std::min({best, r.facs.mean, r.facs_unposed.mean});
+    char line[256];
+    std::snprintf(line, sizeof(line), "| %s | %s | %.3f | %.2f |\n", shot_name.c_str(), Cell(floors[si]).c_str(), best,
+                  floors[si].mean / best);
+    md += line;
+    jfloors.push_back({{"shot", shot_name}, {"rig_fitted_to_truth", floors[si].ToJson()}, {"best_facs_mean_mm", best}});
   }
   // Robustness: outliers vs clean 3D, 20 % dropouts vs FACS without dropouts.
   md += "\nRobustness (sinew): mean error with 5% outliers + 1% swaps relative to 3D markers; with 20% dropouts "
@@ -384,7 +447,8 @@ int RunAccuracy(const Args& a) {
     if (!by.count("3d") || !by.count("outliers") || !by.count("drop20")) continue;
     char line[256];
     std::snprintf(line, sizeof(line), "| %s | %.2f | %.2f |\n", shot_name.c_str(),
-                  by["outliers"]->sinew.mean / by["3d"]->sinew.mean, by["drop20"]->sinew.mean / by["3d"]->facs.mean);
+                  by["outliers"]->sinew.mean / by["3d"]->sinew.mean,
+                  by["drop20"]->sinew.mean / std::min(by["3d"]->facs.mean, by["3d"]->facs_unposed.mean));
     md += line;
   }
   Json doc = MakeJsonDocument("sinew.solver_bench_accuracy", 1);
@@ -397,10 +461,11 @@ int RunAccuracy(const Args& a) {
   doc["facs_options"] = {{"ridge_weight", fo.ridge_weight}, {"smoothness_weight", fo.smoothness_weight},
                          {"marker_loss_scale_mm", fo.marker_loss_scale_mm}};
   doc["rows"] = jrows;
+  doc["floors"] = jfloors;
   doc["seconds"] = Since(start);
   WriteJson(JoinPath(a.out, "accuracy.json"), doc);
   WriteFileAtomic(JoinPath(a.out, "accuracy.md"), md);
-  std::printf("%s", md.substr(md.find("\nRobustness")).c_str());
+  std::printf("%s", md.substr(md.find("\nThe rig's floor")).c_str());
   std::printf("wrote %s/accuracy.{json,md} in %.0f s\n", a.out.c_str(), Since(start));
   return 0;
 }

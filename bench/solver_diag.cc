@@ -5,7 +5,8 @@
 //
 // name=value overrides a solve option: eye_prior, jaw_acc, eye_acc, pose_target, pose_marker,
 // ae, smooth, ridge, vertices, alt, jaw_prior, psw, siters, stol, piters, ptol, pupil, huber, alt_all,
-// project (the projected first pose step, 0/1), pridge (its ridge), smarker (strain-step marker weight).
+// project (the projected first pose step, 0/1), pridge (its ridge), smarker (strain-step marker weight),
+// threads, quick (1: only the targets, the solve and its pose errors; for paper scale).
 //
 // Rows (mean and max vertex error, mm, face mask, against truth/meshes.npy):
 //   model floor        truth θ, truth strains through the rig (AE') and through E alone
@@ -61,6 +62,7 @@ int Main(int argc, char** argv) {
   const ShotInfo shot = ReadShot(argv[2]);
   std::string markers_path = shot.Path("markers_head.c3d");
   SolveOptions options;
+  bool quick = false;  // quick=1: the solve and the targets only (paper scale)
   for (int i = 3; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--markers" && i + 1 < argc) { markers_path = argv[++i]; continue; }
@@ -75,6 +77,10 @@ int Main(int argc, char** argv) {
     else if (k == "pose_marker") options.pose.marker_weight = v;
     else if (k == "ae") options.strain.autoencoder_weight = v;
     else if (k == "smarker") options.strain.marker_weight = v;
+    else if (k == "quick") quick = v != 0;
+    else if (k == "pstart") options.pose.projected_start_iterations = int(v);
+    else if (k == "pmax") options.pose.projected_max_iterations = int(v);
+    else if (k == "threads") options.threads = int(v);
     else if (k == "smooth") options.strain.smoothness_weight = v;
     else if (k == "ridge") options.strain.ridge_weight = v;
     else if (k == "vertices") options.max_solve_vertices = int(v);
@@ -132,21 +138,22 @@ int Main(int argc, char** argv) {
     }
     return SolveStrainWindow(puppet, gram, frames, sw, lower, upper, options.strain).gamma;
   };
-  const Eigen::MatrixXd g_fit = strain_fit([&](int t) {
+  const Eigen::MatrixXd g_fit = quick ? Eigen::MatrixXd::Zero(F, S) : strain_fit([&](int t) {
     const Eigen::MatrixX3d m = truth.Frame(t);
     Eigen::VectorXd y(3 * ids.size());
     for (size_t i = 0; i < ids.size(); ++i) y.segment<3>(3 * i) = m.row(ids[i]).transpose();
     return y;
   });
-  Print("truth θ, γ fit to truth", MeshError(puppet, truth, F, [&](int f) {
+  if (!quick) Print("truth θ, γ fit to truth", MeshError(puppet, truth, F, [&](int f) {
           return puppet.EvaluateMesh(theta[f], g_fit.row(f).transpose());
         }));
 
   const PseudoInverse pinv = MakePseudoInverse(puppet, markers, options.pseudo_inverse);
   const PseudoInverseResult coeffs = pinv.Solve(markers.xyz, markers.visible);
   const Eigen::MatrixXd targets = pinv.TargetsAt(coeffs.coefficients, ids);
-  const Eigen::MatrixXd g_pi = strain_fit([&](int t) { return Eigen::VectorXd(targets.row(t).transpose()); });
-  Print("truth θ, γ fit to targets", MeshError(puppet, truth, F, [&](int f) {
+  const Eigen::MatrixXd g_pi =
+      quick ? Eigen::MatrixXd::Zero(F, S) : strain_fit([&](int t) { return Eigen::VectorXd(targets.row(t).transpose()); });
+  if (!quick) Print("truth θ, γ fit to targets", MeshError(puppet, truth, F, [&](int f) {
           return puppet.EvaluateMesh(theta[f], g_pi.row(f).transpose());
         }));
   Print("pseudo-inverse targets", MeshError(puppet, truth, F, [&](int f) {
@@ -166,7 +173,7 @@ int Main(int argc, char** argv) {
   Print("truth θ, γ = 0", MeshError(puppet, truth, F, [&](int f) {
           return puppet.EvaluateMesh(theta[f], Eigen::VectorXd::Zero(S));
         }));
-  for (int mix = 0; mix < 2; ++mix) {
+  for (int mix = 0; mix < 2 && !quick; ++mix) {
     for (int f = 0; f < F; ++f) {
       theta_fit[f] = theta[f];
       if (mix == 0) theta_fit[f].head<3>() = r.theta[f].head<3>();
@@ -179,7 +186,7 @@ int Main(int argc, char** argv) {
   }
   // The pose step alone on the truth mesh at the solve vertices (no markers) and on the targets:
   // how much of the pose error comes from the targets.
-  {
+  if (!quick) {
     const PoseStepModel pm = MakePoseStepModel(puppet, ids, markers.embeddings, options.pose.pose_sensitive_min_weight);
     Eigen::MatrixXd truth_at(F, 3 * ids.size());
     for (int t = 0; t < F; ++t) {

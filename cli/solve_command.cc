@@ -222,6 +222,14 @@ void AddSolveCommand(CLI::App& app) {
                   "prior on lateral/protrusion jaw controls (mm^2 against the target error; 0: off)")
       ->capture_default_str();
   cmd->add_option("--eye-prior", a->options.pose.eye_prior_weight, "pull of the eye angles towards straight ahead")->capture_default_str();
+  cmd->add_flag("--no-projected-pose", [a](int64_t) { a->options.pose.project_strains = false; },
+                "first pose step at strains 0 instead of with the strains eliminated (variable projection)");
+  cmd->add_option("--pose-target-weight", a->options.pose.target_weight,
+                  "pose step weight of the pseudo-inverse targets (0: markers alone)")
+      ->capture_default_str();
+  cmd->add_option("--strain-marker-weight", a->options.strain.marker_weight,
+                  "strain step weight of the markers against the targets (0: targets alone)")
+      ->capture_default_str();
   cmd->add_flag("--write-meshes", a->write_meshes, "also write meshes.npy (F x N x 3 float32, head space)");
   cmd->add_option("--jaw-keys", a->jaw_keys_file, "jaw_keys.json (sinew review): jaw controls held at these frames");
   cmd->add_flag("--resume", a->options.resume, "reuse valid window checkpoints in OUT/windows (an interrupted solve)");

@@ -126,7 +126,11 @@ void UnposedPoseResidual(const Puppet& puppet, const PuppetRows& rows, const Pos
                          const Eigen::VectorXd& posed, Eigen::VectorXd* y, Eigen::MatrixXd* jacobian) {
   const int m = rows.size();
   SINEW_CHECK_EQ(posed.size(), 3 * long(m));
-  const bool want = jacobian != nullptr;
+  if (jacobian == nullptr) {
+    *y = puppet.UnposedStrainTarget(rows, theta, posed);
+    return;
+  }
+  const bool want = true;
   const PoseEvaluation pe = puppet.EvaluatePose(theta, want);
   *y = -(rows.neutral + rows.pose_correctives * (pe.features - IdentityPoseFeatures()));
   if (want) *jacobian = -(rows.pose_correctives * pe.d_features);
@@ -539,7 +543,8 @@ PoseWindowResult SolvePoseWindow(const PoseStepModel& model, const Eigen::Matrix
   }
   ceres::Solver::Options so;
   so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-  so.max_num_iterations = options.max_iterations;
+  so.max_num_iterations =
+      project && options.projected_max_iterations > 0 ? options.projected_max_iterations : options.max_iterations;
   so.num_threads = 1;
   so.function_tolerance = options.function_tolerance;
   so.gradient_tolerance = 1e-12;

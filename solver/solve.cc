@@ -44,6 +44,8 @@ void PoseStepOptions::Check() const {
     SINEW_THROW_INPUT() << "solve options: pose.marker_loss_scale_mm must be > 0, got " << marker_loss_scale_mm;
   if (target_weight + marker_weight <= 0) SINEW_THROW_INPUT() << "solve options: pose.target_weight and marker_weight are both 0";
   if (max_iterations < 1) SINEW_THROW_INPUT() << "solve options: pose.max_iterations must be >= 1";
+  if (projected_start_iterations < 0) SINEW_THROW_INPUT() << "solve options: pose.projected_start_iterations must be >= 0";
+  if (projected_max_iterations < 0) SINEW_THROW_INPUT() << "solve options: pose.projected_max_iterations must be >= 0";
   RequireFiniteNonNegative(function_tolerance, "pose.function_tolerance");
   RequireFiniteNonNegative(projection_ridge, "pose.projection_ridge");
 }
@@ -240,7 +242,8 @@ std::string SolveSignature(const Puppet& puppet, const SolveMarkers& markers, co
                    o.pose.marker_loss_scale_mm, o.pose.jaw_acceleration_weight, o.pose.eye_acceleration_weight,
                    o.pose.eye_prior_weight, o.pose.jaw_prior_weight, o.pose.pupil_weight, o.pose.pupil_loss_scale_px,
                    o.pose.pose_sensitive_min_weight, double(o.pose.max_iterations), o.pose.function_tolerance,
-                   double(o.pose.project_strains), o.pose.projection_ridge,
+                   double(o.pose.project_strains), o.pose.projection_ridge, double(o.pose.projected_start_iterations),
+                   double(o.pose.projected_max_iterations),
                    o.strain.target_weight, o.strain.marker_weight, o.strain.autoencoder_weight, o.strain.smoothness_weight,
                    o.strain.ridge_weight, double(o.strain.max_iterations), o.strain.function_tolerance,
                    double(o.max_solve_vertices), double(o.solve_strains), double(o.alternations),
@@ -424,8 +427,21 @@ SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const Solve
     std::map<int, Eigen::Vector3d> keys;  // window-relative
     for (const auto& [f, c] : options.jaw_keys)
       if (f >= w.begin && f < w.end) keys[f - w.begin] = c;
+    // The projected pose step is started from a cheap pose at γ = 0 (projected_start_iterations
+    // iterations of the plain step), which it then corrects.
+    std::vector<PoseParameters> start;
+    if (options.pose.project_strains && options.pose.projected_start_iterations > 0) {
+      PoseStepOptions plain = options.pose;
+      plain.project_strains = false;
+      plain.max_iterations = options.pose.projected_start_iterations;
+      const PoseWindowResult p0 = SolvePoseWindow(pose_model, window_targets, window_markers, window_visible,
+                                                  markers.fps, plain, nullptr, nullptr, &keys, pupils, w.begin);
+      start = p0.theta;
+      ws.pose_iterations += p0.iterations;
+    }
     PoseWindowResult pose = SolvePoseWindow(pose_model, window_targets, window_markers, window_visible, markers.fps,
-                                            options.pose, nullptr, nullptr, &keys, pupils, w.begin);
+                                            options.pose, start.empty() ? nullptr : &start, nullptr, &keys, pupils,
+                                            w.begin);
     ws.pose_iterations += pose.iterations;
     ws.pose_cost = pose.cost;
     ws.pose_time_s += Seconds(tw);

@@ -66,6 +66,16 @@ struct PoseStepOptions {
   // Ridge on the eliminated strains, ρ = projection_ridge · Σ row weights² (the targets' and
   // markers' weights below; γ unitless).
   double projection_ridge = 1e-5;
+  // Iterations of the plain pose step (γ = 0, markers under the Huber loss) that give the
+  // projected step its start (0: start at the rest pose), and the projected step's own cap (0:
+  // max_iterations). Measured on the demo-scale shot (11,910 vertices, 300 frames, triangulated
+  // markers): from the rest pose with 30 projected iterations 0.112 mm mean vertex error and 55 s
+  // of pose step; from 30 plain iterations, then 10 projected, 0.078 mm and 18 s.
+  int projected_start_iterations = 30;
+  int projected_max_iterations = 10;
+  // Ceres iterations per pose step. The small benchmark's shots (little expression) lose nothing
+  // at 8, but on the demo-scale shot 10 iterations raised the mean vertex error from 0.112 to
+  // 0.160 mm.
   int max_iterations = 30;
   // Ceres stops when the relative cost decrease of an iteration falls below this.
   double function_tolerance = 1e-7;

@@ -9,6 +9,49 @@
 
 namespace sinew {
 
+namespace {
+
+// 2(w_d AᵀGA + w_a (A − I)ᵀ(A − I)) with A = ∂AE'/∂γ block diagonal over the two partitions
+// (separate autoencoders: A(l, u) = 0 between lower and upper muscles), by partition blocks:
+// about 2.7× fewer multiply-adds than the dense products at two equal partitions. Dense when the
+// partitions do not cover every muscle.
+void BlockHessian(const Puppet& puppet, const Eigen::MatrixXd& G, const Eigen::MatrixXd& A, const Eigen::MatrixXd& AmI,
+                  const StrainWeights& w, Eigen::MatrixXd* H) {
+  const int S = int(A.rows());
+  const std::vector<int> lo = puppet.PartitionIndices(MuscleRegion::kLower);
+  const std::vector<int> up = puppet.PartitionIndices(MuscleRegion::kUpper);
+  if (int(lo.size() + up.size()) != S || lo.empty() || up.empty()) {
+    *H = 2.0 * (w.data * (A.transpose() * G * A) + w.autoencoder * (AmI.transpose() * AmI));
+    return;
+  }
+  const int nl = int(lo.size()), nu = int(up.size());
+  auto gather = [](const Eigen::MatrixXd& X, const std::vector<int>& r, const std::vector<int>& c) {
+    Eigen::MatrixXd out(r.size(), c.size());
+    for (size_t j = 0; j < c.size(); ++j)
+      for (size_t i = 0; i < r.size(); ++i) out(i, j) = X(r[i], c[j]);
+    return out;
+  };
+  const Eigen::MatrixXd Al = gather(A, lo, lo), Au = gather(A, up, up);
+  const Eigen::MatrixXd Bl = gather(AmI, lo, lo), Bu = gather(AmI, up, up);
+  const Eigen::MatrixXd Gll = gather(G, lo, lo), Glu = gather(G, lo, up), Guu = gather(G, up, up);
+  Eigen::MatrixXd Hll = w.data * (Al.transpose() * (Gll * Al));
+  Hll.noalias() += w.autoencoder * (Bl.transpose() * Bl);
+  Eigen::MatrixXd Huu = w.data * (Au.transpose() * (Guu * Au));
+  Huu.noalias() += w.autoencoder * (Bu.transpose() * Bu);
+  const Eigen::MatrixXd Hlu = w.data * (Al.transpose() * (Glu * Au));
+  H->resize(S, S);
+  for (int j = 0; j < nl; ++j) {
+    for (int i = 0; i < nl; ++i) (*H)(lo[i], lo[j]) = 2.0 * Hll(i, j);
+    for (int i = 0; i < nu; ++i) (*H)(up[i], lo[j]) = 2.0 * Hlu(j, i);
+  }
+  for (int j = 0; j < nu; ++j) {
+    for (int i = 0; i < nu; ++i) (*H)(up[i], up[j]) = 2.0 * Huu(i, j);
+    for (int i = 0; i < nl; ++i) (*H)(lo[i], up[j]) = 2.0 * Hlu(i, j);
+  }
+}
+
+}  // namespace
+
 double StrainFrameCost(const Puppet& puppet, const Eigen::MatrixXd& shared_gram, const StrainFrameData& frame,
                        const StrainWeights& w, const Eigen::VectorXd& gamma,
                        Eigen::VectorXd* gradient, Eigen::MatrixXd* hessian) {
@@ -29,7 +72,7 @@ double StrainFrameCost(const Puppet& puppet, const Eigen::MatrixXd& shared_gram,
                          w.ridge * gamma);
     }
     if (hessian) {
-      *hessian = 2.0 * (w.data * (A.transpose() * gram * A) + w.autoencoder * (AmI.transpose() * AmI));
+      BlockHessian(puppet, gram, A, AmI, w, hessian);
       hessian->diagonal().array() += 2.0 * w.ridge;
     }
   }

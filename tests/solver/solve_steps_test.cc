@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <fstream>
 
 #include "core/error.h"
@@ -76,6 +78,106 @@ TEST(PoseStep, CostJacobiansMatchFiniteDifferences) {
   EXPECT_LT((r - expected).norm(), 1e-9 * (1 + expected.norm()));
 }
 
+// Markers at every vertex of the test puppet (weights (1, 0, 0), so a marker's blended row is its
+// vertex's row exactly), with small head-space offsets.
+std::vector<MarkerEmbedding> MarkersAtVertices(const Puppet& p) {
+  std::vector<MarkerEmbedding> markers(p.num_vertices());
+  for (int v = 0; v < p.num_vertices(); ++v) {
+    const int f = std::min(v, int(p.faces.rows()) - 1);
+    markers[v].vertices = Eigen::Vector3i(v, p.faces(f, 0) == v ? p.faces(f, 1) : p.faces(f, 0), p.faces(f, 2));
+    markers[v].weights = Eigen::Vector3d(1, 0, 0);
+    markers[v].offset_mm = Eigen::Vector3d(0.1, -0.2, 0.05 * (v % 3));
+  }
+  return markers;
+}
+
+TEST(PoseStep, UnposedResidualIsTheStrainDisplacement) {
+  // y(θ) of the posed linear model LBS(T + B_P(θ) + E γ, θ) is E γ on every row.
+  const Puppet p = MakeTestPuppet();
+  Random rng(21);
+  std::vector<int> ids(p.num_vertices());
+  for (int v = 0; v < p.num_vertices(); ++v) ids[v] = v;
+  const PuppetRows rows = p.Rows(ids);
+  const PoseParameters theta = RandomTheta(&rng);
+  const Eigen::VectorXd gamma = RandomGamma(p.num_strains(), &rng);
+  const Eigen::VectorXd posed = p.Evaluate(rows, theta, gamma, nullptr, StrainMapping::kLinear);
+  Eigen::VectorXd y;
+  UnposedPoseResidual(p, rows, theta, posed, &y, nullptr);
+  const Eigen::VectorXd expected = rows.strain_basis * gamma;
+  EXPECT_LT((y - expected).cwiseAbs().maxCoeff(), 1e-8 * (1 + expected.cwiseAbs().maxCoeff()));
+}
+
+TEST(PoseStep, ProjectedCostIsTheEliminatedLeastSquares) {
+  const Puppet p = MakeTestPuppet();
+  Random rng(12);
+  std::vector<int> solve_ids;
+  for (int v = 0; v < p.num_vertices(); v += 2) solve_ids.push_back(v);
+  const PoseStepModel model = MakePoseStepModel(p, solve_ids, MarkersAtVertices(p), 0.05);
+  const int R = model.projection_rows.size(), S = p.num_strains();
+  ASSERT_EQ(R, int(model.target_rows.size() + model.markers.size()));
+  const Eigen::VectorXd posed = Eigen::VectorXd::Random(3 * R) * 20.0 + model.projection_rows.neutral;
+  Eigen::VectorXd w(R);
+  for (int k = 0; k < R; ++k) w[k] = k % 4 == 0 ? 0.0 : 0.3 + 0.1 * (k % 3);  // some rows missing
+  const double ridge = 0.02;
+  const Eigen::MatrixXd& E = model.projection_rows.strain_basis;
+  Eigen::VectorXd w3(3 * R);
+  for (int k = 0; k < R; ++k) w3.segment<3>(3 * k).setConstant(w[k]);
+  Eigen::MatrixXd K = E.transpose() * w3.cwiseAbs2().asDiagonal() * E;
+  K.diagonal().array() += ridge;
+  std::unique_ptr<ceres::CostFunction> cost(MakeProjectedPoseCost(&model, posed, w, K, ridge));
+  const PoseParameters theta = RandomTheta(&rng);
+  CheckCostJacobian(cost.get(), theta);
+  // ‖r‖² = min_g ‖W(y − E g)‖² + ρ‖g‖², checked against a direct least-squares solve.
+  Eigen::VectorXd y;
+  UnposedPoseResidual(p, model.projection_rows, theta, posed, &y, nullptr);
+  Eigen::MatrixXd A(3 * R + S, S);
+  A << w3.asDiagonal() * E, std::sqrt(ridge) * Eigen::MatrixXd::Identity(S, S);
+  Eigen::VectorXd b(3 * R + S);
+  b << w3.cwiseProduct(y), Eigen::VectorXd::Zero(S);
+  const Eigen::VectorXd g = A.colPivHouseholderQr().solve(b);
+  const double expected = (A * g - b).squaredNorm();
+  Eigen::VectorXd r(cost->num_residuals());
+  const double* params[1] = {theta.data()};
+  ASSERT_TRUE(cost->Evaluate(params, r.data(), nullptr));
+  EXPECT_NEAR(r.squaredNorm(), expected, 1e-8 * (1 + expected));
+}
+
+TEST(PoseStep, ProjectedPoseIsNotBiasedByStrains) {
+  // Markers of the linear model (AE' = identity) with strains active: the projected pose step
+  // recovers θ; the pose step at γ = 0 reads the strains as pose.
+  Puppet p = MakeTestPuppet();
+  p.ae_lower = StrainAutoencoder();
+  p.ae_upper = StrainAutoencoder();
+  Random rng(31);
+  const std::vector<MarkerEmbedding> markers = MarkersAtVertices(p);
+  const PoseStepModel model = MakePoseStepModel(p, {}, markers, 0.05);
+  const int n = 4, M = int(markers.size());
+  std::vector<PoseParameters> truth(n);
+  Eigen::MatrixXd observed(n, 3 * M);
+  for (int t = 0; t < n; ++t) {
+    truth[t] = RandomTheta(&rng);
+    truth[t][kThetaJaw] = std::clamp(truth[t][kThetaJaw], 0.1, 0.9);
+    const Eigen::MatrixX3d V = p.EvaluateMesh(truth[t], RandomGamma(p.num_strains(), &rng));
+    for (int k = 0; k < M; ++k) observed.row(t).segment<3>(3 * k) = V.row(markers[k].vertices[0]) + markers[k].offset_mm.transpose();
+  }
+  const Eigen::MatrixXd no_targets(n, 0);
+  const VisibilityMask visible = VisibilityMask::Constant(n, M, true);
+  PoseStepOptions o;
+  o.target_weight = 0.0;
+  o.jaw_prior_weight = 0.0;
+  o.jaw_acceleration_weight = 0.0;
+  o.max_iterations = 100;
+  double error[2] = {0, 0};
+  for (int projected = 0; projected < 2; ++projected) {
+    o.project_strains = projected == 1;
+    const PoseWindowResult r = SolvePoseWindow(model, no_targets, observed, visible, 60.0, o);
+    for (int t = 0; t < n; ++t) error[projected] = std::max(error[projected], (r.theta[t] - truth[t]).cwiseAbs().maxCoeff());
+  }
+  std::printf("max |θ error|: projected %.2e, at γ = 0 %.2e\n", error[1], error[0]);
+  EXPECT_LT(error[1], 1e-4) << "projected";
+  EXPECT_GT(error[0], 100 * error[1]) << "at γ = 0";
+}
+
 TEST(PoseStep, AccelerationCostIsLinear) {
   PoseParameters w = PoseParameters::Constant(2.0);
   std::unique_ptr<ceres::CostFunction> cost(MakePoseAccelerationCost(w));
@@ -125,6 +227,14 @@ TEST(StrainStep, GradientMatchesFiniteDifferences) {
   }
   EXPECT_EQ(H.rows(), S);
   EXPECT_LT((H - H.transpose()).norm(), 1e-9 * H.norm());
+  // The partition-block Hessian equals the dense Gauss–Newton Hessian (the test puppet's regions
+  // are interleaved in muscle order).
+  Eigen::MatrixXd A;
+  p.ProjectStrains(gamma, frame.theta, &A);
+  const Eigen::MatrixXd AmI = A - Eigen::MatrixXd::Identity(S, S);
+  Eigen::MatrixXd dense = 2.0 * (w.data * (A.transpose() * G * A) + w.autoencoder * (AmI.transpose() * AmI));
+  dense.diagonal().array() += 2.0 * w.ridge;
+  EXPECT_LT((H - dense).norm(), 1e-10 * (1 + dense.norm()));
 }
 
 TEST(StrainStep, WindowRecoversStrainsOfTheLinearModel) {
@@ -158,6 +268,41 @@ TEST(StrainStep, WindowRecoversStrainsOfTheLinearModel) {
   EXPECT_LT(r.cost, 1e-6);
 }
 
+TEST(StrainStep, FramesUseTheirOwnGram) {
+  // Each frame sees other rows (markers coming and going): with its own G_t = E_tᵀE_t and
+  // b_t = E_tᵀy_t the window recovers γ, whatever the shared G says.
+  Puppet p = MakeTestPuppet();
+  p.ae_lower = StrainAutoencoder();
+  p.ae_upper = StrainAutoencoder();
+  Random rng(9);
+  const int S = p.num_strains(), n = 4;
+  std::vector<int> ids;
+  for (int v = 0; v < p.num_vertices(); ++v) ids.push_back(v);
+  const PuppetRows rows = p.Rows(ids);
+  std::vector<StrainFrameData> frames(n);
+  Eigen::MatrixXd truth(n, S);
+  for (int t = 0; t < n; ++t) {
+    truth.row(t) = RandomGamma(S, &rng).cwiseMax(-0.29).cwiseMin(0.29).transpose();
+    Eigen::MatrixXd Et = rows.strain_basis;
+    for (int v = t; v < rows.size(); v += 3) Et.middleRows<3>(3 * v).setZero();  // rows unseen at t
+    const Eigen::VectorXd y = Et * truth.row(t).transpose();
+    frames[t].theta = RandomTheta(&rng);
+    frames[t].b = Et.transpose() * y;
+    frames[t].yy = y.squaredNorm();
+    frames[t].gram = Et.transpose() * Et;
+  }
+  const Eigen::MatrixXd wrong = 7.0 * Eigen::MatrixXd::Identity(S, S);
+  StrainWeights w;
+  w.data = 1.0;
+  w.autoencoder = 0.0;
+  StrainStepOptions o;
+  o.max_iterations = 30;
+  const StrainWindowResult r = SolveStrainWindow(p, wrong, frames, w, p.training_ranges.strain_min,
+                                                 p.training_ranges.strain_max, o);
+  EXPECT_LT((r.gamma - truth).cwiseAbs().maxCoeff(), 1e-4);
+  EXPECT_LT(r.cost, 1e-6);
+}
+
 TEST(SolveOptions, CheckRejectsBadValues) {
   SolveOptions o;
   o.Check();
@@ -166,6 +311,12 @@ TEST(SolveOptions, CheckRejectsBadValues) {
   o = SolveOptions();
   o.strain.smoothness_weight = -1;
   EXPECT_INPUT_ERROR(o.Check(), "smoothness_weight");
+  o = SolveOptions();
+  o.pose.projection_ridge = -1;
+  EXPECT_INPUT_ERROR(o.Check(), "projection_ridge");
+  o = SolveOptions();
+  o.strain.marker_weight = std::nan("");
+  EXPECT_INPUT_ERROR(o.Check(), "strain.marker_weight");
   o = SolveOptions();
   o.window.overlap = 200;
   EXPECT_THROW(o.Check(), InputError);
