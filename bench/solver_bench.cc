@@ -302,15 +302,19 @@ std::string Cell(const Stat& s) {
 // free (any vector of S, no autoencoder, no bounds) fitted by linear least squares to the truth
 // mesh on the whole face mask: M(θ, g) = LBS(T + B_P(θ) + E g, θ) is affine in g at fixed θ. The
 // rig's AE'(γ) is one such g, so no solve through this puppet at the true pose fits better in
-// the least-squares sense; the table reports its mean (max) vertex error like the solves'.
+// the least-squares sense; the table reports its mean (max) vertex error like the solves', over
+// at most 120 evenly strided frames.
 Stat RigFloor(const Puppet& puppet, const ShotInfo& shot, const std::vector<Eigen::MatrixX3d>& truth, int threads) {
   const PoseTrack poses = ReadPoses(shot.Path("truth/poses.json"));
   const int F = int(truth.size()), S = puppet.num_strains();
   if (int(poses.frames.size()) != F) SINEW_THROW_INPUT() << shot.Path("truth/poses.json") << ": expected " << F << " frames";
   const PuppetRows rows = puppet.Rows(puppet.face_mask);
   const int m = rows.size();
-  std::vector<double> mean(F), worst(F);
+  // At most 120 evenly strided frames (each fit is a 3m × S least squares).
+  const int stride = std::max(1, (F + 119) / 120);
+  std::vector<double> mean(F, -1.0), worst(F, 0.0);
   ParallelFor(0, F, threads, [&](int f) {
+    if (f % stride != 0) return;
     const PoseParameters theta = PoseParametersFromFrame(poses.frames[f]);
     PuppetJacobians j;
     const Eigen::VectorXd base = puppet.Evaluate(rows, theta, Eigen::VectorXd::Zero(S), &j, StrainMapping::kLinear);
@@ -330,10 +334,14 @@ Stat RigFloor(const Puppet& puppet, const ShotInfo& shot, const std::vector<Eige
     worst[f] = mx;
   });
   Stat s;
+  int n = 0;
   for (int f = 0; f < F; ++f) {
-    s.mean += mean[f] / F;
+    if (mean[f] < 0) continue;
+    s.mean += mean[f];
     s.max = std::max(s.max, worst[f]);
+    ++n;
   }
+  s.mean /= std::max(1, n);
   return s;
 }
 
