@@ -169,6 +169,7 @@ class ProjectedPoseCost : public ceres::CostFunction {
     SINEW_CHECK(llt_.info() == Eigen::Success) << "pose step: the strain projection cannot be factored";
     w3_.resize(3 * w_.size());
     for (int k = 0; k < int(w_.size()); ++k) w3_.segment<3>(3 * k).setConstant(w_[k]);
+    w3_squared_ = w3_.cwiseAbs2();
     set_num_residuals(int(posed_.size()) + int(m->projection_rows.strain_basis.cols()));
     mutable_parameter_block_sizes()->push_back(kNumPoseParameters);
   }
@@ -180,13 +181,12 @@ class ProjectedPoseCost : public ceres::CostFunction {
     Eigen::MatrixXd J;
     UnposedPoseResidual(*m_->puppet, m_->projection_rows, Eigen::Map<const PoseParameters>(p[0]), posed_, &y,
                         want ? &J : nullptr);
-    const Eigen::VectorXd w2 = w3_.cwiseAbs2();
-    const Eigen::VectorXd g = llt_.solve(E.transpose() * w2.cwiseProduct(y));
+    const Eigen::VectorXd g = llt_.solve(E.transpose() * w3_squared_.cwiseProduct(y));
     Eigen::Map<Eigen::VectorXd> r(residuals, n + S);
     r.head(n) = w3_.cwiseProduct(y - E * g);
     r.tail(S) = sqrt_ridge_ * g;
     if (want) {
-      const Eigen::MatrixXd Jg = llt_.solve(E.transpose() * (w2.asDiagonal() * J));
+      const Eigen::MatrixXd Jg = llt_.solve(E.transpose() * (w3_squared_.asDiagonal() * J));
       Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, kNumPoseParameters, Eigen::RowMajor>> Jr(jacobians[0], n + S,
                                                                                                  kNumPoseParameters);
       Jr.topRows(n) = w3_.asDiagonal() * (J - E * Jg);
@@ -198,7 +198,7 @@ class ProjectedPoseCost : public ceres::CostFunction {
  private:
   const PoseStepModel* m_;
   Eigen::VectorXd posed_;
-  Eigen::VectorXd w_, w3_;
+  Eigen::VectorXd w_, w3_, w3_squared_;  // per row; per coordinate; its square (W²)
   Eigen::LLT<Eigen::MatrixXd> llt_;
   double sqrt_ridge_;
 };

@@ -21,6 +21,14 @@ using testing::MakeTestPuppet;
 using testing::RandomGamma;
 using testing::RandomTheta;
 
+// The test puppet without autoencoders: AE' is the identity, the rig is linear in γ.
+Puppet LinearTestPuppet() {
+  Puppet p = MakeTestPuppet();
+  p.ae_lower = StrainAutoencoder();
+  p.ae_upper = StrainAutoencoder();
+  return p;
+}
+
 // Central differences of a Ceres cost with one θ block against its analytic Jacobian.
 void CheckCostJacobian(ceres::CostFunction* cost, PoseParameters theta) {
   const int R = cost->num_residuals();
@@ -145,9 +153,7 @@ TEST(PoseStep, ProjectedCostIsTheEliminatedLeastSquares) {
 TEST(PoseStep, ProjectedPoseIsNotBiasedByStrains) {
   // Markers of the linear model (AE' = identity) with strains active: the projected pose step
   // recovers θ; the pose step at γ = 0 reads the strains as pose.
-  Puppet p = MakeTestPuppet();
-  p.ae_lower = StrainAutoencoder();
-  p.ae_upper = StrainAutoencoder();
+  const Puppet p = LinearTestPuppet();
   Random rng(31);
   const std::vector<MarkerEmbedding> markers = MarkersAtVertices(p);
   const PoseStepModel model = MakePoseStepModel(p, {}, markers, 0.05);
@@ -239,9 +245,7 @@ TEST(StrainStep, GradientMatchesFiniteDifferences) {
 
 TEST(StrainStep, WindowRecoversStrainsOfTheLinearModel) {
   // Without autoencoders AE' is the identity: the window solve must recover γ used to build y.
-  Puppet p = MakeTestPuppet();
-  p.ae_lower = StrainAutoencoder();
-  p.ae_upper = StrainAutoencoder();
+  const Puppet p = LinearTestPuppet();
   Random rng(8);
   const int S = p.num_strains();
   std::vector<int> ids;
@@ -271,9 +275,7 @@ TEST(StrainStep, WindowRecoversStrainsOfTheLinearModel) {
 TEST(StrainStep, FramesUseTheirOwnGram) {
   // Each frame sees other rows (markers coming and going): with its own G_t = E_tᵀE_t and
   // b_t = E_tᵀy_t the window recovers γ, whatever the shared G says.
-  Puppet p = MakeTestPuppet();
-  p.ae_lower = StrainAutoencoder();
-  p.ae_upper = StrainAutoencoder();
+  const Puppet p = LinearTestPuppet();
   Random rng(9);
   const int S = p.num_strains(), n = 4;
   std::vector<int> ids;
