@@ -35,6 +35,159 @@ void TriangulationOptions::Check() const {
     SINEW_THROW_INPUT() << "TriangulationOptions.threads: expected >= 0 (0 = all cores), got "
                         << threads;
   }
+  if (!(std::isfinite(temporal_gate_px) && temporal_gate_px >= 0)) {
+    SINEW_THROW_INPUT() << "TriangulationOptions.temporal_gate_px: expected >= 0 (0 = off), got "
+                        << temporal_gate_px;
+  }
+  if (temporal_max_frames < 1) {
+    SINEW_THROW_INPUT() << "TriangulationOptions.temporal_max_frames: expected at least 1, got "
+                        << temporal_max_frames;
+  }
+}
+
+namespace {
+
+double Median(std::vector<double>* a) {
+  const size_t mid = a->size() / 2;
+  std::nth_element(a->begin(), a->begin() + mid, a->end());
+  double m = (*a)[mid];
+  if (a->size() % 2 == 0) m = 0.5 * (m + *std::max_element(a->begin(), a->begin() + mid));
+  return m;
+}
+
+}  // namespace
+
+std::vector<double> ScreenTrackJumps(const std::vector<Eigen::Vector2d>& px,
+                                     const std::vector<bool>& valid,
+                                     double gate_px,
+                                     int max_frames) {
+  SINEW_CHECK_EQ(px.size(), valid.size());
+  const int n = int(px.size());
+  std::vector<double> flagged(n, 0.0);
+  if (!(gate_px > 0)) return flagged;
+  constexpr int kHalf = 5;     // velocities either side in the reference median
+  constexpr int kMaxHalf = 8;  // ... widened up to this to find clean ones
+  // A jump never undone marks its run's end rows only up to this many (an outlier on a run's first
+  // or last rows); longer would take good rows after a real but unpaired jump.
+  constexpr int kUnpairedMaxRows = 2;
+  for (int s = 0; s < n;) {
+    if (!valid[s] || !px[s].allFinite()) {
+      ++s;
+      continue;
+    }
+    int e = s + 1;
+    while (e < n && valid[e] && px[e].allFinite()) ++e;
+    const int len = e - s;
+    if (len >= 4) {
+      // v[k] = px[s+k] - px[s+k-1], k in [1, len); jump[k] its difference to the reference.
+      std::vector<Eigen::Vector2d> v(len, Eigen::Vector2d::Zero());
+      for (int k = 1; k < len; ++k) v[k] = px[s + k] - px[s + k - 1];
+      // Two passes: the second takes its reference velocities only from velocities the first
+      // found no jump in, between rows it left in the same state (both kept, or both in one
+      // marked stretch, whose offset cancels), so a burst of outliers does not bias the
+      // reference of the rows around it.
+      std::vector<double> pass(len, 0.0);
+      std::vector<int> stretch(len, 0);  // 0: kept; else the id of the marked stretch
+      std::vector<bool> is_step(len, false);
+      for (int iteration = 0; iteration < 2; ++iteration) {
+        const std::vector<int> previous = stretch;
+        const std::vector<bool> was_step = is_step;
+        std::fill(is_step.begin(), is_step.end(), false);
+        std::fill(pass.begin(), pass.end(), 0.0);
+        std::fill(stretch.begin(), stretch.end(), 0);
+        int stretches = 0;
+        std::vector<Eigen::Vector2d> jump(len, Eigen::Vector2d::Zero());
+        std::vector<int> steps;
+        std::vector<double> xs, ys;
+        std::vector<int> js;
+        for (int k = 1; k < len; ++k) {
+          // Reference velocities the previous pass trusts (the window widened up to kMaxHalf
+          // rows until at least two are found), else all in the narrow window.
+          bool clean = false;
+          for (int half = kHalf; half <= kMaxHalf + 1; ++half) {
+            clean = iteration > 0 && half <= kMaxHalf;
+            const int h = clean ? half : kHalf;
+            xs.clear();
+            ys.clear();
+            js.clear();
+            for (int j = std::max(1, k - h); j <= std::min(len - 1, k + h); ++j) {
+              if (j == k || (clean && (was_step[j] || previous[j] != previous[j - 1]))) continue;
+              xs.push_back(v[j].x());
+              ys.push_back(v[j].y());
+              js.push_back(j - k);
+            }
+            if (xs.size() >= 2 || iteration == 0) break;
+          }
+          if (xs.size() < 2) continue;
+          Eigen::Vector2d reference;
+          if (clean && xs.size() >= 4) {
+            // Trusted velocities only: a quadratic (a line under 6) through them, since the
+            // window may be one-sided next to a marked stretch, where a median would lag
+            // behind an accelerating track.
+            const int terms = xs.size() >= 6 ? 3 : 2;
+            Eigen::MatrixXd a(xs.size(), terms);
+            Eigen::MatrixXd b(xs.size(), 2);
+            for (size_t i = 0; i < xs.size(); ++i) {
+              const double t = js[i];
+              a(i, 0) = 1.0;
+              a(i, 1) = t;
+              if (terms == 3) a(i, 2) = t * t;
+              b.row(i) << xs[i], ys[i];
+            }
+            reference = (a.transpose() * a).ldlt().solve(a.transpose() * b).row(0).transpose();
+          } else {
+            reference = Eigen::Vector2d(Median(&xs), Median(&ys));
+          }
+          jump[k] = v[k] - reference;
+          if (jump[k].norm() > gate_px) {
+            steps.push_back(k);
+            is_step[k] = true;
+          }
+        }
+        const auto mark = [&](int from, int to, double size) {  // rows [s+from, s+to)
+          ++stretches;
+          for (int k = from; k < to; ++k) {
+            pass[k] = std::max(pass[k], size);
+            stretch[k] = stretches;
+          }
+        };
+        // A jump and the first later jump that brings the track back (the sum of the jumps from
+        // the one to the other within max(gate, 15% of the first)): the rows between
+        // are off the track (an outlier burst, a label swap).
+        std::vector<bool> paired(steps.size(), false);
+        for (size_t i = 0; i < steps.size(); ++i) {
+          if (paired[i]) continue;
+          const int a = steps[i];
+          double size = jump[a].norm();
+          const double tolerance = std::max(gate_px, 0.15 * size);
+          Eigen::Vector2d sum = jump[a];
+          for (size_t j = i + 1; j < steps.size() && steps[j] - a <= max_frames; ++j) {
+            for (int k = steps[j - 1] + 1; k <= steps[j]; ++k) sum += jump[k];
+            size = std::max(size, jump[steps[j]].norm());
+            if (sum.norm() <= tolerance) {
+              for (size_t k = i; k <= j; ++k) paired[k] = true;
+              mark(a, steps[j], size);
+              break;
+            }
+          }
+        }
+        // A jump never undone: the shorter side of the run, when that is a row or two.
+        for (size_t i = 0; i < steps.size(); ++i) {
+          if (paired[i]) continue;
+          const int a = steps[i];
+          if (std::min(a, len - a) > kUnpairedMaxRows) continue;
+          if (a <= len - a) {
+            mark(0, a, jump[a].norm());
+          } else {
+            mark(a, len, jump[a].norm());
+          }
+        }
+      }
+      for (int k = 0; k < len; ++k) flagged[s + k] = pass[k];
+    }
+    s = e;
+  }
+  return flagged;
 }
 
 ReprojectionResidual::ReprojectionResidual(const Camera& camera, const Eigen::Vector2d& observed)
@@ -308,6 +461,28 @@ Tracks3d Triangulate(const TriangulationOptions& options,
 
   const int num_frames = end_frame - first_frame;
   const int num_markers = int(markers.size());
+
+  // Temporal screen, per camera and marker: screened[c](row, m) > 0 leaves that sample out.
+  std::vector<Eigen::MatrixXd> screened(tracks.size());
+  if (options.temporal_gate_px > 0) {
+    for (size_t c = 0; c < tracks.size(); ++c) {
+      const Tracks2d& t = tracks[c];
+      screened[c].setZero(t.num_frames(), t.num_markers());
+      std::vector<Eigen::Vector2d> px(t.num_frames());
+      std::vector<bool> valid(t.num_frames());
+      for (int m = 0; m < t.num_markers(); ++m) {
+        if (to_output[c][m] < 0) continue;
+        for (int f = 0; f < t.num_frames(); ++f) {
+          valid[f] = t.weight(f, m) > 0;
+          px[f] = Eigen::Vector2d(t.x_px(f, m), t.y_px(f, m));
+        }
+        const std::vector<double> flags =
+            ScreenTrackJumps(px, valid, options.temporal_gate_px, options.temporal_max_frames);
+        for (int f = 0; f < t.num_frames(); ++f) screened[c](f, m) = flags[f];
+      }
+    }
+  }
+
   Tracks3d out;
   out.fps = tracks[0].fps;
   out.first_frame = first_frame;
@@ -315,7 +490,7 @@ Tracks3d Triangulate(const TriangulationOptions& options,
 
   // Per-frame tallies, reduced in frame order afterwards so the summary is deterministic.
   struct FrameTally {
-    int triangulated = 0, failed = 0, too_few = 0, used = 0, rejected = 0, ignored = 0;
+    int triangulated = 0, failed = 0, too_few = 0, used = 0, rejected = 0, ignored = 0, screened = 0;
     std::vector<RejectedView> rejected_views;
   };
   std::vector<FrameTally> tallies(num_frames);
@@ -326,6 +501,7 @@ Tracks3d Triangulate(const TriangulationOptions& options,
     FrameTally& tally = tallies[f];
     // Observations of each output marker in this frame: (camera index, pixel).
     std::vector<std::vector<std::pair<int, Eigen::Vector2d>>> observations(num_markers);
+    std::vector<std::vector<RejectedView>> screened_views(num_markers);
     for (size_t c = 0; c < tracks.size(); ++c) {
       const Tracks2d& t = tracks[c];
       const int row = frame - t.first_frame;
@@ -338,12 +514,28 @@ Tracks3d Triangulate(const TriangulationOptions& options,
           ++tally.ignored;
           continue;
         }
+        if (screened[c].size() > 0 && screened[c](row, m) > 0) {
+          ++tally.screened;
+          RejectedView r;
+          r.frame = frame;
+          r.marker = markers[to_output[c][m]];
+          r.camera = t.camera;
+          r.error_px = screened[c](row, m);
+          r.reason = RejectedView::Reason::kTemporal;
+          screened_views[to_output[c][m]].push_back(std::move(r));
+          continue;
+        }
         observations[to_output[c][m]].emplace_back(int(c), pixel);
       }
     }
     for (int m = 0; m < num_markers; ++m) {
+      const bool any_screened = !screened_views[m].empty();
+      for (RejectedView& r : screened_views[m]) tally.rejected_views.push_back(std::move(r));
       const auto& obs = observations[m];
-      if (obs.empty()) continue;
+      if (obs.empty()) {
+        tally.failed += any_screened;
+        continue;
+      }
       if (int(obs.size()) < min_views) {
         ++tally.failed;
         ++tally.too_few;
@@ -392,6 +584,7 @@ Tracks3d Triangulate(const TriangulationOptions& options,
       summary->points_too_few_views += t.too_few;
       summary->views_used += t.used;
       summary->views_rejected += t.rejected;
+      summary->views_screened += t.screened;
       summary->observations_ignored += t.ignored;
       for (RejectedView& r : t.rejected_views) summary->rejected.push_back(std::move(r));
     }

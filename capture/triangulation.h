@@ -29,16 +29,26 @@ struct TriangulationOptions {
   int max_iterations = 20;
   // Threads over frames; 0 = all cores. Results do not depend on it.
   int threads = 0;
+  // Temporal screen of each camera's 2D tracks before triangulation (ScreenTrackJumps): a jump
+  // of a track more than `temporal_gate_px` off its neighbours' velocity that is undone within
+  // `temporal_max_frames` marks the samples between as bad (an outlier, a label swap). 0 = off.
+  double temporal_gate_px = 3.0;
+  int temporal_max_frames = 15;
 
   void Check() const;  // Throws InputError naming the bad field.
 };
 
-// One observation dropped by the pixel threshold (or because the point fell behind the camera).
+// One observation dropped by the pixel threshold (or because the point fell behind the camera),
+// or screened out of its camera's track before triangulation.
 struct RejectedView {
+  enum class Reason { kReprojection, kTemporal };
   int frame = 0;  // frame number (not row)
   std::string marker;
   std::string camera;
-  double error_px = 0;  // reprojection error when it was dropped (inf: behind the camera)
+  // kReprojection: reprojection error when it was dropped (inf: behind the camera).
+  // kTemporal: size of the jump that flagged it, pixels.
+  double error_px = 0;
+  Reason reason = Reason::kReprojection;
 };
 
 struct TriangulationSummary {
@@ -54,12 +64,16 @@ struct TriangulationSummary {
   // observations of triangulated points.
   int views_used = 0;
   int views_rejected = 0;
+  // Observations screened out by the temporal test (whatever became of their point); they are
+  // not in views_used / views_rejected, and are listed in `rejected` with Reason::kTemporal.
+  int views_screened = 0;
   // Observations whose marker is not in an explicit marker order (ignored).
   int observations_ignored = 0;
   // Per-point RMS reprojection error over triangulated points, pixels (-1 when there are none).
   double median_reprojection_px = -1;
   double mean_reprojection_px = -1;
-  // Every rejected view of a triangulated point, frame-major then marker order.
+  // Every screened view, and every rejected view of a triangulated point; frame-major, then
+  // marker order (screened views of a sample first).
   std::vector<RejectedView> rejected;
 };
 
@@ -82,12 +96,27 @@ bool TriangulateDlt(const std::vector<const Camera*>& cameras,
                     const std::vector<Eigen::Vector2d>& pixels,
                     Eigen::Vector3d* point);
 
+// The temporal screen of one camera's track of one marker: `px` holds one pixel per row and
+// `valid` which rows were observed. Within each run of consecutive observed rows, a row's
+// velocity is compared with the median velocity of the three rows either side; a difference
+// over `gate_px` is a jump. A jump and the first later jump within `max_frames` rows that brings
+// the track back (the sum of the differences from one to the other within `gate_px`) mark the
+// rows between: an outlier burst, a label swap. A jump never undone marks the shorter side of
+// its run when that is at most 2 rows. Two passes: the second takes its reference velocities
+// from rows the first kept (widening the window up to 8 rows to find two). Returns per row the
+// size of the jump that marked it (pixels), 0 for rows kept. Runs shorter than 4 rows are kept.
+std::vector<double> ScreenTrackJumps(const std::vector<Eigen::Vector2d>& px,
+                                     const std::vector<bool>& valid,
+                                     double gate_px,
+                                     int max_frames);
+
 // Triangulates every frame and marker of `tracks` (one Tracks2d per camera, matched to the
 // calibration by Tracks2d::camera; sample weights only mark validity). Markers are matched by
 // name across cameras; the output lists the union of names in order of first appearance (camera
 // by camera) unless `marker_order` is non-empty, which gives exactly those markers. Frames span
 // the union of the cameras' frame ranges; all tracks must share one fps. Tracks3d::residual holds
-// the per-point RMS reprojection error in pixels (-1 = invalid). Throws InputError for bad
+// the per-point RMS reprojection error in pixels (-1 = invalid). Observations flagged by the
+// temporal screen (options.temporal_gate_px > 0) are left out. Throws InputError for bad
 // options, unknown or duplicate cameras, mismatched fps. `summary` may be null.
 Tracks3d Triangulate(const TriangulationOptions& options,
                      const Calibration& calibration,

@@ -34,8 +34,9 @@ void RunTriangulate(const TriangulateArgs& args) {
   std::printf("triangulated %d points over %d frames and %d markers (%d failed, %d with too few views)\n",
               tri.points_triangulated, tri.num_frames, tri.num_markers, tri.points_failed,
               tri.points_too_few_views);
-  std::printf("views: %d used, %d rejected over %.2f px; median reprojection %.3f px\n", tri.views_used,
-              tri.views_rejected, args.options.triangulation.max_reprojection_px, tri.median_reprojection_px);
+  std::printf("views: %d used, %d rejected over %.2f px, %d screened as track jumps; median reprojection %.3f px\n",
+              tri.views_used, tri.views_rejected, args.options.triangulation.max_reprojection_px,
+              tri.views_screened, tri.median_reprojection_px);
   std::printf("stabilisation: %d frames, %d failed; median rms %.3f mm\n", s.frames, s.frames_failed,
               s.median_stabilization_rms_mm);
   std::printf("wrote %s, %s, %s\n", s.markers3d_path.c_str(), s.head_from_rig_path.c_str(),
@@ -54,6 +55,12 @@ void AddTriangulateCommand(CLI::App& app) {
   cmd->add_option("--huber-px", a->options.triangulation.huber_px, "Huber scale of the reprojection residual")
       ->capture_default_str();
   cmd->add_option("--min-views", a->options.triangulation.min_views, "views a point needs")->capture_default_str();
+  cmd->add_option("--temporal-gate-px", a->options.triangulation.temporal_gate_px,
+                  "screen 2D track jumps off their neighbours' velocity by more than this (0: off)")
+      ->capture_default_str();
+  cmd->add_option("--temporal-max-frames", a->options.triangulation.temporal_max_frames,
+                  "longest run of samples a jump and its return may enclose")
+      ->capture_default_str();
   cmd->add_option(
          "--smoothing-frames", a->options.stabilization.smoothing_frames,
          "temporal smoothing window of head_from_rig, frames (local-linear in se(3); 0: off)")

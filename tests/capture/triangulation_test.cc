@@ -145,6 +145,7 @@ TEST(Triangulation, TracksNominal) {
   const std::vector<Tracks2d> tracks = MakeTracks(calibration, truth, 0.0, 1);
   TriangulationOptions options;
   options.threads = 2;
+  options.temporal_gate_px = 0;  // independent points per frame, not a track
   TriangulationSummary summary;
   const Tracks3d out = Triangulate(options, calibration, tracks, &summary);
   EXPECT_EQ(out.fps, 50);
@@ -428,8 +429,10 @@ TEST(Triangulation, MatchesMarkersByNameAcrossFrameRanges) {
     later.weight = t.weight.bottomRows(3);
     t = later;
   }
+  TriangulationOptions options;
+  options.temporal_gate_px = 0;  // independent points per frame, not a track
   TriangulationSummary summary;
-  const Tracks3d out = Triangulate(TriangulationOptions(), calibration, tracks, &summary);
+  const Tracks3d out = Triangulate(options, calibration, tracks, &summary);
   ASSERT_EQ(out.num_markers(), 7);
   EXPECT_EQ(out.markers.back(), "solo");
   EXPECT_EQ(out.first_frame, 100);
@@ -447,7 +450,7 @@ TEST(Triangulation, MatchesMarkersByNameAcrossFrameRanges) {
 
   // An explicit order gives exactly those markers and ignores the others.
   const Tracks3d ordered =
-      Triangulate(TriangulationOptions(), calibration, tracks, &summary, {"m4", "m1", "absent"});
+      Triangulate(options, calibration, tracks, &summary, {"m4", "m1", "absent"});
   EXPECT_EQ(ordered.markers, (std::vector<std::string>{"m4", "m1", "absent"}));
   EXPECT_LT((ordered.Position(2, 0) - truth[2][4]).norm(), 1e-6);
   EXPECT_FALSE(ordered.Valid(2, 2));
@@ -500,6 +503,101 @@ TEST(Triangulation, OutlierAlongAnEpipolarLineIsTheViewDropped) {
   }
   std::cerr << "[ measured ] joint worst view is a good one for " << greedy_would_fail
             << " of 40 points\n";
+}
+
+// A smooth 2D track (a fast expression: up to 6 px per frame, 0.2 px noise): rows carrying an
+// outlier, an outlier burst, a 10-frame label swap, or an outlier on the last row are exactly the
+// rows screened; nothing is screened on the clean track.
+TEST(TrackScreen, MarksOutliersBurstsAndSwapsOnly) {
+  Random random(4);
+  const int n = 90;
+  std::vector<Eigen::Vector2d> clean(n);
+  for (int f = 0; f < n; ++f) {
+    const double t = f / 60.0;
+    clean[f] = Eigen::Vector2d(400 + 60 * std::sin(6 * t), 300 + 40 * std::cos(9 * t)) +
+               0.2 * Eigen::Vector2d(random.Normal(), random.Normal());
+  }
+  const std::vector<bool> valid(n, true);
+  for (double v : ScreenTrackJumps(clean, valid, 3.0, 15)) EXPECT_EQ(v, 0.0);
+  std::vector<Eigen::Vector2d> px = clean;
+  std::vector<bool> bad(n, false);
+  const auto spoil = [&](int f, const Eigen::Vector2d& d) {
+    px[f] += d;
+    bad[f] = true;
+  };
+  spoil(10, {14, -6});
+  spoil(30, {-9, 20});  // a burst of three different outliers
+  spoil(31, {25, 3});
+  spoil(32, {8, 8});
+  for (int f = 50; f < 60; ++f) spoil(f, {-7, 2});  // the neighbour's dot for 10 frames
+  spoil(n - 1, {0, 12});
+  const std::vector<double> flags = ScreenTrackJumps(px, valid, 3.0, 15);
+  for (int f = 0; f < n; ++f) {
+    EXPECT_EQ(flags[f] > 0, bad[f]) << "row " << f;
+  }
+  EXPECT_NEAR(flags[10], 15.2, 1.0);
+  // A gap splits the track into runs: a swap straddling it is not paired, runs under 4 rows are
+  // kept, and a gate of 0 turns the screen off.
+  std::vector<bool> gappy = valid;
+  gappy[55] = false;
+  const std::vector<double> split = ScreenTrackJumps(px, gappy, 3.0, 15);
+  EXPECT_EQ(split[55], 0.0);
+  EXPECT_GT(split[10], 0.0);
+  EXPECT_EQ(ScreenTrackJumps({px.begin(), px.begin() + 3}, {true, true, true}, 3.0, 15),
+            std::vector<double>(3, 0.0));
+  for (double v : ScreenTrackJumps(px, valid, 0.0, 15)) EXPECT_EQ(v, 0.0);
+}
+
+// Two cameras only: a 10-frame offset of one view along the epipolar line cannot be seen by any
+// per-point test (the two rays still meet), so without the screen the point is triangulated
+// wrong; the screen leaves those views out and lists them as temporal rejections.
+TEST(Triangulation, TemporalScreenRejectsWhatEpipolarGeometryCannot) {
+  Calibration calibration = FourCameras();
+  calibration.cameras.resize(2);
+  const int frames = 40;
+  std::vector<std::vector<Eigen::Vector3d>> truth(frames);
+  for (int f = 0; f < frames; ++f) {
+    truth[f] = FacePoints(5, 9);
+    for (Eigen::Vector3d& p : truth[f]) p += Eigen::Vector3d(0.1 * f, 0.05 * f, 0);
+  }
+  std::vector<Tracks2d> tracks = MakeTracks(calibration, truth, 0.1, 5);
+  const Camera& c0 = calibration.cameras[0];
+  const Camera& c1 = calibration.cameras[1];
+  for (int f = 20; f < 30; ++f) {
+    // Along view 0's epipolar line for view 1: the image of a point 4 mm deeper on view 1's ray.
+    const Eigen::Vector3d ray = (truth[f][2] - c1.Center()).normalized();
+    Eigen::Vector2d q;
+    ASSERT_TRUE(c0.Project(truth[f][2] + 4.0 * ray, &q));
+    tracks[0].x_px(f, 2) = q.x();
+    tracks[0].y_px(f, 2) = q.y();
+  }
+  TriangulationOptions off;
+  off.temporal_gate_px = 0;
+  TriangulationSummary summary;
+  Tracks3d out = Triangulate(off, calibration, tracks, &summary);
+  EXPECT_EQ(summary.views_screened, 0);
+  EXPECT_GT((out.Position(25, 2) - truth[25][2]).norm(), 3.0);
+  out = Triangulate(TriangulationOptions(), calibration, tracks, &summary);
+  EXPECT_EQ(summary.views_screened, 10);
+  int temporal = 0;
+  for (const RejectedView& r : summary.rejected) {
+    if (r.reason != RejectedView::Reason::kTemporal) continue;
+    ++temporal;
+    EXPECT_EQ(r.marker, "m2");
+    EXPECT_EQ(r.camera, c0.name);
+    EXPECT_GE(r.frame, 120);
+    EXPECT_LT(r.frame, 130);
+    EXPECT_GT(r.error_px, 3.0);
+  }
+  EXPECT_EQ(temporal, 10);
+  for (int f = 20; f < 30; ++f) EXPECT_FALSE(out.Valid(f, 2)) << f;  // one view left: not triangulated
+  for (int f = 0; f < frames; ++f) {
+    for (int m = 0; m < 5; ++m) {
+      if (m == 2 && f >= 20 && f < 30) continue;
+      EXPECT_LT((out.Position(f, m) - truth[f][m]).norm(), 0.2);
+    }
+  }
+  EXPECT_EQ(summary.points_failed, 10);
 }
 
 // The information matrix predicts the scatter of noisy triangulations: its inverse matches the
@@ -574,6 +672,8 @@ TEST(Triangulation, OptionsCheckNamesTheField) {
   check([](TriangulationOptions& o) { o.min_views = 1; }, "min_views");
   check([](TriangulationOptions& o) { o.max_iterations = 0; }, "max_iterations");
   check([](TriangulationOptions& o) { o.threads = -2; }, "threads");
+  check([](TriangulationOptions& o) { o.temporal_gate_px = -1; }, "temporal_gate_px");
+  check([](TriangulationOptions& o) { o.temporal_max_frames = 0; }, "temporal_max_frames");
 }
 
 TEST(Triangulation, BadInputNamesTheProblem) {

@@ -380,6 +380,7 @@ TEST(TrackTriangulation, GeneratorTracksAndStabilisation) {
   const std::vector<Eigen::MatrixX3d> truth_markers = ReadTruthMarkers(data.clean_shot);
   const std::vector<double> e = PointErrors(s.markers, truth_markers);
   ASSERT_FALSE(e.empty());
+  std::printf("[ triang   ] %d views screened by the temporal test\n", s.summary.views_screened);
   std::printf("[ triang   ] %d points, %d views rejected; median error %.4f mm, p99 %.4f mm; median "
               "reprojection %.3f px\n",
               s.summary.points_triangulated, s.summary.views_rejected, Median(e), Percentile(e, 0.99),
@@ -448,6 +449,7 @@ TEST(TrackTriangulation, OutliersAndSwapsAreRejected) {
   std::set<std::tuple<std::string, int, int>> rejected;
   for (const RejectedView& r : s.summary.rejected) rejected.insert({r.camera, r.frame, index[r.marker]});
   long bad = 0, bad_rejected = 0, bad_in_failed = 0, good = 0, good_rejected = 0;
+  long outliers_kept = 0, swaps_kept = 0;
   for (const auto& [camera, file] : shot.tracks2d) {
     const std::vector<uint8_t> flags = ReadFlags(data.outlier_shot, camera);
     const int M = int(names.size());
@@ -461,6 +463,7 @@ TEST(TrackTriangulation, OutliersAndSwapsAreRejected) {
           ++bad;
           bad_rejected += was_rejected;
           bad_in_failed += !was_rejected && !s.markers.Valid(f, m);
+          if (!was_rejected && s.markers.Valid(f, m)) ++(flag == synth::kOutlier ? outliers_kept : swaps_kept);
         } else {
           ++good;
           good_rejected += was_rejected;
@@ -474,20 +477,22 @@ TEST(TrackTriangulation, OutliersAndSwapsAreRejected) {
               "%ld good views: %.3f%% rejected\n",
               bad, 100.0 * bad_rejected / std::max(1L, bad), 100.0 * bad_in_failed / std::max(1L, bad),
               100.0 * (1 - bad_rate), good, 100.0 * good_rejected / std::max(1L, good));
+  std::printf("[ outliers ] kept: %ld outlier views, %ld swapped views; %d views screened by the temporal test\n",
+              outliers_kept, swaps_kept, s.summary.views_screened);
   std::printf("[ outliers ] %zu points: median error %.4f mm, p99 %.4f mm, max %.3f mm\n", e.size(), Median(e),
               Percentile(e, 0.99), Percentile(e, 1.0));
   ASSERT_GT(bad, 0);
-  // Issue 4 asks outliers and swaps to be rejected rather than averaged in. Dropping the view whose
-  // removal leaves the most consistent subset (not the joint solution's worst view) raised this
-  // from 93.1% to 95.7%; what remains is mostly two-view points displaced along the epipolar line,
-  // which no per-point test can detect, and three-view points where an outlier on one pair's
-  // epipolar line makes two subsets consistent (docs/triangulation.md). Floors against
-  // regression; the issue stays open.
+  // Issue 4 asks outliers and swaps to be rejected rather than averaged in. Per point, dropping the
+  // view whose removal leaves the most consistent subset reached 95.7%; two-view points displaced
+  // along the epipolar line (and 10-frame label swaps) need the temporal screen of each camera's
+  // track (ScreenTrackJumps), which brought it to 99.97% with fewer good views lost (0.083% ->
+  // 0.042%).
   std::printf("[ target   ] issue 4: >= 99%% of bad views rejected, p99 <= 0.5 mm: %s\n",
               bad_rate >= 0.99 && Percentile(e, 0.99) <= 0.5 ? "met" : "NOT MET");
-  EXPECT_GE(bad_rate, 0.955);
+  EXPECT_GE(bad_rate, 0.99);
+  EXPECT_LE(double(good_rejected) / std::max(1L, good), 0.002);
   EXPECT_LE(Median(e), 0.1);
-  EXPECT_LE(Percentile(e, 0.99), 3.0);
+  EXPECT_LE(Percentile(e, 0.99), 0.5);
 }
 
 // The commands on a copy of the clean shot: triangulate, convert; bad input exits 2.
