@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <queue>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
@@ -226,38 +227,13 @@ std::vector<Dot> DetectDots(const DotDetectionOptions& options, const cv::Mat& i
   const double max_area = 4.0 * M_PI * options.max_radius_px * options.max_radius_px;
   const double min_area = 0.25 * M_PI * options.min_radius_px * options.min_radius_px;
   const int r = options.rim_px;
+  const cv::Rect image_rect(0, 0, gray.cols, gray.rows);
   std::vector<Dot> dots;
-  // Thresholds from loose to strict: a dot merged with a dark neighbour (iris, lid crease) at a
-  // loose level separates at a stricter one. A blob is kept at the first level where it passes
-  // the gates; later levels skip blobs whose centre is inside an accepted dot.
-  std::vector<double> levels = {options.relative_contrast};
-  for (double l : {0.55, 0.75}) {
-    if (l > options.relative_contrast) levels.push_back(l);
-  }
-  for (const double level_fraction : levels) {
-  const cv::Mat threshold = cv::max(background * level_fraction, options.min_contrast);
-  const cv::Mat mask = dark > threshold;  // CV_8U, 255 where dark enough
-  cv::Mat labels, stats, centroids;
-  const int count = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
-  const size_t accepted_before = dots.size();
-  for (int c = 1; c < count; ++c) {
-    {
-      const Eigen::Vector2d cc(centroids.at<double>(c, 0), centroids.at<double>(c, 1));
-      bool seen = false;
-      for (size_t k = 0; k < accepted_before && !seen; ++k) {
-        seen = (dots[k].center_px - cc).norm() < dots[k].radius_px + 1.0;
-      }
-      if (seen) continue;
-    }
-    const int area = stats.at<int>(c, cv::CC_STAT_AREA);
-    if (area < min_area || area > max_area) continue;
-    const int x0 = stats.at<int>(c, cv::CC_STAT_LEFT), y0 = stats.at<int>(c, cv::CC_STAT_TOP);
-    const int w = stats.at<int>(c, cv::CC_STAT_WIDTH), h = stats.at<int>(c, cv::CC_STAT_HEIGHT);
-    if (x0 == 0 || y0 == 0 || x0 + w == gray.cols || y0 + h == gray.rows) continue;
-    // Window with the rim; pixels of other blobs are excluded.
-    const cv::Rect window = cv::Rect(x0 - r, y0 - r, w + 2 * r, h + 2 * r) &
-                            cv::Rect(0, 0, gray.cols, gray.rows);
-    cv::Mat own = labels(window) == c;
+
+  // Measures the blob `own` (CV_8U mask over `window`): core level and contrast, then the
+  // coverage-weighted moments over the blob and its rim, leaving out pixels where `other` is set
+  // (other blobs). Returns false when it fails the gates.
+  const auto measure = [&](const cv::Rect& window, const cv::Mat& own, const cv::Mat& other, Dot* out) {
     cv::Mat near;
     if (r > 0) {
       cv::dilate(own, near, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * r + 1, 2 * r + 1)));
@@ -286,18 +262,16 @@ std::vector<Dot> DetectDots(const DotDetectionOptions& options, const cv::Mat& i
         }
       }
     }
-    if (core_n == 0) continue;
+    if (core_n == 0) return false;
     const double level = core_sum / core_n;
     const double contrast = core_bg / core_n - level;
-    if (!(contrast >= options.min_contrast) || contrast <= 0) continue;
+    if (!(contrast >= options.min_contrast) || contrast <= 0) return false;
     // Coverage-weighted moments.
     double s = 0, sx = 0, sy = 0, sxx = 0, syy = 0, sxy = 0;
     for (int y = 0; y < window.height; ++y) {
       for (int x = 0; x < window.width; ++x) {
-        if (!near.at<uint8_t>(y, x)) continue;
+        if (!near.at<uint8_t>(y, x) || other.at<uint8_t>(y, x)) continue;
         const int gx = window.x + x, gy = window.y + y;
-        const int lab = labels.at<int>(gy, gx);
-        if (lab != 0 && lab != c) continue;
         const double b = background.at<float>(gy, gx);
         const double denom = std::max(1e-6, b - level);
         const double cov = std::clamp((b - gray.at<float>(gy, gx)) / denom, 0.0, 1.0);
@@ -310,7 +284,7 @@ std::vector<Dot> DetectDots(const DotDetectionOptions& options, const cv::Mat& i
         sxy += cov * double(gx) * gy;
       }
     }
-    if (s <= 0) continue;
+    if (s <= 0) return false;
     Dot dot;
     dot.center_px = Eigen::Vector2d(sx / s, sy / s);
     Eigen::Matrix2d cov2;
@@ -321,11 +295,48 @@ std::vector<Dot> DetectDots(const DotDetectionOptions& options, const cv::Mat& i
     dot.axis_ratio = ev[1] > 0 ? std::sqrt(std::max(0.0, ev[0]) / ev[1]) : 0.0;
     dot.radius_px = std::sqrt(s / M_PI);
     dot.contrast = contrast;
-    if (dot.radius_px < options.min_radius_px || dot.radius_px > options.max_radius_px) continue;
-    if (dot.axis_ratio < options.min_axis_ratio) continue;
-    dots.push_back(dot);
+    if (dot.radius_px < options.min_radius_px || dot.radius_px > options.max_radius_px) return false;
+    if (dot.axis_ratio < options.min_axis_ratio) return false;
+    *out = dot;
+    return true;
+  };
+  const auto near_accepted = [&](const Eigen::Vector2d& c, size_t count) {
+    for (size_t k = 0; k < count; ++k) {
+      if ((dots[k].center_px - c).norm() < dots[k].radius_px + 1.0) return true;
+    }
+    return false;
+  };
+
+  // Thresholds from loose to strict: a dot merged with a dark neighbour (iris, lid crease) at a
+  // loose level separates at a stricter one. A blob is kept at the first level where it passes
+  // the gates; later levels skip blobs whose centre is inside an accepted dot.
+  std::vector<double> levels = {options.relative_contrast};
+  for (double l : {0.55, 0.75}) {
+    if (l > options.relative_contrast) levels.push_back(l);
   }
+  for (const double level_fraction : levels) {
+    const cv::Mat threshold = cv::max(background * level_fraction, options.min_contrast);
+    const cv::Mat mask = dark > threshold;  // CV_8U, 255 where dark enough
+    cv::Mat labels, stats, centroids;
+    const int count = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+    const size_t accepted_before = dots.size();
+    for (int c = 1; c < count; ++c) {
+      const Eigen::Vector2d cc(centroids.at<double>(c, 0), centroids.at<double>(c, 1));
+      if (near_accepted(cc, accepted_before)) continue;
+      const int area = stats.at<int>(c, cv::CC_STAT_AREA);
+      if (area < min_area || area > max_area) continue;
+      const int x0 = stats.at<int>(c, cv::CC_STAT_LEFT), y0 = stats.at<int>(c, cv::CC_STAT_TOP);
+      const int w = stats.at<int>(c, cv::CC_STAT_WIDTH), h = stats.at<int>(c, cv::CC_STAT_HEIGHT);
+      if (x0 == 0 || y0 == 0 || x0 + w == gray.cols || y0 + h == gray.rows) continue;
+      // Window with the rim; pixels of other blobs are excluded.
+      const cv::Rect window = cv::Rect(x0 - r, y0 - r, w + 2 * r, h + 2 * r) & image_rect;
+      const cv::Mat own = labels(window) == c;
+      const cv::Mat other = (labels(window) != c) & (labels(window) != 0);
+      Dot dot;
+      if (measure(window, own, other, &dot)) dots.push_back(dot);
+    }
   }
+
   std::sort(dots.begin(), dots.end(), [](const Dot& a, const Dot& b) {
     return a.center_px.y() != b.center_px.y() ? a.center_px.y() < b.center_px.y()
                                               : a.center_px.x() < b.center_px.x();
@@ -352,20 +363,101 @@ std::vector<int> GatedAssignment(const std::vector<Eigen::Vector2d>& predicted_p
   return GatedAssignmentImpl(predicted_px, active, gate_px, detections_px, nullptr);
 }
 
-MarkerPrior MakeMarkerPrior(const MarkerLayout& layout, const TriMesh& neutral) {
+Eigen::MatrixXd SurfaceDistances(const TriMesh& mesh,
+                                 const std::vector<SurfacePoint>& points,
+                                 double reach_mm) {
+  const int V = int(mesh.vertices.rows());
+  const int P = int(points.size());
+  // Vertex adjacency with edge lengths.
+  std::vector<std::vector<std::pair<int, double>>> adjacency(V);
+  for (int f = 0; f < mesh.faces.rows(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      const int a = mesh.faces(f, k), b = mesh.faces(f, (k + 1) % 3);
+      const double d = (mesh.vertices.row(a) - mesh.vertices.row(b)).norm();
+      adjacency[a].push_back({b, d});
+      adjacency[b].push_back({a, d});
+    }
+  }
+  Eigen::MatrixX3d position(P, 3);
+  for (int p = 0; p < P; ++p) {
+    SINEW_CHECK(points[p].triangle >= 0 && points[p].triangle < mesh.faces.rows()) << "point " << p;
+    Eigen::Vector3d x = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 3; ++k)
+      x += points[p].barycentric[k] * mesh.vertices.row(mesh.faces(points[p].triangle, k)).transpose();
+    position.row(p) = x.transpose();
+  }
+  // Points on each vertex's triangles, to read distances off the vertices.
+  std::vector<std::vector<int>> points_at(V);
+  for (int p = 0; p < P; ++p) {
+    for (int k = 0; k < 3; ++k) points_at[mesh.faces(points[p].triangle, k)].push_back(p);
+  }
+  const double inf = std::numeric_limits<double>::infinity();
+  Eigen::MatrixXd out = Eigen::MatrixXd::Constant(P, P, inf);
+  std::vector<double> dist(V, inf);
+  std::vector<int> touched;
+  using Item = std::pair<double, int>;
+  for (int p = 0; p < P; ++p) {
+    std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
+    for (int k = 0; k < 3; ++k) {
+      const int v = mesh.faces(points[p].triangle, k);
+      const double d = (mesh.vertices.row(v) - position.row(p)).norm();
+      if (d < dist[v]) {
+        if (dist[v] == inf) touched.push_back(v);
+        dist[v] = d;
+        queue.push({d, v});
+      }
+    }
+    while (!queue.empty()) {
+      const auto [d, v] = queue.top();
+      queue.pop();
+      if (d > dist[v]) continue;
+      for (int q : points_at[v]) {
+        const double e = d + (mesh.vertices.row(v) - position.row(q)).norm();
+        if (e < out(p, q)) out(p, q) = e;
+      }
+      for (const auto& [w, length] : adjacency[v]) {
+        const double e = d + length;
+        if (e > reach_mm || e >= dist[w]) continue;
+        if (dist[w] == inf) touched.push_back(w);
+        dist[w] = e;
+        queue.push({e, w});
+      }
+    }
+    for (int v : touched) dist[v] = inf;
+    touched.clear();
+    // Points on the same triangle see each other in a straight line.
+    for (int q = 0; q < P; ++q) {
+      if (points[q].triangle == points[p].triangle) out(p, q) = (position.row(p) - position.row(q)).norm();
+    }
+    out(p, p) = 0.0;
+  }
+  // Symmetric (the two searches differ only by how the end segments join the mesh).
+  for (int p = 0; p < P; ++p) {
+    for (int q = p + 1; q < P; ++q) {
+      const double d = std::min(out(p, q), out(q, p));
+      out(p, q) = out(q, p) = d > reach_mm ? inf : d;
+    }
+  }
+  return out;
+}
+
+MarkerPrior MakeMarkerPrior(const MarkerLayout& layout, const TriMesh& neutral, double reach_mm) {
   MarkerPrior prior;
   prior.names = layout.Names();
   prior.position_in_head = layout.Evaluate(neutral.vertices, neutral.faces);
   const Eigen::MatrixX3d normals = VertexNormals(neutral.vertices, neutral.faces);
   prior.normal_in_head.resize(layout.size(), 3);
+  std::vector<SurfacePoint> surface;
   for (int i = 0; i < layout.size(); ++i) {
     const SurfacePoint& sp = layout.markers[i].surface;
+    surface.push_back(sp);
     Eigen::Vector3d n = Eigen::Vector3d::Zero();
     for (int k = 0; k < 3; ++k) {
       n += sp.barycentric[k] * normals.row(neutral.faces(sp.triangle, k)).transpose();
     }
     prior.normal_in_head.row(i) = n.normalized().transpose();
   }
+  if (reach_mm > 0) prior.surface_distance_mm = SurfaceDistances(neutral, surface, reach_mm);
   return prior;
 }
 
@@ -455,14 +547,19 @@ class CameraTracker {
       }
       visible_[m] = ok;
     }
-    // Neighbours in head space within 3 sigma of the widest field.
+    // Neighbours in head space within 3 sigma of the widest field, with their squared distance
+    // over the skin when the prior has it (the field's weights) and in a straight line (which
+    // marker is near in the image).
     const double reach = 6.0 * options.field_sigma_mm;
+    const bool surface = prior.surface_distance_mm.rows() == M && prior.surface_distance_mm.cols() == M;
     neighbours_.resize(M);
     for (int m = 0; m < M; ++m) {
       for (int n = 0; n < M; ++n) {
         if (n == m) continue;
         const double d2 = (prior.position_in_head.row(m) - prior.position_in_head.row(n)).squaredNorm();
-        if (d2 < reach * reach) neighbours_[m].push_back({n, d2});
+        if (d2 >= reach * reach) continue;
+        const double s = surface ? prior.surface_distance_mm(m, n) : std::sqrt(d2);
+        neighbours_[m].push_back({n, d2, std::isfinite(s) ? s * s : std::numeric_limits<double>::infinity()});
       }
     }
     last_offset_.assign(M, Eigen::Vector2d::Zero());
@@ -675,8 +772,8 @@ class CameraTracker {
   // among its head-space neighbours.
   double NearestPrediction(int m, const Eigen::Vector2d& p) const {
     double best = std::numeric_limits<double>::infinity();
-    for (const auto& [n, d2] : neighbours_[m]) {
-      if (visible_[n]) best = std::min(best, (next_prediction_[n] - p).norm());
+    for (const Neighbour& nb : neighbours_[m]) {
+      if (visible_[nb.index]) best = std::min(best, (next_prediction_[nb.index] - p).norm());
     }
     return best;
   }
@@ -708,7 +805,9 @@ class CameraTracker {
     std::vector<std::pair<double, double>> xs, ys;
     double total = 0;
     const double cutoff2 = 9.0 * sigma_mm * sigma_mm;
-    for (const auto& [n, d2] : neighbours_[m]) {
+    for (const Neighbour& nb : neighbours_[m]) {
+      const int n = nb.index;
+      const double d2 = nb.surface_d2;
       if (label[n] < 0 || d2 > cutoff2) continue;
       const double w = std::exp(-0.5 * d2 / (sigma_mm * sigma_mm));
       const Eigen::Vector2d e = dots_[label[n]].center_px - proj_[n];
@@ -727,7 +826,12 @@ class CameraTracker {
   std::vector<double> px_per_mm_;
   std::vector<bool> visible_;
   std::vector<double> facing_;
-  std::vector<std::vector<std::pair<int, double>>> neighbours_;
+  struct Neighbour {
+    int index;
+    double d2;          // squared straight-line distance, mm^2
+    double surface_d2;  // squared distance over the skin (infinity: beyond the prior's reach)
+  };
+  std::vector<std::vector<Neighbour>> neighbours_;
   std::vector<Eigen::Vector2d> last_offset_, position_, next_prediction_;
   std::vector<bool> has_offset_, tracked_;
   std::vector<Dot> dots_;

@@ -78,9 +78,23 @@ struct MarkerPrior {
   std::vector<std::string> names;
   Eigen::MatrixX3d position_in_head;  // #markers x 3, mm
   Eigen::MatrixX3d normal_in_head;    // #markers x 3, unit; empty = no facing test
+  // Distances between markers over the skin (mm, #markers x #markers; infinity beyond the reach
+  // they were computed to). The tracker's neighbour field weighs neighbours by these, so the
+  // lips across the mouth slit and the lids across the eye do not pull on each other. Empty =
+  // straight-line distances.
+  Eigen::MatrixXd surface_distance_mm;
 };
-// Markers evaluated on the neutral mesh (MarkerLayout::Evaluate) with interpolated normals.
-MarkerPrior MakeMarkerPrior(const MarkerLayout& layout, const TriMesh& neutral);
+// Markers evaluated on the neutral mesh (MarkerLayout::Evaluate) with interpolated normals, and
+// their distances over the mesh's edges (SurfaceDistances) up to `reach_mm`.
+MarkerPrior MakeMarkerPrior(const MarkerLayout& layout, const TriMesh& neutral, double reach_mm = 60.0);
+
+// Shortest paths along the edges of `mesh` between embedded points (each point joined to its
+// triangle's corners by straight segments): #points x #points, symmetric, infinity where the
+// path is longer than `reach_mm` (or there is none). Over a face mesh this exceeds the geodesic
+// distance by a few percent; its point is that it goes around holes (mouth, eyes).
+Eigen::MatrixXd SurfaceDistances(const TriMesh& mesh,
+                                 const std::vector<SurfacePoint>& points,
+                                 double reach_mm);
 
 struct DotTrackerOptions {
   DotDetectionOptions detection;

@@ -173,6 +173,55 @@ TEST(TrackAssignment, GatingLeavesFarPredictionsUnassigned) {
   EXPECT_EQ(b, (std::vector<int>{-1, 0}));
 }
 
+// Distances over the skin go around holes: on a 60 x 40 mm sheet (1 mm grid) with a 40 mm slit
+// from its left edge, two points 4 mm apart across the slit are ~60 mm apart over the sheet
+// (round the slit's end), points on one side keep their straight-line distance, and the reach
+// cuts off.
+TEST(TrackPrior, SurfaceDistancesGoAroundTheMouth) {
+  TriMesh mesh;
+  const int nx = 61, ny = 41;
+  mesh.vertices.resize(nx * ny, 3);
+  for (int y = 0; y < ny; ++y) {
+    for (int x = 0; x < nx; ++x) mesh.vertices.row(y * nx + x) << x, y, 0;
+  }
+  std::vector<Eigen::Vector3i> faces;
+  for (int y = 0; y + 1 < ny; ++y) {
+    for (int x = 0; x + 1 < nx; ++x) {
+      if (y == 19 && x < 40) continue;  // the slit: no faces between rows 19 and 20 for x < 40
+      const int a = y * nx + x;
+      faces.push_back({a, a + 1, a + nx + 1});
+      faces.push_back({a, a + nx + 1, a + nx});
+    }
+  }
+  mesh.faces.resize(int(faces.size()), 3);
+  for (size_t f = 0; f < faces.size(); ++f) mesh.faces.row(f) = faces[f].transpose();
+  // A point at the centroid of the first triangle of the cell at (x, y).
+  const auto at = [&](int x, int y) {
+    SurfacePoint p;
+    const int a = y * nx + x;
+    for (int f = 0; f < mesh.faces.rows(); ++f) {
+      if (mesh.faces(f, 0) == a && mesh.faces(f, 1) == a + 1) p.triangle = f;
+    }
+    p.barycentric = Eigen::Vector3d::Constant(1.0 / 3);
+    return p;
+  };
+  const std::vector<SurfacePoint> points = {at(10, 17), at(10, 21), at(14, 17)};
+  const Eigen::MatrixXd d = SurfaceDistances(mesh, points, 80.0);
+  ASSERT_EQ(d.rows(), 3);
+  EXPECT_EQ(d(0, 0), 0.0);
+  EXPECT_EQ(d(0, 1), d(1, 0));
+  // Across the slit: to its end at x = 40 and back, about 2 * 30 mm.
+  EXPECT_GT(d(0, 1), 58.0);
+  EXPECT_LT(d(0, 1), 66.0);
+  // Same side: the straight line (edge paths over a regular grid are within ~8%).
+  EXPECT_NEAR(d(0, 2), 4.0, 0.35);
+  // Beyond the reach: infinity.
+  const Eigen::MatrixXd near = SurfaceDistances(mesh, points, 10.0);
+  EXPECT_TRUE(std::isinf(near(0, 1)));
+  EXPECT_NEAR(near(0, 2), d(0, 2), 1e-12);
+  std::printf("[ prior    ] across the slit %.1f mm (straight 4.0), same side %.2f mm\n", d(0, 1), d(0, 2));
+}
+
 TEST(TrackDetection, SubPixelCentroidsOfAntiAliasedDiscs) {
   // Discs rendered 8x super-sampled on a shaded background, box-filtered like the plates.
   const int ss = 8, W = 160, H = 120;
@@ -283,13 +332,14 @@ TEST(TrackDots, SyntheticPlates) {
               "dot centre: median %.3f px, p90 %.3f px\n",
               Median(error_px), Percentile(error_px, 0.9), Median(error_dot_px),
               Percentile(error_dot_px, 0.9));
-  // Issue 4 asks >= 99% for both; this tracker reaches 97.9% / 95.1% on these plates
-  // (docs/tracking.md lists what remains). The floors below keep what is reached from
-  // regressing; the issue stays open until the targets hold.
+  // Issue 4 asks >= 99% for both; this tracker reaches 98.7% / 97.9% on these plates
+  // (docs/tracking.md lists what remains; weighing the neighbour field by distances over the
+  // skin rather than straight lines raised it from 97.9% / 95.1%). The floors below keep what is
+  // reached from regressing; the issue stays open until the targets hold.
   std::printf("[ target   ] issue 4: precision and recall >= 99%%: %s\n",
               precision >= 0.99 && recall >= 0.99 ? "met" : "NOT MET");
-  EXPECT_GE(precision, 0.978);
-  EXPECT_GE(recall, 0.951);
+  EXPECT_GE(precision, 0.985);
+  EXPECT_GE(recall, 0.977);
   EXPECT_LE(Median(error_px), 0.25);
 }
 
