@@ -41,7 +41,8 @@ cv::Mat RenderPlate(const SynthFace& face,
                     const Rigid3d& head_from_rig,
                     const Camera& camera,
                     const PlateOptions& options,
-                    uint64_t noise_seed) {
+                    uint64_t noise_seed,
+                    std::vector<double>* dot_area_px) {
   const int ss = std::max(1, options.supersample);
   const int W = camera.width * ss, H = camera.height * ss;
   const Actor& actor = face.actor();
@@ -119,6 +120,7 @@ cv::Mat RenderPlate(const SynthFace& face,
   }
   // Painted dots: splat each marker over the samples of the skin within the dot radius.
   const MarkerLayout& layout = actor.markers;
+  if (dot_area_px) dot_area_px->assign(layout.size(), 0.0);
   for (int m = 0; m < layout.size(); ++m) {
     SurfacePoint sp = layout.markers[m].surface;
     sp.depth_mm = 0.0;  // the dot lies on the skin; the offset is the paint's thickness
@@ -138,7 +140,10 @@ cv::Mat RenderPlate(const SynthFace& face,
         const Eigen::Vector3f b = buffer.barycentric[i];
         Eigen::Vector3d p = Eigen::Vector3d::Zero();
         for (int k = 0; k < 3; ++k) p += double(b[k]) * skin.row(actor.neutral.faces(f, k)).transpose();
-        if ((p - c).squaredNorm() < r2) hi.at<float>(y, x) = 0.035f;
+        if ((p - c).squaredNorm() < r2) {
+          hi.at<float>(y, x) = 0.035f;
+          if (dot_area_px) (*dot_area_px)[m] += 1.0 / (ss * ss);
+        }
       }
     }
   }

@@ -22,13 +22,16 @@ struct PlateOptions {
 
 // Renders one camera's plate (CV_32FC1, linear [0, 1]). `skin` is the skin in head space,
 // `joints` the joint transforms of the frame, `head_from_rig` the stabilisation of the frame.
+// `dot_area_px` (optional) receives per marker the area of its painted dot that shows in the
+// plate, in plate pixels (0: hidden by the skin, an eyeball or the teeth, or out of view).
 cv::Mat RenderPlate(const SynthFace& face,
                     const Eigen::MatrixX3d& skin,
                     const std::vector<Rigid3d>& joints,
                     const Rigid3d& head_from_rig,
                     const Camera& camera,
                     const PlateOptions& options,
-                    uint64_t noise_seed);
+                    uint64_t noise_seed,
+                    std::vector<double>* dot_area_px = nullptr);
 
 }  // namespace sinew::synth
 

@@ -414,19 +414,29 @@ SynthShotSummary RunSynthShot(const SynthShotOptions& options) {
       shot.plates[cam.name] = rel;
       MakeDirectories(JoinPath(out.path(), "plates/" + cam.name));
     }
+    // Per camera, frame and marker: the area of the painted dot that shows in the plate (truth
+    // for trackers: a dot behind an eyeball or seen edge-on shows nothing, whatever its flag).
+    std::vector<std::vector<float>> dot_area(C, std::vector<float>(size_t(F) * M, 0.0f));
     ParallelFor(0, F, options.threads, [&](int f) {
       const Eigen::MatrixX3d V = meshes.Frame(f);
       const std::vector<Rigid3d> joints = face.JointTransforms(states[f]);
+      std::vector<double> area;
       for (int c = 0; c < C; ++c) {
         const Camera& cam = calib.cameras[c];
         const cv::Mat plate = RenderPlate(face, V, joints, head_from_rig[f], cam, plate_options,
-                                          options.seed * 1000003ULL + f * 16 + c);
+                                          options.seed * 1000003ULL + f * 16 + c, &area);
+        for (int m = 0; m < M; ++m) dot_area[c][size_t(f) * M + m] = float(area[m]);
         char name[64];
         std::snprintf(name, sizeof(name), "%06d.", f);
         WritePlate(JoinPath(out.path(), "plates/" + cam.name + "/" + name + options.plate_format), plate);
         progress.Advance();
       }
     });
+    MakeDirectories(JoinPath(out.path(), "truth/dot_area"));
+    for (int c = 0; c < C; ++c) {
+      WriteNpy(JoinPath(out.path(), "truth/dot_area/" + calib.cameras[c].name + ".npy"),
+               MakeNpy({F, M}, dot_area[c]));
+    }
     summary.plates = F * C;
   }
   WriteShot(out.path(), shot);

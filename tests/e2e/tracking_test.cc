@@ -129,6 +129,12 @@ std::vector<uint8_t> ReadFlags(const std::string& shot_dir, const std::string& c
   return std::vector<uint8_t>(a.bytes.begin(), a.bytes.end());
 }
 
+// truth/dot_area/<camera>.npy: per frame and marker, the area of the painted dot showing in the
+// plate (plate pixels).
+std::vector<double> ReadDotArea(const std::string& shot_dir, const std::string& camera) {
+  return NpyToVector(ReadNpy(JoinPath(shot_dir, "truth/dot_area/" + camera + ".npy")));
+}
+
 TEST(TrackAssignment, HungarianMatchesBruteForce) {
   Random rng(11);
   for (int trial = 0; trial < 40; ++trial) {
@@ -279,6 +285,10 @@ TEST(TrackDots, SyntheticPlates) {
   const MarkerPrior prior = MakeMarkerPrior(actor.markers, actor.neutral);
   DotTrackerOptions options;
   long visible = 0, correct_visible = 0, labelled = 0, correct = 0;
+  // Samples the flags call visible whose dot shows at least one pixel in the plate, and those
+  // correctly labelled (a flag's visibility tests the skin alone, at a quarter resolution: a dot
+  // behind an eyeball or seen edge-on is flagged visible yet shows nothing).
+  long shown = 0, correct_shown = 0;
   std::vector<double> error_px, error_dot_px;
   for (const Camera& cam : calib.cameras) {
     DotTrackerSummary summary;
@@ -286,6 +296,7 @@ TEST(TrackDots, SyntheticPlates) {
                                       shot.fps, [&](int f) { return ReadPlate(shot.PlatePath(cam.name, f)); },
                                       &summary);
     const std::vector<uint8_t> flags = ReadFlags(data.plates_shot, cam.name);
+    const std::vector<double> area = ReadDotArea(data.plates_shot, cam.name);
     const int M = tracks.num_markers();
     for (int f = 0; f < tracks.num_frames(); ++f) {
       std::vector<Eigen::Vector2d> t(M), td(M);
@@ -296,7 +307,9 @@ TEST(TrackDots, SyntheticPlates) {
       }
       for (int m = 0; m < M; ++m) {
         const bool vis = flags[size_t(f) * M + m] != synth::kNotVisible;
+        const bool shows = vis && area[size_t(f) * M + m] >= 1.0;
         visible += vis;
+        shown += shows;
         if (!tracks.Valid(f, m)) continue;
         ++labelled;
         const Eigen::Vector2d p(tracks.x_px(f, m), tracks.y_px(f, m));
@@ -312,6 +325,7 @@ TEST(TrackDots, SyntheticPlates) {
         const bool good = nearest == m && std::sqrt(best) < 3.0;
         correct += good;
         correct_visible += good && vis;
+        correct_shown += good && shows;
         if (good) {
           error_px.push_back((p - t[m]).norm());
           error_dot_px.push_back((p - td[m]).norm());
@@ -325,9 +339,13 @@ TEST(TrackDots, SyntheticPlates) {
   }
   const double precision = double(correct) / std::max(1L, labelled);
   const double recall = double(correct_visible) / std::max(1L, visible);
+  const double recall_shown = double(correct_shown) / std::max(1L, shown);
   std::printf("[ tracker  ] labelled %ld samples, %.3f%% correctly; %.2f%% of %ld visible samples "
               "correctly labelled\n",
               labelled, 100 * precision, 100 * recall, visible);
+  std::printf("[ tracker  ] %.2f%% of the %ld visible samples whose dot shows >= 1 px in the plate "
+              "correctly labelled\n",
+              100 * recall_shown, shown);
   std::printf("[ tracker  ] 2D error vs truth marker projection: median %.3f px, p90 %.3f px; vs painted "
               "dot centre: median %.3f px, p90 %.3f px\n",
               Median(error_px), Percentile(error_px, 0.9), Median(error_dot_px),
