@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <numeric>
 #include <queue>
 #include <opencv2/imgproc.hpp>
@@ -188,6 +189,116 @@ std::vector<int> SolveAssignmentRowsLeCols(const Eigen::MatrixXd& a) {
   return result;
 }
 
+// Cuts a blob (CV_8U mask) at its necks: the watershed of its distance transform, seeded at the
+// local maxima at least kMinPeak inside (none inside a stronger one's disc); then, by decreasing
+// crossing (the largest distance on two pieces' common border), two groups of pieces merge
+// unless the crossing is below kNeck times the lower of their peaks (a neck). Returns the number
+// of pieces and their ids (CV_32S, 1..n, 0 outside the blob).
+int SplitAtNecks(const cv::Mat& blob, cv::Mat* pieces) {
+  constexpr double kNeck = 0.6;
+  constexpr float kMinPeak = 1.9f;
+  cv::Mat padded;
+  cv::copyMakeBorder(blob, padded, 1, 1, 1, 1, cv::BORDER_CONSTANT, 0);
+  cv::Mat dt_padded;
+  cv::distanceTransform(padded, dt_padded, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  const cv::Mat dt = dt_padded(cv::Rect(1, 1, blob.cols, blob.rows));
+  cv::Mat grown;
+  cv::dilate(dt, grown, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+  std::vector<std::pair<float, cv::Point>> peaks;
+  for (int y = 0; y < dt.rows; ++y) {
+    for (int x = 0; x < dt.cols; ++x) {
+      const float d = dt.at<float>(y, x);
+      if (d >= kMinPeak && d >= grown.at<float>(y, x)) peaks.push_back({d, cv::Point(x, y)});
+    }
+  }
+  std::sort(peaks.begin(), peaks.end(), [](const auto& a, const auto& b) {
+    if (a.first != b.first) return a.first > b.first;
+    return a.second.y != b.second.y ? a.second.y < b.second.y : a.second.x < b.second.x;
+  });
+  std::vector<std::pair<float, cv::Point>> seeds;
+  for (const auto& p : peaks) {
+    bool inside = false;
+    for (const auto& q : seeds) {
+      inside = inside || std::hypot(p.second.x - q.second.x, p.second.y - q.second.y) <= q.first;
+    }
+    if (!inside) seeds.push_back(p);
+  }
+  *pieces = cv::Mat(blob.size(), CV_32S, cv::Scalar(0));
+  if (seeds.size() < 2) {
+    pieces->setTo(1, blob);
+    return 1;
+  }
+  // Priority flood from the seeds, largest distance first.
+  using Item = std::tuple<float, int, int, int>;  // distance, -y, -x, seed
+  std::priority_queue<Item> queue;
+  for (size_t i = 0; i < seeds.size(); ++i) {
+    queue.push({seeds[i].first, -seeds[i].second.y, -seeds[i].second.x, int(i)});
+  }
+  cv::Mat& id = *pieces;
+  while (!queue.empty()) {
+    const auto [d, ny, nx, seed] = queue.top();
+    queue.pop();
+    const int y = -ny, x = -nx;
+    if (id.at<int>(y, x) != 0) continue;
+    id.at<int>(y, x) = seed + 1;
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        const int yy = y + dy, xx = x + dx;
+        if (yy < 0 || xx < 0 || yy >= dt.rows || xx >= dt.cols) continue;
+        if (!blob.at<uint8_t>(yy, xx) || id.at<int>(yy, xx) != 0) continue;
+        queue.push({dt.at<float>(yy, xx), -yy, -xx, seed});
+      }
+    }
+  }
+  const int n = int(seeds.size());
+  Eigen::MatrixXd crossing = Eigen::MatrixXd::Zero(n, n);
+  for (int y = 0; y < dt.rows; ++y) {
+    for (int x = 0; x < dt.cols; ++x) {
+      const int a = id.at<int>(y, x) - 1;
+      if (a < 0) continue;
+      for (const auto& [dy, dx] : {std::pair{0, 1}, {1, -1}, {1, 0}, {1, 1}}) {
+        const int yy = y + dy, xx = x + dx;
+        if (yy >= dt.rows || xx < 0 || xx >= dt.cols) continue;
+        const int b = id.at<int>(yy, xx) - 1;
+        if (b < 0 || b == a) continue;
+        const double c = std::min(dt.at<float>(y, x), dt.at<float>(yy, xx));
+        crossing(a, b) = crossing(b, a) = std::max(crossing(a, b), c);
+      }
+    }
+  }
+  std::vector<std::tuple<double, int, int>> edges;
+  for (int a = 0; a < n; ++a) {
+    for (int b = a + 1; b < n; ++b) {
+      if (crossing(a, b) > 0) edges.push_back({crossing(a, b), a, b});
+    }
+  }
+  std::sort(edges.begin(), edges.end(), [](const auto& x, const auto& y) { return std::get<0>(x) > std::get<0>(y); });
+  std::vector<int> parent(n);
+  std::iota(parent.begin(), parent.end(), 0);
+  std::vector<double> peak(n);
+  for (int a = 0; a < n; ++a) peak[a] = seeds[a].first;
+  for (const auto& [c, a, b] : edges) {
+    const int ra = FindRoot(&parent, a), rb = FindRoot(&parent, b);
+    if (ra == rb || c <= kNeck * std::min(peak[ra], peak[rb])) continue;
+    parent[rb] = ra;
+    peak[ra] = std::max(peak[ra], peak[rb]);
+  }
+  std::vector<int> group(n, -1);
+  int groups = 0;
+  for (int a = 0; a < n; ++a) {
+    const int root = FindRoot(&parent, a);
+    if (group[root] < 0) group[root] = ++groups;
+    group[a] = group[root];
+  }
+  for (int y = 0; y < dt.rows; ++y) {
+    for (int x = 0; x < dt.cols; ++x) {
+      int& v = id.at<int>(y, x);
+      if (v > 0) v = group[v - 1];
+    }
+  }
+  return groups;
+}
+
 }  // namespace
 
 void DotDetectionOptions::Check() const {
@@ -300,8 +411,10 @@ std::vector<Dot> DetectDots(const DotDetectionOptions& options, const cv::Mat& i
     *out = dot;
     return true;
   };
-  const auto near_accepted = [&](const Eigen::Vector2d& c, size_t count) {
+  // Whether c lies inside one of the first `count` dots (pieces aside) of another blob.
+  const auto near_accepted = [&](const Eigen::Vector2d& c, size_t count, int blob = -1) {
     for (size_t k = 0; k < count; ++k) {
+      if (dots[k].piece || (blob >= 0 && dots[k].blob == blob)) continue;
       if ((dots[k].center_px - c).norm() < dots[k].radius_px + 1.0) return true;
     }
     return false;
@@ -310,6 +423,7 @@ std::vector<Dot> DetectDots(const DotDetectionOptions& options, const cv::Mat& i
   // Thresholds from loose to strict: a dot merged with a dark neighbour (iris, lid crease) at a
   // loose level separates at a stricter one. A blob is kept at the first level where it passes
   // the gates; later levels skip blobs whose centre is inside an accepted dot.
+  int blobs = 0;  // Dot::blob ids
   std::vector<double> levels = {options.relative_contrast};
   for (double l : {0.55, 0.75}) {
     if (l > options.relative_contrast) levels.push_back(l);
@@ -332,11 +446,39 @@ std::vector<Dot> DetectDots(const DotDetectionOptions& options, const cv::Mat& i
       const cv::Rect window = cv::Rect(x0 - r, y0 - r, w + 2 * r, h + 2 * r) & image_rect;
       const cv::Mat own = labels(window) == c;
       const cv::Mat other = (labels(window) != c) & (labels(window) != 0);
+      // A dot joined by a neck to a dark neighbour (an eye corner, a nostril, another dot) does
+      // not separate at any level: with split_merged, such blobs are also cut at their necks and
+      // each piece measured (the other pieces left out of its rim) and listed beside the whole.
+      if (options.split_merged && area >= 2 * min_area) {
+        cv::Mat pieces;
+        const int num_pieces = SplitAtNecks(own, &pieces);
+        for (int i = 1; num_pieces >= 2 && i <= num_pieces; ++i) {
+          const cv::Mat piece = pieces == i;
+          Dot dot;
+          if (measure(window, piece, other | (own & ~piece), &dot)) {
+            dot.piece = true;
+            dot.blob = blobs;
+            dots.push_back(dot);
+          }
+        }
+      }
       Dot dot;
-      if (measure(window, own, other, &dot)) dots.push_back(dot);
+      if (measure(window, own, other, &dot)) {
+        dot.blob = blobs;
+        dots.push_back(dot);
+      }
+      ++blobs;
     }
   }
 
+  // Pieces where a stricter level separated a dot are superseded by it.
+  if (options.split_merged) {
+    std::vector<Dot> kept;
+    for (const Dot& d : dots) {
+      if (!d.piece || !near_accepted(d.center_px, dots.size(), d.blob)) kept.push_back(d);
+    }
+    dots = std::move(kept);
+  }
   std::sort(dots.begin(), dots.end(), [](const Dot& a, const Dot& b) {
     return a.center_px.y() != b.center_px.y() ? a.center_px.y() < b.center_px.y()
                                               : a.center_px.x() < b.center_px.x();
@@ -576,7 +718,13 @@ class CameraTracker {
     // against its own predicted size and shape (ShapeOk).
     // The relaxed pass only adds blobs away from the ordinary ones (a relaxed blob may be a dot
     // merged with a neighbour that the ordinary pass separates at a stricter level).
-    dots_ = DetectDots(options_.detection, gray);
+    {
+      // Pieces of blobs cut at a neck go with the relaxed blobs (after ordinary_).
+      DotDetectionOptions split = options_.detection;
+      split.split_merged = split.split_merged || options_.split_merged_dots;
+      dots_ = DetectDots(split, gray);
+      std::stable_partition(dots_.begin(), dots_.end(), [](const Dot& d) { return !d.piece; });
+    }
     {
       DotDetectionOptions relaxed = options_.detection;
       relaxed.min_radius_px = std::min(relaxed.min_radius_px, options_.foreshortened_min_radius_px);
@@ -584,17 +732,36 @@ class CameraTracker {
       // Stricter darkness: a foreshortened dot still covers most of its core pixels.
       relaxed.relative_contrast = std::max(relaxed.relative_contrast, 0.5);
       relaxed.min_contrast = std::max(relaxed.min_contrast, 2.5 * options_.detection.min_contrast);
-      const size_t ordinary = dots_.size();
+      size_t ordinary = 0;
+      while (ordinary < dots_.size() && !dots_[ordinary].piece) ++ordinary;
       ordinary_ = int(ordinary);
-      for (const Dot& d : DetectDots(relaxed, gray)) {
+      relaxed.split_merged = false;
+      for (Dot d : DetectDots(relaxed, gray)) {
         bool near = false;
         for (size_t k = 0; k < ordinary && !near; ++k) {
           near = (dots_[k].center_px - d.center_px).norm() < dots_[k].radius_px + d.radius_px + 1.0;
         }
+        d.blob = -1;  // ids of another detection run
         if (!near) dots_.push_back(d);
       }
     }
     summary->detections += long(dots_.size());
+    // The whole blob of each piece (-1: the whole failed the detection gates).
+    whole_.assign(dots_.size(), -1);
+    pieces_.assign(dots_.size(), {});
+    {
+      std::map<int, int> whole_of_blob;
+      for (size_t j = 0; j < dots_.size(); ++j) {
+        if (!dots_[j].piece && dots_[j].blob >= 0) whole_of_blob[dots_[j].blob] = int(j);
+      }
+      for (size_t j = 0; j < dots_.size(); ++j) {
+        if (!dots_[j].piece) continue;
+        const auto it = whole_of_blob.find(dots_[j].blob);
+        if (it == whole_of_blob.end()) continue;
+        whole_[j] = it->second;
+        pieces_[it->second].push_back(int(j));
+      }
+    }
     std::vector<Eigen::Vector2d> det(dots_.size());
     for (size_t j = 0; j < dots_.size(); ++j) det[j] = dots_[j].center_px;
     const cv::Mat lk = ToLkImage(gray);
@@ -781,7 +948,26 @@ class CameraTracker {
   // Size and shape of blob j against marker m's predicted dot: a disc of radius R seen at a
   // facing cosine c is an ellipse of equivalent radius R sqrt(c) and axis ratio ~c (widened by
   // the pixel footprint). Expressions turn the skin, so the facing is taken with a margin.
+  // A blob cut at a neck offers its whole and its pieces; for each marker only the one closest to
+  // the marker's predicted dot size among those of an acceptable size and shape.
   bool SizeOk(int m, int j) const {
+    if (!ShapeOk(m, j)) return false;
+    const int whole = dots_[j].piece ? whole_[j] : int(j);
+    if (whole < 0 || pieces_[whole].empty()) return true;
+    const double e = SizeError(m, j);
+    if (j != whole && ShapeOk(m, whole) && SizeError(m, whole) <= e) return false;
+    for (int k : pieces_[whole]) {
+      if (k != j && ShapeOk(m, k) && SizeError(m, k) < e) return false;
+    }
+    return true;
+  }
+  // |log| of blob j's radius over marker m's predicted radius R sqrt(facing).
+  double SizeError(int m, int j) const {
+    if (px_per_mm_[m] <= 0) return 0.0;
+    const double predicted = options_.dot_radius_mm * px_per_mm_[m] * std::sqrt(std::clamp(facing_[m], 0.05, 1.0));
+    return std::abs(std::log(dots_[j].radius_px / predicted));
+  }
+  bool ShapeOk(int m, int j) const {
     if (px_per_mm_[m] <= 0) return true;
     const Dot& d = dots_[j];
     const DotDetectionOptions& det = options_.detection;
@@ -835,6 +1021,8 @@ class CameraTracker {
   std::vector<Eigen::Vector2d> last_offset_, position_, next_prediction_;
   std::vector<bool> has_offset_, tracked_;
   std::vector<Dot> dots_;
+  std::vector<int> whole_;  // per detection: the index of the whole blob of a piece, else -1
+  std::vector<std::vector<int>> pieces_;  // per whole blob: its pieces
   int ordinary_ = 0;  // dots_[0, ordinary_) passed the ordinary detection gates
   cv::Mat prev_lk_;
 };

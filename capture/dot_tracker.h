@@ -32,6 +32,11 @@ struct Dot {
   double axis_ratio = 1;
   // Background minus dot intensity (linear units).
   double contrast = 0;
+  // A piece of a blob cut at a neck (DotDetectionOptions::split_merged); the whole blob, when it
+  // passes the gates, is listed as well.
+  bool piece = false;
+  // The blob a dot or piece comes from (shared by a whole blob and its pieces); -1 if unknown.
+  int blob = -1;
 };
 
 struct DotDetectionOptions {
@@ -48,6 +53,10 @@ struct DotDetectionOptions {
   double min_axis_ratio = 0.25;
   // Pixels around the thresholded blob included in the centroid (anti-aliased rim).
   int rim_px = 2;
+  // Also cut blobs at their necks (SplitAtNecks: watershed of the distance transform) and list
+  // the pieces beside the whole: a dot joined by a neck to an eye corner, a nostril or another
+  // dot separates at no threshold.
+  bool split_merged = false;
 
   void Check() const;  // Throws InputError naming the bad field.
 };
@@ -104,6 +113,8 @@ struct DotTrackerOptions {
   // one (the lower bound allows for foreshortening: an inclined disc looks smaller).
   double min_size_factor = 0.3;
   double max_size_factor = 1.6;
+  // Detect with DotDetectionOptions::split_merged and use the pieces like the relaxed blobs.
+  bool split_merged_dots = true;
   // Blobs below the detection gates (min_radius_px, min_axis_ratio) down to these are kept for
   // markers predicted to be strongly foreshortened (normal nearly across the view), gated
   // against the predicted ellipse.

@@ -284,6 +284,7 @@ TEST(TrackDots, SyntheticPlates) {
   const std::vector<Eigen::MatrixX3d> dots_truth = ReadTruthDotCentres(data.plates_shot, actor);
   const MarkerPrior prior = MakeMarkerPrior(actor.markers, actor.neutral);
   DotTrackerOptions options;
+  if (std::getenv("SINEW_NO_SPLIT")) options.split_merged_dots = false;
   long visible = 0, correct_visible = 0, labelled = 0, correct = 0;
   // Samples the flags call visible whose dot shows at least one pixel in the plate, and those
   // correctly labelled (a flag's visibility tests the skin alone, at a quarter resolution: a dot
@@ -310,6 +311,11 @@ TEST(TrackDots, SyntheticPlates) {
         const bool shows = vis && area[size_t(f) * M + m] >= 1.0;
         visible += vis;
         shown += shows;
+        if (std::getenv("SINEW_DEBUG_MISS") && vis) {
+          bool ok = false;
+          if (tracks.Valid(f, m)) ok = (Eigen::Vector2d(tracks.x_px(f, m), tracks.y_px(f, m)) - td[m]).norm() < 1.5;
+          if (!ok) std::printf("MISS %s %d %d %s\n", cam.name.c_str(), m, f, tracks.Valid(f, m) ? "wrong" : "none");
+        }
         if (!tracks.Valid(f, m)) continue;
         ++labelled;
         const Eigen::Vector2d p(tracks.x_px(f, m), tracks.y_px(f, m));
