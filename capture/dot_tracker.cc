@@ -1037,7 +1037,8 @@ Tracks2d TrackDots(const DotTrackerOptions& options,
                    int num_frames,
                    double fps,
                    const PlateLoader& load_plate,
-                   DotTrackerSummary* summary) {
+                   DotTrackerSummary* summary,
+                   std::vector<std::vector<Dot>>* detections) {
   options.Check();
   camera.Check();
   const int M = int(prior.names.size());
@@ -1067,6 +1068,10 @@ Tracks2d TrackDots(const DotTrackerOptions& options,
                           << camera.width << "x" << camera.height;
     }
     const std::vector<int> label = tracker.Frame(ToGrayFloat(image), f == 0, s);
+    if (detections) {
+      if (f == 0) detections->assign(num_frames, {});
+      (*detections)[f] = tracker.dots();
+    }
     for (int m = 0; m < M; ++m) {
       if (label[m] < 0) continue;
       const Eigen::Vector2d& p = tracker.dots()[label[m]].center_px;

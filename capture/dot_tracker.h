@@ -185,6 +185,8 @@ Tracks2d TrackDots(const DotTrackerOptions& options,
                    int num_frames,
                    double fps,
                    const PlateLoader& load_plate,
-                   DotTrackerSummary* summary = nullptr);
+                   DotTrackerSummary* summary = nullptr,
+                   std::vector<std::vector<Dot>>* detections = nullptr);
+// `detections` (optional) receives every frame's detections (ordinary, pieces, relaxed).
 
 }  // namespace sinew

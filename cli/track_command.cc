@@ -5,6 +5,7 @@
 
 #include "calibration/camera.h"
 #include "capture/dot_tracker.h"
+#include "capture/multiview_labels.h"
 #include "capture/shot.h"
 #include "cli/commands.h"
 #include "core/error.h"
@@ -20,6 +21,8 @@ struct TrackArgs {
   std::string shot_dir, actor_dir, cameras, frames, out_dir = "tracks2d";
   int threads = 0;
   DotTrackerOptions tracker;
+  bool across_views = true;
+  MultiViewLabelOptions multiview;
 };
 
 // The actor package inside DIR (a `synth actor --out` directory) or DIR itself.
@@ -60,6 +63,7 @@ void ParseFrames(const std::string& text, const ShotInfo& shot, int* first, int*
 
 void RunTrack(const TrackArgs& args) {
   args.tracker.Check();
+  args.multiview.Check();
   if (args.out_dir.empty() || args.out_dir.find("..") != std::string::npos || args.out_dir[0] == '/') {
     SINEW_THROW_INPUT() << "--out-dir: expected a folder relative to the shot, got '" << args.out_dir << "'";
   }
@@ -84,11 +88,21 @@ void RunTrack(const TrackArgs& args) {
 
   std::vector<Tracks2d> tracks(cameras.size());
   std::vector<DotTrackerSummary> summaries(cameras.size());
+  std::vector<std::vector<std::vector<Dot>>> detections(cameras.size());
+  const bool across = args.across_views && cameras.size() >= 2;
   ParallelFor(0, int(cameras.size()), args.threads, [&](int i) {
     const Camera& cam = calib.Get(cameras[i]);
     tracks[i] = TrackDots(args.tracker, cam, prior, Rigid3d(), first, count, shot.fps,
-                          [&](int f) { return ReadPlate(shot.PlatePath(cam.name, f)); }, &summaries[i]);
+                          [&](int f) { return ReadPlate(shot.PlatePath(cam.name, f)); }, &summaries[i],
+                          across ? &detections[i] : nullptr);
   });
+  if (across) {
+    MultiViewLabelOptions o = args.multiview;
+    o.threads = args.threads;
+    const MultiViewLabelSummary s = LabelAcrossViews(o, calib, prior, Rigid3d(), detections, &tracks);
+    std::printf("across the cameras: %ld points from agreeing views; %ld labels added, %ld moved, %ld removed\n",
+                s.points, s.added, s.replaced, s.removed);
+  }
   // Everything is tracked: now write. Each CSV goes to a temporary file and is renamed into
   // place; an existing file is kept as <file>.bak.
   MakeDirectories(shot.Path(args.out_dir));
@@ -132,6 +146,11 @@ void AddTrackCommand(CLI::App& app) {
   cmd->add_option("--reacquire-gate-mm", o.reacquire_gate_mm, "re-acquisition gate")->capture_default_str();
   cmd->add_option("--lk-window-px", o.lk_window_px, "Lucas-Kanade window (odd)")->capture_default_str();
   cmd->add_option("--lk-levels", o.lk_levels, "Lucas-Kanade pyramid levels")->capture_default_str();
+  cmd->add_flag("--across-views,!--no-across-views", a->across_views,
+                "label each camera from the point the other cameras agree on (default: on)");
+  cmd->add_option("--across-take-px", a->multiview.take_px,
+                  "across the views: take the detection within this of the projection")
+      ->capture_default_str();
   cmd->callback([a] { RunTrack(*a); });
 }
 

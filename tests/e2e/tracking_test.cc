@@ -14,6 +14,7 @@
 
 #include "calibration/camera.h"
 #include "capture/dot_tracker.h"
+#include "capture/multiview_labels.h"
 #include "capture/shot.h"
 #include "capture/shot_triangulation.h"
 #include "capture/stabilization.h"
@@ -284,18 +285,30 @@ TEST(TrackDots, SyntheticPlates) {
   const std::vector<Eigen::MatrixX3d> dots_truth = ReadTruthDotCentres(data.plates_shot, actor);
   const MarkerPrior prior = MakeMarkerPrior(actor.markers, actor.neutral);
   DotTrackerOptions options;
-  if (std::getenv("SINEW_NO_SPLIT")) options.split_merged_dots = false;
   long visible = 0, correct_visible = 0, labelled = 0, correct = 0;
   // Samples the flags call visible whose dot shows at least one pixel in the plate, and those
   // correctly labelled (a flag's visibility tests the skin alone, at a quarter resolution: a dot
   // behind an eyeball or seen edge-on is flagged visible yet shows nothing).
   long shown = 0, correct_shown = 0;
   std::vector<double> error_px, error_dot_px;
-  for (const Camera& cam : calib.cameras) {
-    DotTrackerSummary summary;
-    const Tracks2d tracks = TrackDots(options, cam, prior, Rigid3d(), shot.first_frame, shot.frame_count,
-                                      shot.fps, [&](int f) { return ReadPlate(shot.PlatePath(cam.name, f)); },
-                                      &summary);
+  const int C = int(calib.cameras.size());
+  std::vector<Tracks2d> all_tracks(C);
+  std::vector<DotTrackerSummary> summaries(C);
+  std::vector<std::vector<std::vector<Dot>>> detections(C);
+  for (int c = 0; c < C; ++c) {
+    const Camera& cam = calib.cameras[c];
+    all_tracks[c] = TrackDots(options, cam, prior, Rigid3d(), shot.first_frame, shot.frame_count, shot.fps,
+                              [&](int f) { return ReadPlate(shot.PlatePath(cam.name, f)); }, &summaries[c],
+                              &detections[c]);
+  }
+  const MultiViewLabelSummary across =
+      LabelAcrossViews(MultiViewLabelOptions(), calib, prior, Rigid3d(), detections, &all_tracks);
+  std::printf("[ tracker  ] across the cameras: %ld points, %ld labels added, %ld replaced, %ld removed\n",
+              across.points, across.added, across.replaced, across.removed);
+  for (int c = 0; c < C; ++c) {
+    const Camera& cam = calib.cameras[c];
+    const Tracks2d& tracks = all_tracks[c];
+    const DotTrackerSummary& summary = summaries[c];
     const std::vector<uint8_t> flags = ReadFlags(data.plates_shot, cam.name);
     const std::vector<double> area = ReadDotArea(data.plates_shot, cam.name);
     const int M = tracks.num_markers();
@@ -311,11 +324,6 @@ TEST(TrackDots, SyntheticPlates) {
         const bool shows = vis && area[size_t(f) * M + m] >= 1.0;
         visible += vis;
         shown += shows;
-        if (std::getenv("SINEW_DEBUG_MISS") && vis) {
-          bool ok = false;
-          if (tracks.Valid(f, m)) ok = (Eigen::Vector2d(tracks.x_px(f, m), tracks.y_px(f, m)) - td[m]).norm() < 1.5;
-          if (!ok) std::printf("MISS %s %d %d %s\n", cam.name.c_str(), m, f, tracks.Valid(f, m) ? "wrong" : "none");
-        }
         if (!tracks.Valid(f, m)) continue;
         ++labelled;
         const Eigen::Vector2d p(tracks.x_px(f, m), tracks.y_px(f, m));
@@ -356,14 +364,16 @@ TEST(TrackDots, SyntheticPlates) {
               "dot centre: median %.3f px, p90 %.3f px\n",
               Median(error_px), Percentile(error_px, 0.9), Median(error_dot_px),
               Percentile(error_dot_px, 0.9));
-  // Issue 4 asks >= 99% for both; this tracker reaches 98.7% / 97.9% on these plates
-  // (docs/tracking.md lists what remains; weighing the neighbour field by distances over the
-  // skin rather than straight lines raised it from 97.9% / 95.1%). The floors below keep what is
-  // reached from regressing; the issue stays open until the targets hold.
+  // Issue 4 asks >= 99% of visible samples correctly labelled; this tracker reaches 99.4% of
+  // labelled samples correct and 98.3% of visible samples (docs/tracking.md lists what remains:
+  // dots merged with an eye corner or a nostril at a neck too wide to cut, edge-on slivers). Steps
+  // that got here: the neighbour field over the skin (95.1% -> 97.9%), blobs cut at their necks
+  // (98.3%), labels checked across the cameras (precision 98.9% -> 99.4%). The recall floor keeps
+  // what is reached from regressing; the issue stays open until the target holds.
   std::printf("[ target   ] issue 4: precision and recall >= 99%%: %s\n",
               precision >= 0.99 && recall >= 0.99 ? "met" : "NOT MET");
-  EXPECT_GE(precision, 0.985);
-  EXPECT_GE(recall, 0.977);
+  EXPECT_GE(precision, 0.99);
+  EXPECT_GE(recall, 0.98);
   EXPECT_LE(Median(error_px), 0.25);
 }
 

@@ -1,0 +1,53 @@
+#pragma once
+// Cross-camera check of labelled 2D dot tracks (docs/tracking.md, "Across the cameras"): per frame
+// and marker, the views that agree on a 3D point label the marker in the cameras that missed it
+// or labelled another dot, from the detections nearest the point's projection.
+
+#include <string>
+#include <vector>
+
+#include "calibration/camera.h"
+#include "capture/dot_tracker.h"
+#include "capture/tracks.h"
+
+namespace sinew {
+
+struct MultiViewLabelOptions {
+  // Views agree when the point triangulated from them reprojects within this (pixels).
+  double agree_px = 2.0;
+  // Agreeing views needed before the point labels other cameras (>= 2).
+  int min_views = 2;
+  // A camera takes the detection within this of the point's projection (pixels; dots are several
+  // pixels apart, a triangulated point reprojects within a few tenths).
+  double take_px = 1.5;
+  // Markers whose neutral normal faces a camera less than this (cosine) are not labelled there.
+  double min_facing = 0.1;
+  // Margin inside the image for a projection to be labelled (pixels).
+  double image_margin_px = 3.0;
+  // Unlabel views the agreeing ones contradict when no detection lies near the projection.
+  bool remove_contradicted = true;
+  int threads = 0;  // over frames; 0 = all cores. Results do not depend on it.
+
+  void Check() const;  // Throws InputError naming the bad field.
+};
+
+struct MultiViewLabelSummary {
+  long points = 0;       // (frame, marker) samples triangulated from agreeing views
+  long added = 0;        // labels added in cameras that had none
+  long replaced = 0;     // labels moved onto the detection at the projection
+  long removed = 0;      // contradicted labels with no detection at the projection
+};
+
+// Checks and completes `tracks` (one per camera, as TrackDots returned them, all over the same
+// frames and `prior.names`) against each other. `detections[c][f]` are camera c's detections on
+// row f (TrackDots' `detections`). `head_from_rig` places the prior's normals for the facing test.
+// A detection already labelled in a camera is not given to a second marker there. Throws
+// InputError for mismatched tracks or detections.
+MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
+                                       const Calibration& calibration,
+                                       const MarkerPrior& prior,
+                                       const Rigid3d& head_from_rig,
+                                       const std::vector<std::vector<std::vector<Dot>>>& detections,
+                                       std::vector<Tracks2d>* tracks);
+
+}  // namespace sinew
