@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <opencv2/imgproc.hpp>
 
 #include "capture/triangulation.h"
 #include "core/error.h"
@@ -30,6 +31,93 @@ void MultiViewLabelOptions::Check() const {
   if (threads < 0) {
     SINEW_THROW_INPUT() << "MultiViewLabelOptions.threads: expected >= 0 (0 = all cores), got " << threads;
   }
+  if (!positive(dot_radius_mm)) {
+    SINEW_THROW_INPUT() << "MultiViewLabelOptions.dot_radius_mm: expected a positive number, got " << dot_radius_mm;
+  }
+  if (!(min_ink > 0 && min_ink <= 1)) {
+    SINEW_THROW_INPUT() << "MultiViewLabelOptions.min_ink: expected a fraction in (0, 1], got " << min_ink;
+  }
+  if (!(max_ring_ink >= 0 && max_ring_ink <= 1)) {
+    SINEW_THROW_INPUT() << "MultiViewLabelOptions.max_ring_ink: expected a fraction in [0, 1], got " << max_ring_ink;
+  }
+  if (!positive(min_contrast)) {
+    SINEW_THROW_INPUT() << "MultiViewLabelOptions.min_contrast: expected a positive number, got " << min_contrast;
+  }
+}
+
+bool MeasureDotAt(const MultiViewLabelOptions& options,
+                  const cv::Mat& gray,
+                  const cv::Mat& background,
+                  const std::vector<Eigen::Vector2d>& outline,
+                  Eigen::Vector2d* center_px) {
+  if (outline.size() < 3) return false;
+  double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
+  for (const Eigen::Vector2d& p : outline) {
+    if (!p.allFinite()) return false;
+    x0 = std::min(x0, p.x());
+    y0 = std::min(y0, p.y());
+    x1 = std::max(x1, p.x());
+    y1 = std::max(y1, p.y());
+  }
+  const int pad = 3;
+  const cv::Rect window = cv::Rect(int(std::floor(x0)) - pad, int(std::floor(y0)) - pad,
+                                   int(std::ceil(x1 - x0)) + 2 * pad + 2, int(std::ceil(y1 - y0)) + 2 * pad + 2);
+  if ((window & cv::Rect(0, 0, gray.cols, gray.rows)) != window) return false;  // at the border
+  // Outline mask at 4x, so thin outlines keep their area; then per pixel the covered fraction.
+  constexpr int kUp = 4;
+  std::vector<cv::Point> poly;
+  for (const Eigen::Vector2d& p : outline) {
+    poly.emplace_back(int(std::lround((p.x() + 0.5 - window.x) * kUp)), int(std::lround((p.y() + 0.5 - window.y) * kUp)));
+  }
+  cv::Mat fine(window.height * kUp, window.width * kUp, CV_8U, cv::Scalar(0));
+  cv::fillPoly(fine, std::vector<std::vector<cv::Point>>{poly}, cv::Scalar(255));
+  cv::Mat inside;
+  cv::resize(fine, inside, window.size(), 0, 0, cv::INTER_AREA);  // 0..255 coverage of the outline
+  cv::Mat ring_fine;
+  cv::dilate(fine, ring_fine, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * kUp * 2 + 1, 2 * kUp * 2 + 1)));
+  cv::Mat ring;
+  cv::resize(ring_fine - fine, ring, window.size(), 0, 0, cv::INTER_AREA);
+  // Ink level: the darkest tenth of the outline's pixels.
+  std::vector<float> values;
+  for (int y = 0; y < window.height; ++y) {
+    for (int x = 0; x < window.width; ++x) {
+      if (inside.at<uint8_t>(y, x) > 127) values.push_back(gray.at<float>(window.y + y, window.x + x));
+    }
+  }
+  if (values.empty()) {
+    // An outline thinner than a pixel: its most covered pixels.
+    for (int y = 0; y < window.height; ++y) {
+      for (int x = 0; x < window.width; ++x) {
+        if (inside.at<uint8_t>(y, x) > 0) values.push_back(gray.at<float>(window.y + y, window.x + x));
+      }
+    }
+  }
+  if (values.empty()) return false;
+  const size_t tenth = values.size() / 10;
+  std::nth_element(values.begin(), values.begin() + tenth, values.end());
+  const double level = values[tenth];
+  double area = 0, ink = 0, sx = 0, sy = 0, ring_area = 0, ring_ink = 0, contrast = 0;
+  for (int y = 0; y < window.height; ++y) {
+    for (int x = 0; x < window.width; ++x) {
+      const int gx = window.x + x, gy = window.y + y;
+      const double b = background.at<float>(gy, gx);
+      const double cov = std::clamp((b - gray.at<float>(gy, gx)) / std::max(1e-6, b - level), 0.0, 1.0);
+      const double w_in = inside.at<uint8_t>(y, x) / 255.0, w_ring = ring.at<uint8_t>(y, x) / 255.0;
+      area += w_in;
+      ink += w_in * cov;
+      sx += w_in * cov * gx;
+      sy += w_in * cov * gy;
+      contrast += w_in * (b - level);
+      ring_area += w_ring;
+      ring_ink += w_ring * cov;
+    }
+  }
+  if (area <= 0 || ink <= 0) return false;
+  if (contrast / area < options.min_contrast) return false;
+  if (ink < options.min_ink * area) return false;
+  if (ring_area > 0 && ring_ink > options.max_ring_ink * ring_area) return false;
+  *center_px = Eigen::Vector2d(sx / ink, sy / ink);
+  return true;
 }
 
 MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
@@ -37,7 +125,8 @@ MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
                                        const MarkerPrior& prior,
                                        const Rigid3d& head_from_rig,
                                        const std::vector<std::vector<std::vector<Dot>>>& detections,
-                                       std::vector<Tracks2d>* tracks_in) {
+                                       std::vector<Tracks2d>* tracks_in,
+                                       const std::vector<PlateLoader>& plates) {
   options.Check();
   std::vector<Tracks2d>& tracks = *tracks_in;
   const int C = int(tracks.size());
@@ -63,7 +152,6 @@ MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
     cameras.push_back(&calibration.Get(t.camera));
   }
   // Facing per camera and marker (neutral normals, the rig at head_from_rig).
-  const Rigid3d rig_from_head = head_from_rig.Inverse();
   std::vector<std::vector<bool>> facing(C, std::vector<bool>(M, true));
   if (prior.normal_in_head.rows() == M) {
     for (int c = 0; c < C; ++c) {
@@ -74,7 +162,11 @@ MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
       }
     }
   }
-  (void)rig_from_head;
+  const bool measure = options.measure_missing && !plates.empty() && prior.normal_in_head.rows() == M;
+  if (!plates.empty() && int(plates.size()) != C) {
+    SINEW_THROW_INPUT() << "LabelAcrossViews: " << C << " cameras of tracks but " << plates.size()
+                        << " plate loaders";
+  }
   TriangulationOptions tri;
   tri.max_reprojection_px = options.agree_px;
   tri.min_views = options.min_views;
@@ -82,6 +174,27 @@ MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
   std::vector<MultiViewLabelSummary> per_frame(F);
   ParallelFor(0, F, options.threads, [&](int f) {
     MultiViewLabelSummary& s = per_frame[f];
+    // Plates of this frame, loaded when first needed: gray and its closing (as DetectDots).
+    std::vector<cv::Mat> gray(C), background(C);
+    const auto plate = [&](int c) {
+      if (gray[c].empty()) {
+        cv::Mat image = plates[c](tracks[c].first_frame + f);
+        if (image.type() == CV_32FC3) {
+          cv::transform(image, gray[c], cv::Matx13f(1.f / 3, 1.f / 3, 1.f / 3));
+        } else if (image.type() == CV_8UC1) {
+          image.convertTo(gray[c], CV_32F, 1.0 / 255.0);
+        } else {
+          gray[c] = image;
+        }
+        if (gray[c].type() != CV_32FC1) {
+          SINEW_THROW_INPUT() << "LabelAcrossViews: camera '" << tracks[c].camera << "' frame "
+                              << tracks[c].first_frame + f << ": expected a gray or RGB plate";
+        }
+        const int k = 2 * 12 + 3;
+        cv::morphologyEx(gray[c], background[c], cv::MORPH_CLOSE,
+                         cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k)));
+      }
+    };
     // Detection taken by each marker per camera on this frame (by position).
     std::vector<std::vector<int>> owner(C);
     const auto nearest = [&](int c, const Eigen::Vector2d& p, double* distance) {
@@ -144,6 +257,30 @@ MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
           tracks[c].y_px(f, m) = detections[c][f][j].center_px.y();
           tracks[c].weight(f, m) = 1.0;
           ++(had ? s.replaced : s.added);
+        } else if (measure && !had && (j < 0 || d > options.take_px)) {
+          // No detection there: measure the dot inside its predicted outline.
+          const Eigen::Vector3d n = (head_from_rig.rotation.transpose() *
+                                     prior.normal_in_head.row(m).transpose()).normalized();
+          Eigen::Vector3d u = n.cross(Eigen::Vector3d::UnitX());
+          if (u.norm() < 0.1) u = n.cross(Eigen::Vector3d::UnitY());
+          u.normalize();
+          const Eigen::Vector3d v = n.cross(u);
+          std::vector<Eigen::Vector2d> outline;
+          for (int k = 0; k < 24; ++k) {
+            const double t = 2 * M_PI * k / 24;
+            Eigen::Vector2d q;
+            if (!cameras[c]->Project(point + options.dot_radius_mm * (std::cos(t) * u + std::sin(t) * v), &q)) break;
+            outline.push_back(q);
+          }
+          if (outline.size() < 24) continue;
+          plate(c);
+          Eigen::Vector2d centre;
+          if (!MeasureDotAt(options, gray[c], background[c], outline, &centre)) continue;
+          if ((centre - p).norm() > options.take_px) continue;
+          tracks[c].x_px(f, m) = centre.x();
+          tracks[c].y_px(f, m) = centre.y();
+          tracks[c].weight(f, m) = 1.0;
+          ++s.measured;
         } else if (had && options.remove_contradicted && (j < 0 || d > options.take_px)) {
           for (int& o : owner[c]) {
             if (o == m) o = -1;
@@ -161,6 +298,7 @@ MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
     total.added += s.added;
     total.replaced += s.replaced;
     total.removed += s.removed;
+    total.measured += s.measured;
   }
   return total;
 }

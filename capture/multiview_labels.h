@@ -3,6 +3,7 @@
 // and marker, the views that agree on a 3D point label the marker in the cameras that missed it
 // or labelled another dot, from the detections nearest the point's projection.
 
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
@@ -26,6 +27,16 @@ struct MultiViewLabelOptions {
   double image_margin_px = 3.0;
   // Unlabel views the agreeing ones contradict when no detection lies near the projection.
   bool remove_contradicted = true;
+  // With plates: where no detection lies near the projection, measure the dot there (the
+  // coverage-weighted centroid of the dark pixels inside the dot's predicted outline, a disc of
+  // `dot_radius_mm` on the skin), taken when the ink covers at least `min_ink` of the outline,
+  // the ring just outside it is mostly bright (at most `max_ring_ink` covered: not an iris or a
+  // shadow) and the centroid is within take_px of the projection.
+  bool measure_missing = true;
+  double dot_radius_mm = 1.2;
+  double min_ink = 0.5;
+  double max_ring_ink = 0.35;
+  double min_contrast = 0.02;  // linear units, background minus ink
   int threads = 0;  // over frames; 0 = all cores. Results do not depend on it.
 
   void Check() const;  // Throws InputError naming the bad field.
@@ -36,18 +47,30 @@ struct MultiViewLabelSummary {
   long added = 0;        // labels added in cameras that had none
   long replaced = 0;     // labels moved onto the detection at the projection
   long removed = 0;      // contradicted labels with no detection at the projection
+  long measured = 0;     // labels measured at the projection where no detection was
 };
 
 // Checks and completes `tracks` (one per camera, as TrackDots returned them, all over the same
 // frames and `prior.names`) against each other. `detections[c][f]` are camera c's detections on
 // row f (TrackDots' `detections`). `head_from_rig` places the prior's normals for the facing test.
 // A detection already labelled in a camera is not given to a second marker there. Throws
-// InputError for mismatched tracks or detections.
+// InputError for mismatched tracks or detections. `plates` (optional, one loader per camera,
+// frame numbers as in the tracks) enables options.measure_missing.
 MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
                                        const Calibration& calibration,
                                        const MarkerPrior& prior,
                                        const Rigid3d& head_from_rig,
                                        const std::vector<std::vector<std::vector<Dot>>>& detections,
-                                       std::vector<Tracks2d>* tracks);
+                                       std::vector<Tracks2d>* tracks,
+                                       const std::vector<PlateLoader>& plates = {});
+
+// The dot measured at `predicted_px` (see MultiViewLabelOptions::measure_missing): `outline` is
+// the dot's predicted outline in the image (a polygon, pixels), `gray` and `background` the
+// plate and its closing (DetectDots). False when the ink or ring tests fail.
+bool MeasureDotAt(const MultiViewLabelOptions& options,
+                  const cv::Mat& gray,
+                  const cv::Mat& background,
+                  const std::vector<Eigen::Vector2d>& outline,
+                  Eigen::Vector2d* center_px);
 
 }  // namespace sinew

@@ -99,9 +99,14 @@ void RunTrack(const TrackArgs& args) {
   if (across) {
     MultiViewLabelOptions o = args.multiview;
     o.threads = args.threads;
-    const MultiViewLabelSummary s = LabelAcrossViews(o, calib, prior, Rigid3d(), detections, &tracks);
-    std::printf("across the cameras: %ld points from agreeing views; %ld labels added, %ld moved, %ld removed\n",
-                s.points, s.added, s.replaced, s.removed);
+    std::vector<PlateLoader> plates;
+    for (const std::string& name : cameras) {
+      plates.push_back([&shot, name](int f) { return ReadPlate(shot.PlatePath(name, f)); });
+    }
+    const MultiViewLabelSummary s = LabelAcrossViews(o, calib, prior, Rigid3d(), detections, &tracks, plates);
+    std::printf("across the cameras: %ld points from agreeing views; %ld labels added, %ld moved, %ld removed, "
+                "%ld measured at the projection\n",
+                s.points, s.added, s.replaced, s.removed, s.measured);
   }
   // Everything is tracked: now write. Each CSV goes to a temporary file and is renamed into
   // place; an existing file is kept as <file>.bak.
@@ -148,6 +153,8 @@ void AddTrackCommand(CLI::App& app) {
   cmd->add_option("--lk-levels", o.lk_levels, "Lucas-Kanade pyramid levels")->capture_default_str();
   cmd->add_flag("--across-views,!--no-across-views", a->across_views,
                 "label each camera from the point the other cameras agree on (default: on)");
+  cmd->add_flag("--measure-missing,!--no-measure-missing", a->multiview.measure_missing,
+                "across the views: measure dots with no detection inside their predicted outline (default: on)");
   cmd->add_option("--across-take-px", a->multiview.take_px,
                   "across the views: take the detection within this of the projection")
       ->capture_default_str();

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <opencv2/imgproc.hpp>
+
 #include "tests/testing/testing.h"
 
 namespace sinew {
@@ -128,6 +130,34 @@ TEST(LabelAcrossViews, LeavesWhatItCannotDecide) {
   EXPECT_EQ(summary.added, 0);
 }
 
+// A plate with an anti-aliased dark disc (radius 4 px at (40.3, 30.6)), a large dark patch and
+// bright skin elsewhere: the dot is measured from a slightly offset outline; the patch (an iris)
+// and the bare skin are refused.
+TEST(MeasureDotAt, MeasuresInkInsideTheOutlineOnly) {
+  const int W = 120, H = 60, S = 8;
+  cv::Mat fine(H * S, W * S, CV_32F, cv::Scalar(0.5));
+  cv::circle(fine, cv::Point(int((40.3 + 0.5) * S), int((30.6 + 0.5) * S)), 4 * S, cv::Scalar(0.04), cv::FILLED);
+  cv::circle(fine, cv::Point(90 * S, 30 * S), 14 * S, cv::Scalar(0.05), cv::FILLED);
+  cv::Mat gray;
+  cv::resize(fine, gray, cv::Size(W, H), 0, 0, cv::INTER_AREA);
+  cv::Mat background;
+  cv::morphologyEx(gray, background, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(27, 27)));
+  // The closing cannot lift the large patch: give it the skin's background, as a plate would have.
+  background.setTo(cv::Scalar(0.5));
+  const auto outline = [](const Eigen::Vector2d& c, double r) {
+    std::vector<Eigen::Vector2d> o;
+    for (int k = 0; k < 24; ++k) o.push_back(c + r * Eigen::Vector2d(std::cos(2 * M_PI * k / 24), std::sin(2 * M_PI * k / 24)));
+    return o;
+  };
+  const MultiViewLabelOptions options;
+  Eigen::Vector2d centre;
+  ASSERT_TRUE(MeasureDotAt(options, gray, background, outline({40.6, 30.4}, 4.0), &centre));
+  EXPECT_LT((centre - Eigen::Vector2d(40.3, 30.6)).norm(), 0.25) << centre.transpose();
+  EXPECT_FALSE(MeasureDotAt(options, gray, background, outline({90, 30}, 4.0), &centre));  // ring dark
+  EXPECT_FALSE(MeasureDotAt(options, gray, background, outline({15, 15}, 4.0), &centre));  // no ink
+  EXPECT_FALSE(MeasureDotAt(options, gray, background, outline({1, 30}, 4.0), &centre));   // border
+}
+
 TEST(LabelAcrossViews, BadInputNamesTheProblem) {
   Scene s = MakeScene();
   MultiViewLabelOptions o;
@@ -136,6 +166,9 @@ TEST(LabelAcrossViews, BadInputNamesTheProblem) {
   o = MultiViewLabelOptions();
   o.take_px = 0;
   EXPECT_INPUT_ERROR(o.Check(), "take_px");
+  o = MultiViewLabelOptions();
+  o.min_ink = 0;
+  EXPECT_INPUT_ERROR(o.Check(), "min_ink");
   std::vector<std::vector<std::vector<Dot>>> short_detections = s.detections;
   short_detections.pop_back();
   EXPECT_INPUT_ERROR(LabelAcrossViews(MultiViewLabelOptions(), s.calibration, s.prior, Rigid3d(), short_detections,

@@ -290,6 +290,7 @@ TEST(TrackDots, SyntheticPlates) {
   // correctly labelled (a flag's visibility tests the skin alone, at a quarter resolution: a dot
   // behind an eyeball or seen edge-on is flagged visible yet shows nothing).
   long shown = 0, correct_shown = 0;
+  long labelled_hidden = 0;  // labelled samples of markers the flags call not visible
   std::vector<double> error_px, error_dot_px;
   const int C = int(calib.cameras.size());
   std::vector<Tracks2d> all_tracks(C);
@@ -301,10 +302,15 @@ TEST(TrackDots, SyntheticPlates) {
                               [&](int f) { return ReadPlate(shot.PlatePath(cam.name, f)); }, &summaries[c],
                               &detections[c]);
   }
+  std::vector<PlateLoader> plates;
+  for (const Camera& cam : calib.cameras) {
+    plates.push_back([&shot, name = cam.name](int f) { return ReadPlate(shot.PlatePath(name, f)); });
+  }
   const MultiViewLabelSummary across =
-      LabelAcrossViews(MultiViewLabelOptions(), calib, prior, Rigid3d(), detections, &all_tracks);
-  std::printf("[ tracker  ] across the cameras: %ld points, %ld labels added, %ld replaced, %ld removed\n",
-              across.points, across.added, across.replaced, across.removed);
+      LabelAcrossViews(MultiViewLabelOptions(), calib, prior, Rigid3d(), detections, &all_tracks, plates);
+  std::printf("[ tracker  ] across the cameras: %ld points, %ld labels added, %ld replaced, %ld removed, "
+              "%ld measured at the projection\n",
+              across.points, across.added, across.replaced, across.removed, across.measured);
   for (int c = 0; c < C; ++c) {
     const Camera& cam = calib.cameras[c];
     const Tracks2d& tracks = all_tracks[c];
@@ -339,6 +345,7 @@ TEST(TrackDots, SyntheticPlates) {
         const bool good = nearest == m && std::sqrt(best) < 3.0;
         correct += good;
         correct_visible += good && vis;
+        labelled_hidden += !vis;
         correct_shown += good && shows;
         if (good) {
           error_px.push_back((p - t[m]).norm());
@@ -357,6 +364,9 @@ TEST(TrackDots, SyntheticPlates) {
   std::printf("[ tracker  ] labelled %ld samples, %.3f%% correctly; %.2f%% of %ld visible samples "
               "correctly labelled\n",
               labelled, 100 * precision, 100 * recall, visible);
+  std::printf("[ tracker  ] %ld labelled samples of markers not visible; %.3f%% of labelled samples are "
+              "correct and visible\n",
+              labelled_hidden, 100.0 * correct_visible / std::max(1L, labelled));
   std::printf("[ tracker  ] %.2f%% of the %ld visible samples whose dot shows >= 1 px in the plate "
               "correctly labelled\n",
               100 * recall_shown, shown);
@@ -365,11 +375,12 @@ TEST(TrackDots, SyntheticPlates) {
               Median(error_px), Percentile(error_px, 0.9), Median(error_dot_px),
               Percentile(error_dot_px, 0.9));
   // Issue 4 asks >= 99% of visible samples correctly labelled; this tracker reaches 99.4% of
-  // labelled samples correct and 98.3% of visible samples (docs/tracking.md lists what remains:
+  // labelled samples correct and 98.5% of visible samples (docs/tracking.md lists what remains:
   // dots merged with an eye corner or a nostril at a neck too wide to cut, edge-on slivers). Steps
   // that got here: the neighbour field over the skin (95.1% -> 97.9%), blobs cut at their necks
-  // (98.3%), labels checked across the cameras (precision 98.9% -> 99.4%). The recall floor keeps
-  // what is reached from regressing; the issue stays open until the target holds.
+  // (98.3%), labels checked across the cameras (precision 98.9% -> 99.4%), dots measured at the
+  // other views' projection (98.5%). The recall floor keeps what is reached from regressing; the
+  // issue stays open until the target holds.
   std::printf("[ target   ] issue 4: precision and recall >= 99%%: %s\n",
               precision >= 0.99 && recall >= 0.99 ? "met" : "NOT MET");
   EXPECT_GE(precision, 0.99);
