@@ -478,6 +478,12 @@ Actor ImportActor(const ActorImportOptions& o, ActorImportSummary* summary) {
     s.mask_added_for_curves = t.mask_added_for_curves;
     s.face_width_mm = hi.x() - lo.x();
     s.scale = t.scale;
+    s.replaced_curves = t.replaced_curves;
+    s.side_constrained = t.side_constrained;
+    s.marker_order_violations_before = t.marker_order_violations_before;
+    s.marker_order_violations = t.marker_order_violations;
+    s.markers_moved_for_order = t.markers_moved_for_order;
+    s.max_marker_move_mm = t.max_marker_move_mm;
     s.mean_projection_mm = t.mean_projection_mm;
     s.max_projection_mm = t.max_projection_mm;
     const Eigen::VectorXd l0 = CurveLengths(tmpl.muscles, tmpl.neutral.vertices, tmpl.neutral.faces);
@@ -521,6 +527,16 @@ ActorImportSummary RunActorImport(const ActorImportOptions& options) {
   Json outliers = Json::array();
   for (const auto& [name, r] : s.length_outliers) outliers.push_back({{"curve", name}, {"ratio", r}});
   report["rest_length_ratio"] = {{"min", s.min_length_ratio}, {"max", s.max_length_ratio}, {"outside_15_percent", outliers}};
+  Json replaced = Json::array();
+  for (const auto& r : s.replaced_curves) {
+    replaced.push_back({{"curve", r.name}, {"ratio_projected", r.ratio_before}, {"ratio_after", r.ratio_after}});
+  }
+  report["curves_replaced_by_arc_length"] = replaced;
+  report["points_kept_on_their_side"] = s.side_constrained;
+  report["marker_order"] = {{"violations_projected", s.marker_order_violations_before},
+                            {"violations_after", s.marker_order_violations},
+                            {"markers_moved", s.markers_moved_for_order},
+                            {"max_move_mm", s.max_marker_move_mm}};
   WriteJson(JoinPath(out.path(), "import_report.json"), report);
   out.Commit();
   return s;

@@ -70,6 +70,14 @@ struct ActorImportSummary {
   double min_length_ratio = 1.0, max_length_ratio = 1.0;
   // Curves whose ratio is outside [0.85, 1.15], worst first (name, ratio).
   std::vector<std::pair<std::string, double>> length_outliers;
+  // What the transfer rules changed (TemplateTransferResult): curves re-placed by arc length
+  // (name, ratio as projected, ratio after), points kept on their side of the mouth or an eye,
+  // marker neighbour-order violations before / after the repair, markers moved and the largest
+  // move (mm).
+  std::vector<TemplateTransferResult::ReplacedCurve> replaced_curves;
+  int side_constrained = 0;
+  int marker_order_violations_before = 0, marker_order_violations = 0, markers_moved_for_order = 0;
+  double max_marker_move_mm = 0.0;
   Eigen::Vector3d jaw_pivot = Eigen::Vector3d::Zero(), eye_left = Eigen::Vector3d::Zero(),
                   eye_right = Eigen::Vector3d::Zero();
   double seconds = 0.0;

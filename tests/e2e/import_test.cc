@@ -141,6 +141,22 @@ TEST(ImportEndToEnd, TransferOntoASecondFace) {
   std::printf("face mask: %d vertices, %d added for curve triangles\n", int(a.face_mask.size()),
               import_report["face_mask_added_for_curves"].get<int>());
   EXPECT_LT(import_report["face_mask_added_for_curves"].get<int>(), int(0.03 * a.face_mask.size()));
+  // The report lists what the transfer rules changed: every re-placed curve is back within 15%.
+  ASSERT_TRUE(import_report.contains("curves_replaced_by_arc_length"));
+  ASSERT_TRUE(import_report.contains("marker_order"));
+  for (const Json& r : import_report["curves_replaced_by_arc_length"]) {
+    EXPECT_GT(std::abs(r["ratio_projected"].get<double>() - 1.0), 0.15) << r.dump();
+    EXPECT_LE(std::abs(r["ratio_after"].get<double>() - 1.0), 0.15) << r.dump();
+  }
+  std::printf("import report: %zu curves re-placed by arc length, %d of %d marker-order violations left, "
+              "%d markers moved (max %.2f mm)\n",
+              import_report["curves_replaced_by_arc_length"].size(),
+              import_report["marker_order"]["violations_after"].get<int>(),
+              import_report["marker_order"]["violations_projected"].get<int>(),
+              import_report["marker_order"]["markers_moved"].get<int>(),
+              import_report["marker_order"]["max_move_mm"].get<double>());
+  EXPECT_LE(import_report["marker_order"]["violations_after"].get<int>(),
+            import_report["marker_order"]["violations_projected"].get<int>());
   // No curve point leaves the face mask; partitions, depths and names kept; the lip side kept
   // (the generator knows which vertices are on the lower lip).
   std::set<int> mask(a.face_mask.begin(), a.face_mask.end());
