@@ -49,7 +49,8 @@ bool MeasureDotAt(const MultiViewLabelOptions& options,
                   const cv::Mat& gray,
                   const cv::Mat& background,
                   const std::vector<Eigen::Vector2d>& outline,
-                  Eigen::Vector2d* center_px) {
+                  Eigen::Vector2d* center_px,
+                  const std::vector<Dot>& other_dots) {
   if (outline.size() < 3) return false;
   double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
   for (const Eigen::Vector2d& p : outline) {
@@ -75,8 +76,17 @@ bool MeasureDotAt(const MultiViewLabelOptions& options,
   cv::resize(fine, inside, window.size(), 0, 0, cv::INTER_AREA);  // 0..255 coverage of the outline
   cv::Mat ring_fine;
   cv::dilate(fine, ring_fine, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * kUp * 2 + 1, 2 * kUp * 2 + 1)));
+  // Other dots are not part of the surroundings: their discs are left out of the ring.
+  cv::Mat ring_only = ring_fine - fine;
+  for (const Dot& d : other_dots) {
+    const Eigen::Vector2d c = (d.center_px + Eigen::Vector2d(0.5 - window.x, 0.5 - window.y)) * kUp;
+    const double r = (d.radius_px + 1.0) * kUp;
+    if (c.x() + r < 0 || c.y() + r < 0 || c.x() - r > ring_only.cols || c.y() - r > ring_only.rows) continue;
+    cv::circle(ring_only, cv::Point(int(std::lround(c.x())), int(std::lround(c.y()))), int(std::lround(r)),
+               cv::Scalar(0), cv::FILLED);
+  }
   cv::Mat ring;
-  cv::resize(ring_fine - fine, ring, window.size(), 0, 0, cv::INTER_AREA);
+  cv::resize(ring_only, ring, window.size(), 0, 0, cv::INTER_AREA);
   // Ink level: the darkest tenth of the outline's pixels.
   std::vector<float> values;
   for (int y = 0; y < window.height; ++y) {
@@ -197,11 +207,13 @@ MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
     };
     // Detection taken by each marker per camera on this frame (by position).
     std::vector<std::vector<int>> owner(C);
-    const auto nearest = [&](int c, const Eigen::Vector2d& p, double* distance) {
+    // The detection nearest p; with `free_for` >= 0 only those no other marker holds.
+    const auto nearest = [&](int c, const Eigen::Vector2d& p, double* distance, int free_for = -1) {
       int best = -1;
       double d_best = std::numeric_limits<double>::infinity();
       const std::vector<Dot>& dots = detections[c][f];
       for (size_t j = 0; j < dots.size(); ++j) {
+        if (free_for >= 0 && owner[c][j] >= 0 && owner[c][j] != free_for) continue;
         const double d = (dots[j].center_px - p).norm();
         if (d < d_best) {
           d_best = d;
@@ -220,6 +232,8 @@ MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
         if (j >= 0 && d < 1e-6) owner[c][j] = m;
       }
     }
+    // Two sweeps: a detection another marker held wrongly is free for its marker in the second.
+    for (int sweep = 0; sweep < 2; ++sweep)
     for (int m = 0; m < M; ++m) {
       std::vector<const Camera*> views;
       std::vector<Eigen::Vector2d> pixels;
@@ -237,17 +251,19 @@ MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
       int agreeing = 0;
       for (bool b : inlier) agreeing += b;
       if (agreeing < options.min_views) continue;
-      ++s.points;
+      s.points += sweep == 0;
       std::vector<bool> agrees(C, false);
       for (size_t k = 0; k < views.size(); ++k) agrees[view_camera[k]] = inlier[k];
       for (int c = 0; c < C; ++c) {
         if (agrees[c] || !facing[c][m]) continue;
         Eigen::Vector2d p;
         if (!cameras[c]->Project(point, &p) || !cameras[c]->InImage(p, options.image_margin_px)) continue;
+        // The nearest detection no other marker holds (a blob and its pieces overlap: another
+        // marker may hold the whole while this one's piece is free).
         double d;
-        const int j = nearest(c, p, &d);
+        const int j = nearest(c, p, &d, m);
         const bool had = tracks[c].Valid(f, m);
-        if (j >= 0 && d <= options.take_px && owner[c][j] < 0) {
+        if (j >= 0 && d <= options.take_px) {
           // Free the detection this marker held, take the one at the projection.
           for (int& o : owner[c]) {
             if (o == m) o = -1;
@@ -275,7 +291,14 @@ MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
           if (outline.size() < 24) continue;
           plate(c);
           Eigen::Vector2d centre;
-          if (!MeasureDotAt(options, gray[c], background[c], outline, &centre)) continue;
+          // Other dots near: detections of about a dot's size (not a merged blob or an eye).
+          const double dot_px = options.dot_radius_mm * cameras[c]->fx / std::max(1.0, (cameras[c]->cam_from_rig * point).z());
+          std::vector<Dot> near_dots;
+          for (const Dot& dd : detections[c][f]) {
+            if (!dd.piece && dd.radius_px <= 1.3 * dot_px && (dd.center_px - p).norm() < 4 * dot_px + dd.radius_px)
+              near_dots.push_back(dd);
+          }
+          if (!MeasureDotAt(options, gray[c], background[c], outline, &centre, near_dots)) continue;
           if ((centre - p).norm() > options.take_px) continue;
           tracks[c].x_px(f, m) = centre.x();
           tracks[c].y_px(f, m) = centre.y();

@@ -22,7 +22,9 @@ struct MultiViewLabelOptions {
   // pixels apart, a triangulated point reprojects within a few tenths).
   double take_px = 1.5;
   // Markers whose neutral normal faces a camera less than this (cosine) are not labelled there.
-  double min_facing = 0.1;
+  // Lower than the tracker's (expressions turn the skin; the detection or the measured ink at the
+  // projection decides), but a marker on the far side of the face is never labelled.
+  double min_facing = 0.0;
   // Margin inside the image for a projection to be labelled (pixels).
   double image_margin_px = 3.0;
   // Unlabel views the agreeing ones contradict when no detection lies near the projection.
@@ -64,13 +66,15 @@ MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
                                        std::vector<Tracks2d>* tracks,
                                        const std::vector<PlateLoader>& plates = {});
 
-// The dot measured at `predicted_px` (see MultiViewLabelOptions::measure_missing): `outline` is
-// the dot's predicted outline in the image (a polygon, pixels), `gray` and `background` the
-// plate and its closing (DetectDots). False when the ink or ring tests fail.
+// The dot measured inside its predicted outline (see MultiViewLabelOptions::measure_missing):
+// `outline` is a polygon in the image (pixels), `gray` and `background` the plate and its closing
+// (DetectDots). The discs of `other_dots` (grown by a pixel) are left out of the ring test.
+// False when the contrast, ink or ring tests fail or the outline reaches the image border.
 bool MeasureDotAt(const MultiViewLabelOptions& options,
                   const cv::Mat& gray,
                   const cv::Mat& background,
                   const std::vector<Eigen::Vector2d>& outline,
-                  Eigen::Vector2d* center_px);
+                  Eigen::Vector2d* center_px,
+                  const std::vector<Dot>& other_dots = {});
 
 }  // namespace sinew

@@ -116,7 +116,8 @@ TEST(LabelAcrossViews, LeavesWhatItCannotDecide) {
   // A marker facing away from camera c is not labelled there.
   s.prior.normal_in_head.row(3) << 0, 1, 0;
   s.tracks[2].weight(0, 3) = 0;
-  // The detection at m0's projection in c is another marker's label: not taken twice.
+  // In c, m4 holds m0's dot and m0 is unlabelled: m0 cannot take a held dot, m4 moves back to
+  // its own, and the second sweep gives m0 the dot m4 let go.
   s.tracks[2].weight(0, 0) = 0;
   s.tracks[2].x_px(0, 4) = s.truth[2][0].x();
   s.tracks[2].y_px(0, 4) = s.truth[2][0].y();
@@ -126,8 +127,11 @@ TEST(LabelAcrossViews, LeavesWhatItCannotDecide) {
   EXPECT_FALSE(s.tracks[2].Valid(0, 1));
   EXPECT_EQ(s.tracks[1].x_px(0, 1), before[1].x_px(0, 1));
   EXPECT_FALSE(s.tracks[2].Valid(0, 3));
-  EXPECT_FALSE(s.tracks[2].Valid(0, 0));
-  EXPECT_EQ(summary.added, 0);
+  ASSERT_TRUE(s.tracks[2].Valid(0, 0));
+  EXPECT_LT((Eigen::Vector2d(s.tracks[2].x_px(0, 0), s.tracks[2].y_px(0, 0)) - s.truth[2][0]).norm(), 1e-9);
+  EXPECT_LT((Eigen::Vector2d(s.tracks[2].x_px(0, 4), s.tracks[2].y_px(0, 4)) - s.truth[2][4]).norm(), 1e-9);
+  EXPECT_EQ(summary.added, 1);
+  EXPECT_EQ(summary.replaced, 1);
 }
 
 // A plate with an anti-aliased dark disc (radius 4 px at (40.3, 30.6)), a large dark patch and
