@@ -39,17 +39,17 @@ struct MultiViewLabelOptions {
   double min_ink = 0.5;
   double max_ring_ink = 0.35;
   double min_contrast = 0.02;  // linear units, background minus ink
-  int threads = 0;  // over frames; 0 = all cores. Results do not depend on it.
+  int threads = 0;             // over frames; 0 = all cores. Results do not depend on it.
 
   void Check() const;  // Throws InputError naming the bad field.
 };
 
 struct MultiViewLabelSummary {
-  long points = 0;       // (frame, marker) samples triangulated from agreeing views
-  long added = 0;        // labels added in cameras that had none
-  long replaced = 0;     // labels moved onto the detection at the projection
-  long removed = 0;      // contradicted labels with no detection at the projection
-  long measured = 0;     // labels measured at the projection where no detection was
+  long points = 0;    // (frame, marker) samples triangulated from agreeing views
+  long added = 0;     // labels added in cameras that had none
+  long replaced = 0;  // labels moved onto the detection at the projection
+  long removed = 0;   // contradicted labels with no detection at the projection
+  long measured = 0;  // labels measured at the projection where no detection was
 };
 
 // Checks and completes `tracks` (one per camera, as TrackDots returned them, all over the same

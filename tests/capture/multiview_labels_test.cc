@@ -42,7 +42,8 @@ struct Scene {
 // (plus a junk blob) and labels them all correctly on one frame.
 Scene MakeScene() {
   Scene s;
-  s.calibration.cameras = {Look("a", {60, 20, 200}, {0, 0, 0}), Look("b", {-60, 20, 200}, {0, 0, 0}),
+  s.calibration.cameras = {Look("a", {60, 20, 200}, {0, 0, 0}),
+                           Look("b", {-60, 20, 200}, {0, 0, 0}),
                            Look("c", {0, -60, 200}, {0, 0, 0})};
   const int M = 5;
   s.prior.position_in_head.resize(M, 3);
@@ -88,21 +89,27 @@ TEST(LabelAcrossViews, AddsReplacesAndRemovesFromTheAgreeingViews) {
   s.detections[0][0][4].center_px += Eigen::Vector2d(12, 0);
   s.tracks[0].x_px(0, 4) = s.detections[0][0][4].center_px.x();
   s.tracks[0].y_px(0, 4) = s.detections[0][0][4].center_px.y();
-  const MultiViewLabelSummary summary =
-      LabelAcrossViews(MultiViewLabelOptions(), s.calibration, s.prior, Rigid3d(), s.detections, &s.tracks);
+  const MultiViewLabelSummary summary = LabelAcrossViews(
+      MultiViewLabelOptions(), s.calibration, s.prior, Rigid3d(), s.detections, &s.tracks);
   EXPECT_EQ(summary.added, 1);
   EXPECT_EQ(summary.replaced, 1);
   EXPECT_EQ(summary.removed, 1);
   ASSERT_TRUE(s.tracks[2].Valid(0, 0));
-  EXPECT_LT((Eigen::Vector2d(s.tracks[2].x_px(0, 0), s.tracks[2].y_px(0, 0)) - s.truth[2][0]).norm(), 1e-9);
-  EXPECT_LT((Eigen::Vector2d(s.tracks[1].x_px(0, 2), s.tracks[1].y_px(0, 2)) - s.truth[1][2]).norm(), 1e-9);
+  EXPECT_LT(
+      (Eigen::Vector2d(s.tracks[2].x_px(0, 0), s.tracks[2].y_px(0, 0)) - s.truth[2][0]).norm(),
+      1e-9);
+  EXPECT_LT(
+      (Eigen::Vector2d(s.tracks[1].x_px(0, 2), s.tracks[1].y_px(0, 2)) - s.truth[1][2]).norm(),
+      1e-9);
   EXPECT_FALSE(s.tracks[0].Valid(0, 4));
   // Everything else is untouched.
   for (int c = 0; c < 3; ++c) {
     for (int m = 0; m < 5; ++m) {
       if ((c == 2 && m == 0) || (c == 1 && m == 2) || (c == 0 && m == 4)) continue;
       ASSERT_TRUE(s.tracks[c].Valid(0, m));
-      EXPECT_LT((Eigen::Vector2d(s.tracks[c].x_px(0, m), s.tracks[c].y_px(0, m)) - s.truth[c][m]).norm(), 1e-9);
+      EXPECT_LT(
+          (Eigen::Vector2d(s.tracks[c].x_px(0, m), s.tracks[c].y_px(0, m)) - s.truth[c][m]).norm(),
+          1e-9);
     }
   }
 }
@@ -122,14 +129,18 @@ TEST(LabelAcrossViews, LeavesWhatItCannotDecide) {
   s.tracks[2].x_px(0, 4) = s.truth[2][0].x();
   s.tracks[2].y_px(0, 4) = s.truth[2][0].y();
   const std::vector<Tracks2d> before = s.tracks;
-  const MultiViewLabelSummary summary =
-      LabelAcrossViews(MultiViewLabelOptions(), s.calibration, s.prior, Rigid3d(), s.detections, &s.tracks);
+  const MultiViewLabelSummary summary = LabelAcrossViews(
+      MultiViewLabelOptions(), s.calibration, s.prior, Rigid3d(), s.detections, &s.tracks);
   EXPECT_FALSE(s.tracks[2].Valid(0, 1));
   EXPECT_EQ(s.tracks[1].x_px(0, 1), before[1].x_px(0, 1));
   EXPECT_FALSE(s.tracks[2].Valid(0, 3));
   ASSERT_TRUE(s.tracks[2].Valid(0, 0));
-  EXPECT_LT((Eigen::Vector2d(s.tracks[2].x_px(0, 0), s.tracks[2].y_px(0, 0)) - s.truth[2][0]).norm(), 1e-9);
-  EXPECT_LT((Eigen::Vector2d(s.tracks[2].x_px(0, 4), s.tracks[2].y_px(0, 4)) - s.truth[2][4]).norm(), 1e-9);
+  EXPECT_LT(
+      (Eigen::Vector2d(s.tracks[2].x_px(0, 0), s.tracks[2].y_px(0, 0)) - s.truth[2][0]).norm(),
+      1e-9);
+  EXPECT_LT(
+      (Eigen::Vector2d(s.tracks[2].x_px(0, 4), s.tracks[2].y_px(0, 4)) - s.truth[2][4]).norm(),
+      1e-9);
   EXPECT_EQ(summary.added, 1);
   EXPECT_EQ(summary.replaced, 1);
 }
@@ -140,24 +151,29 @@ TEST(LabelAcrossViews, LeavesWhatItCannotDecide) {
 TEST(MeasureDotAt, MeasuresInkInsideTheOutlineOnly) {
   const int W = 120, H = 60, S = 8;
   cv::Mat fine(H * S, W * S, CV_32F, cv::Scalar(0.5));
-  cv::circle(fine, cv::Point(int((40.3 + 0.5) * S), int((30.6 + 0.5) * S)), 4 * S, cv::Scalar(0.04), cv::FILLED);
+  cv::circle(fine, cv::Point(int((40.3 + 0.5) * S), int((30.6 + 0.5) * S)), 4 * S, cv::Scalar(0.04),
+             cv::FILLED);
   cv::circle(fine, cv::Point(90 * S, 30 * S), 14 * S, cv::Scalar(0.05), cv::FILLED);
   cv::Mat gray;
   cv::resize(fine, gray, cv::Size(W, H), 0, 0, cv::INTER_AREA);
   cv::Mat background;
-  cv::morphologyEx(gray, background, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(27, 27)));
+  cv::morphologyEx(gray, background, cv::MORPH_CLOSE,
+                   cv::getStructuringElement(cv::MORPH_RECT, cv::Size(27, 27)));
   // The closing cannot lift the large patch: give it the skin's background, as a plate would have.
   background.setTo(cv::Scalar(0.5));
   const auto outline = [](const Eigen::Vector2d& c, double r) {
     std::vector<Eigen::Vector2d> o;
-    for (int k = 0; k < 24; ++k) o.push_back(c + r * Eigen::Vector2d(std::cos(2 * M_PI * k / 24), std::sin(2 * M_PI * k / 24)));
+    for (int k = 0; k < 24; ++k)
+      o.push_back(c +
+                  r * Eigen::Vector2d(std::cos(2 * M_PI * k / 24), std::sin(2 * M_PI * k / 24)));
     return o;
   };
   const MultiViewLabelOptions options;
   Eigen::Vector2d centre;
   ASSERT_TRUE(MeasureDotAt(options, gray, background, outline({40.6, 30.4}, 4.0), &centre));
   EXPECT_LT((centre - Eigen::Vector2d(40.3, 30.6)).norm(), 0.25) << centre.transpose();
-  EXPECT_FALSE(MeasureDotAt(options, gray, background, outline({90, 30}, 4.0), &centre));  // ring dark
+  EXPECT_FALSE(
+      MeasureDotAt(options, gray, background, outline({90, 30}, 4.0), &centre));  // ring dark
   EXPECT_FALSE(MeasureDotAt(options, gray, background, outline({15, 15}, 4.0), &centre));  // no ink
   EXPECT_FALSE(MeasureDotAt(options, gray, background, outline({1, 30}, 4.0), &centre));   // border
 }
@@ -175,14 +191,14 @@ TEST(LabelAcrossViews, BadInputNamesTheProblem) {
   EXPECT_INPUT_ERROR(o.Check(), "min_ink");
   std::vector<std::vector<std::vector<Dot>>> short_detections = s.detections;
   short_detections.pop_back();
-  EXPECT_INPUT_ERROR(LabelAcrossViews(MultiViewLabelOptions(), s.calibration, s.prior, Rigid3d(), short_detections,
-                                      &s.tracks),
+  EXPECT_INPUT_ERROR(LabelAcrossViews(MultiViewLabelOptions(), s.calibration, s.prior, Rigid3d(),
+                                      short_detections, &s.tracks),
                      "detections");
   std::vector<Tracks2d> other = s.tracks;
   other[1].Resize(2, s.prior.names);
-  EXPECT_INPUT_ERROR(
-      LabelAcrossViews(MultiViewLabelOptions(), s.calibration, s.prior, Rigid3d(), s.detections, &other),
-      "camera 'b'");
+  EXPECT_INPUT_ERROR(LabelAcrossViews(MultiViewLabelOptions(), s.calibration, s.prior, Rigid3d(),
+                                      s.detections, &other),
+                     "camera 'b'");
 }
 
 }  // namespace
