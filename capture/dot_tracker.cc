@@ -6,9 +6,9 @@
 #include <limits>
 #include <map>
 #include <numeric>
-#include <queue>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
+#include <queue>
 
 #include "core/error.h"
 #include "core/logging.h"
@@ -272,7 +272,8 @@ int SplitAtNecks(const cv::Mat& blob, cv::Mat* pieces) {
       if (crossing(a, b) > 0) edges.push_back({crossing(a, b), a, b});
     }
   }
-  std::sort(edges.begin(), edges.end(), [](const auto& x, const auto& y) { return std::get<0>(x) > std::get<0>(y); });
+  std::sort(edges.begin(), edges.end(),
+            [](const auto& x, const auto& y) { return std::get<0>(x) > std::get<0>(y); });
   std::vector<int> parent(n);
   std::iota(parent.begin(), parent.end(), 0);
   std::vector<double> peak(n);
@@ -344,7 +345,8 @@ std::vector<Dot> DetectDots(const DotDetectionOptions& options, const cv::Mat& i
   // Measures the blob `own` (CV_8U mask over `window`): core level and contrast, then the
   // coverage-weighted moments over the blob and its rim, leaving out pixels where `other` is set
   // (other blobs). Returns false when it fails the gates.
-  const auto measure = [&](const cv::Rect& window, const cv::Mat& own, const cv::Mat& other, Dot* out) {
+  const auto measure = [&](const cv::Rect& window, const cv::Mat& own, const cv::Mat& other,
+                           Dot* out) {
     cv::Mat near;
     if (r > 0) {
       cv::dilate(own, near, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * r + 1, 2 * r + 1)));
@@ -406,7 +408,8 @@ std::vector<Dot> DetectDots(const DotDetectionOptions& options, const cv::Mat& i
     dot.axis_ratio = ev[1] > 0 ? std::sqrt(std::max(0.0, ev[0]) / ev[1]) : 0.0;
     dot.radius_px = std::sqrt(s / M_PI);
     dot.contrast = contrast;
-    if (dot.radius_px < options.min_radius_px || dot.radius_px > options.max_radius_px) return false;
+    if (dot.radius_px < options.min_radius_px || dot.radius_px > options.max_radius_px)
+      return false;
     if (dot.axis_ratio < options.min_axis_ratio) return false;
     *out = dot;
     return true;
@@ -525,7 +528,8 @@ Eigen::MatrixXd SurfaceDistances(const TriMesh& mesh,
     SINEW_CHECK(points[p].triangle >= 0 && points[p].triangle < mesh.faces.rows()) << "point " << p;
     Eigen::Vector3d x = Eigen::Vector3d::Zero();
     for (int k = 0; k < 3; ++k)
-      x += points[p].barycentric[k] * mesh.vertices.row(mesh.faces(points[p].triangle, k)).transpose();
+      x += points[p].barycentric[k] *
+           mesh.vertices.row(mesh.faces(points[p].triangle, k)).transpose();
     position.row(p) = x.transpose();
   }
   // Points on each vertex's triangles, to read distances off the vertices.
@@ -569,7 +573,8 @@ Eigen::MatrixXd SurfaceDistances(const TriMesh& mesh,
     touched.clear();
     // Points on the same triangle see each other in a straight line.
     for (int q = 0; q < P; ++q) {
-      if (points[q].triangle == points[p].triangle) out(p, q) = (position.row(p) - position.row(q)).norm();
+      if (points[q].triangle == points[p].triangle)
+        out(p, q) = (position.row(p) - position.row(q)).norm();
     }
     out(p, p) = 0.0;
   }
@@ -693,7 +698,8 @@ class CameraTracker {
     // over the skin when the prior has it (the field's weights) and in a straight line (which
     // marker is near in the image).
     const double reach = 6.0 * options.field_sigma_mm;
-    const bool surface = prior.surface_distance_mm.rows() == M && prior.surface_distance_mm.cols() == M;
+    const bool surface =
+        prior.surface_distance_mm.rows() == M && prior.surface_distance_mm.cols() == M;
     neighbours_.resize(M);
     for (int m = 0; m < M; ++m) {
       for (int n = 0; n < M; ++n) {
@@ -701,7 +707,8 @@ class CameraTracker {
         const double d2 = (prior.position_in_head.row(m) - prior.position_in_head.row(n)).squaredNorm();
         if (d2 >= reach * reach) continue;
         const double s = surface ? prior.surface_distance_mm(m, n) : std::sqrt(d2);
-        neighbours_[m].push_back({n, d2, std::isfinite(s) ? s * s : std::numeric_limits<double>::infinity()});
+        neighbours_[m].push_back(
+            {n, d2, std::isfinite(s) ? s * s : std::numeric_limits<double>::infinity()});
       }
     }
     last_offset_.assign(M, Eigen::Vector2d::Zero());
@@ -964,7 +971,8 @@ class CameraTracker {
   // |log| of blob j's radius over marker m's predicted radius R sqrt(facing).
   double SizeError(int m, int j) const {
     if (px_per_mm_[m] <= 0) return 0.0;
-    const double predicted = options_.dot_radius_mm * px_per_mm_[m] * std::sqrt(std::clamp(facing_[m], 0.05, 1.0));
+    const double predicted =
+        options_.dot_radius_mm * px_per_mm_[m] * std::sqrt(std::clamp(facing_[m], 0.05, 1.0));
     return std::abs(std::log(dots_[j].radius_px / predicted));
   }
   bool ShapeOk(int m, int j) const {

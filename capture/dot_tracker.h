@@ -95,7 +95,9 @@ struct MarkerPrior {
 };
 // Markers evaluated on the neutral mesh (MarkerLayout::Evaluate) with interpolated normals, and
 // their distances over the mesh's edges (SurfaceDistances) up to `reach_mm`.
-MarkerPrior MakeMarkerPrior(const MarkerLayout& layout, const TriMesh& neutral, double reach_mm = 60.0);
+MarkerPrior MakeMarkerPrior(const MarkerLayout& layout,
+                            const TriMesh& neutral,
+                            double reach_mm = 60.0);
 
 // Shortest paths along the edges of `mesh` between embedded points (each point joined to its
 // triangle's corners by straight segments): #points x #points, symmetric, infinity where the

@@ -490,7 +490,8 @@ Tracks3d Triangulate(const TriangulationOptions& options,
 
   // Per-frame tallies, reduced in frame order afterwards so the summary is deterministic.
   struct FrameTally {
-    int triangulated = 0, failed = 0, too_few = 0, used = 0, rejected = 0, ignored = 0, screened = 0;
+    int triangulated = 0, failed = 0, too_few = 0, used = 0, rejected = 0, ignored = 0,
+        screened = 0;
     std::vector<RejectedView> rejected_views;
   };
   std::vector<FrameTally> tallies(num_frames);

@@ -92,9 +92,10 @@ void RunTrack(const TrackArgs& args) {
   const bool across = args.across_views && cameras.size() >= 2;
   ParallelFor(0, int(cameras.size()), args.threads, [&](int i) {
     const Camera& cam = calib.Get(cameras[i]);
-    tracks[i] = TrackDots(args.tracker, cam, prior, Rigid3d(), first, count, shot.fps,
-                          [&](int f) { return ReadPlate(shot.PlatePath(cam.name, f)); }, &summaries[i],
-                          across ? &detections[i] : nullptr);
+    tracks[i] = TrackDots(
+        args.tracker, cam, prior, Rigid3d(), first, count, shot.fps,
+        [&](int f) { return ReadPlate(shot.PlatePath(cam.name, f)); }, &summaries[i],
+        across ? &detections[i] : nullptr);
   });
   if (across) {
     MultiViewLabelOptions o = args.multiview;
@@ -103,10 +104,13 @@ void RunTrack(const TrackArgs& args) {
     for (const std::string& name : cameras) {
       plates.push_back([&shot, name](int f) { return ReadPlate(shot.PlatePath(name, f)); });
     }
-    const MultiViewLabelSummary s = LabelAcrossViews(o, calib, prior, Rigid3d(), detections, &tracks, plates);
-    std::printf("across the cameras: %ld points from agreeing views; %ld labels added, %ld moved, %ld removed, "
-                "%ld measured at the projection\n",
-                s.points, s.added, s.replaced, s.removed, s.measured);
+    const MultiViewLabelSummary s =
+        LabelAcrossViews(o, calib, prior, Rigid3d(), detections, &tracks, plates);
+    std::printf(
+        "across the cameras: %ld points from agreeing views; %ld labels added, %ld moved, %ld "
+        "removed, "
+        "%ld measured at the projection\n",
+        s.points, s.added, s.replaced, s.removed, s.measured);
   }
   // Everything is tracked: now write. Each CSV goes to a temporary file and is renamed into
   // place; an existing file is kept as <file>.bak.
@@ -154,7 +158,8 @@ void AddTrackCommand(CLI::App& app) {
   cmd->add_flag("--across-views,!--no-across-views", a->across_views,
                 "label each camera from the point the other cameras agree on (default: on)");
   cmd->add_flag("--measure-missing,!--no-measure-missing", a->multiview.measure_missing,
-                "across the views: measure dots with no detection inside their predicted outline (default: on)");
+                "across the views: measure dots with no detection inside their predicted outline "
+                "(default: on)");
   cmd->add_option("--across-take-px", a->multiview.take_px,
                   "across the views: take the detection within this of the projection")
       ->capture_default_str();

@@ -34,9 +34,11 @@ void RunTriangulate(const TriangulateArgs& args) {
   std::printf("triangulated %d points over %d frames and %d markers (%d failed, %d with too few views)\n",
               tri.points_triangulated, tri.num_frames, tri.num_markers, tri.points_failed,
               tri.points_too_few_views);
-  std::printf("views: %d used, %d rejected over %.2f px, %d screened as track jumps; median reprojection %.3f px\n",
-              tri.views_used, tri.views_rejected, args.options.triangulation.max_reprojection_px,
-              tri.views_screened, tri.median_reprojection_px);
+  std::printf(
+      "views: %d used, %d rejected over %.2f px, %d screened as track jumps; median reprojection "
+      "%.3f px\n",
+      tri.views_used, tri.views_rejected, args.options.triangulation.max_reprojection_px,
+      tri.views_screened, tri.median_reprojection_px);
   std::printf("stabilisation: %d frames, %d failed; median rms %.3f mm\n", s.frames, s.frames_failed,
               s.median_stabilization_rms_mm);
   std::printf("wrote %s, %s, %s\n", s.markers3d_path.c_str(), s.head_from_rig_path.c_str(),

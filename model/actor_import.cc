@@ -529,7 +529,8 @@ ActorImportSummary RunActorImport(const ActorImportOptions& options) {
   report["rest_length_ratio"] = {{"min", s.min_length_ratio}, {"max", s.max_length_ratio}, {"outside_15_percent", outliers}};
   Json replaced = Json::array();
   for (const auto& r : s.replaced_curves) {
-    replaced.push_back({{"curve", r.name}, {"ratio_projected", r.ratio_before}, {"ratio_after", r.ratio_after}});
+    replaced.push_back(
+        {{"curve", r.name}, {"ratio_projected", r.ratio_before}, {"ratio_after", r.ratio_after}});
   }
   report["curves_replaced_by_arc_length"] = replaced;
   report["points_kept_on_their_side"] = s.side_constrained;
