@@ -70,11 +70,13 @@ bool MeasureDotAt(const MultiViewLabelOptions& options,
     x1 = std::max(x1, p.x());
     y1 = std::max(y1, p.y());
   }
+  // The outline must lie inside the image (its ring may be cut by the border).
+  if (x0 < 0 || y0 < 0 || x1 > gray.cols - 1 || y1 > gray.rows - 1) return false;
   const int pad = 3;
   const cv::Rect window =
       cv::Rect(int(std::floor(x0)) - pad, int(std::floor(y0)) - pad,
-               int(std::ceil(x1 - x0)) + 2 * pad + 2, int(std::ceil(y1 - y0)) + 2 * pad + 2);
-  if ((window & cv::Rect(0, 0, gray.cols, gray.rows)) != window) return false;  // at the border
+               int(std::ceil(x1 - x0)) + 2 * pad + 2, int(std::ceil(y1 - y0)) + 2 * pad + 2) &
+      cv::Rect(0, 0, gray.cols, gray.rows);
   // Outline mask at 4x, so thin outlines keep their area; then per pixel the covered fraction.
   constexpr int kUp = 4;
   std::vector<cv::Point> poly;

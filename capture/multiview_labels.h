@@ -69,7 +69,7 @@ MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
 // The dot measured inside its predicted outline (see MultiViewLabelOptions::measure_missing):
 // `outline` is a polygon in the image (pixels), `gray` and `background` the plate and its closing
 // (DetectDots). The discs of `other_dots` (grown by a pixel) are left out of the ring test.
-// False when the contrast, ink or ring tests fail or the outline reaches the image border.
+// False when the contrast, ink or ring tests fail or the outline leaves the image.
 bool MeasureDotAt(const MultiViewLabelOptions& options,
                   const cv::Mat& gray,
                   const cv::Mat& background,

@@ -175,7 +175,7 @@ TEST(MeasureDotAt, MeasuresInkInsideTheOutlineOnly) {
   EXPECT_FALSE(
       MeasureDotAt(options, gray, background, outline({90, 30}, 4.0), &centre));  // ring dark
   EXPECT_FALSE(MeasureDotAt(options, gray, background, outline({15, 15}, 4.0), &centre));  // no ink
-  EXPECT_FALSE(MeasureDotAt(options, gray, background, outline({1, 30}, 4.0), &centre));   // border
+  EXPECT_FALSE(MeasureDotAt(options, gray, background, outline({1, 30}, 4.0), &centre));  // out
 }
 
 TEST(LabelAcrossViews, BadInputNamesTheProblem) {
