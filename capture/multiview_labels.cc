@@ -318,14 +318,17 @@ MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
             if (outline.size() < 24) continue;
             plate(c);
             Eigen::Vector2d centre;
-            // Other dots near: detections of about a dot's size (not a merged blob or an eye).
+            // Not the dot's surroundings: other detections of about a dot's size (not a merged
+            // blob or an eye), and the other pieces of a blob cut at a neck next to it (an eye
+            // corner the dot touches).
             const double dot_px = options.dot_radius_mm * cameras[c]->fx /
                                   std::max(1.0, (cameras[c]->cam_from_rig * point).z());
             std::vector<Dot> near_dots;
             for (const Dot& dd : detections[c][f]) {
-              if (!dd.piece && dd.radius_px <= 1.3 * dot_px &&
-                  (dd.center_px - p).norm() < 4 * dot_px + dd.radius_px)
-                near_dots.push_back(dd);
+              if ((dd.center_px - p).norm() >= 4 * dot_px + dd.radius_px) continue;
+              const bool dot_sized = !dd.piece && dd.radius_px <= 1.3 * dot_px;
+              const bool other_piece = dd.piece && (dd.center_px - p).norm() > dd.radius_px;
+              if (dot_sized || other_piece) near_dots.push_back(dd);
             }
             if (!MeasureDotAt(options, gray[c], background[c], outline, &centre, near_dots))
               continue;
