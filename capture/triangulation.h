@@ -98,13 +98,15 @@ bool TriangulateDlt(const std::vector<const Camera*>& cameras,
 
 // The temporal screen of one camera's track of one marker: `px` holds one pixel per row and
 // `valid` which rows were observed. Within each run of consecutive observed rows, a row's
-// velocity is compared with the median velocity of the three rows either side; a difference
-// over `gate_px` is a jump. A jump and the first later jump within `max_frames` rows that brings
-// the track back (the sum of the differences from one to the other within `gate_px`) mark the
-// rows between: an outlier burst, a label swap. A jump never undone marks the shorter side of
-// its run when that is at most 2 rows. Two passes: the second takes its reference velocities
-// from rows the first kept (widening the window up to 8 rows to find two). Returns per row the
-// size of the jump that marked it (pixels), 0 for rows kept. Runs shorter than 4 rows are kept.
+// velocity is compared with the median velocity of the five rows either side; a difference over
+// `gate_px` is a jump. A jump and the first later jump within `max_frames` rows that brings the
+// track back (the sum of the differences from one to the other within max(gate_px, 15% of the
+// first)) mark the rows between: an outlier burst, a label swap. A jump never undone marks the
+// shorter side of its run when that is at most 2 rows. Two passes: the second takes its
+// reference from the velocities the first found no jump in and that do not cross the edge of a
+// marked stretch (a quadratic through 6 or more of them, a line through 4-5, else the median;
+// the window widened up to 8 rows to find two). Returns per row the size of the jump that marked
+// it (pixels), 0 for rows kept. Runs shorter than 4 rows are kept.
 std::vector<double> ScreenTrackJumps(const std::vector<Eigen::Vector2d>& px,
                                      const std::vector<bool>& valid,
                                      double gate_px,
