@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "core/allocator.h"
 #include "core/random.h"
 #include "model/puppet.h"
 #include "solver/fit_mesh.h"
@@ -278,4 +279,7 @@ int Main(int argc, char** argv) {
 }  // namespace
 }  // namespace sinew
 
-int main(int argc, char** argv) { return sinew::Main(argc, argv); }
+int main(int argc, char** argv) {
+  sinew::ConfigureAllocator();
+  return sinew::Main(argc, argv);
+}

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "core/allocator.h"
 #include "core/file.h"
 #include "review/image_io.h"
 #include "review/rasterizer.h"
@@ -94,6 +95,7 @@ void WriteTimings(int frames) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  sinew::ConfigureAllocator();
   const int frames = argc > 1 ? std::max(1, std::atoi(argv[1])) : 50;
   Run(70, 143, frames);           // ~20k triangles
   Run(200, 425, frames / 5 + 1);  // ~170k triangles (N ~ 85k vertices)

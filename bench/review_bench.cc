@@ -10,6 +10,8 @@
 // Usage: review_bench [frames=1000] [threads=0] [format=jpg] [plates=8] [out_dir]
 //   out_dir defaults to a directory under the system's temporary directory, removed at the end.
 
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -18,8 +20,7 @@
 #include <string>
 #include <vector>
 
-#include <unistd.h>
-
+#include "core/allocator.h"
 #include "core/file.h"
 #include "core/parallel.h"
 #include "review/image_io.h"
@@ -47,6 +48,7 @@ sinew::synth::FaceState StateAt(const sinew::synth::SynthFace& face, int frame) 
 }  // namespace
 
 int main(int argc, char** argv) {
+  sinew::ConfigureAllocator();
   using namespace sinew;
   const int frames = argc > 1 ? std::atoi(argv[1]) : 1000;
   const int threads = argc > 2 ? std::atoi(argv[2]) : 0;

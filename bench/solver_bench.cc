@@ -50,6 +50,7 @@
 #include "capture/shot_triangulation.h"
 #include "capture/stabilization.h"
 #include "capture/tracks.h"
+#include "core/allocator.h"
 #include "core/error.h"
 #include "core/file.h"
 #include "core/json.h"
@@ -641,6 +642,7 @@ int Main(int argc, char** argv) {
 }  // namespace sinew
 
 int main(int argc, char** argv) {
+  sinew::ConfigureAllocator();
   try {
     return sinew::Main(argc, argv);
   } catch (const sinew::InputError& e) {

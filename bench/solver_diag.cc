@@ -23,6 +23,7 @@
 #include "capture/marker_layout.h"
 #include "capture/shot.h"
 #include "capture/tracks.h"
+#include "core/allocator.h"
 #include "core/npy.h"
 #include "model/dataset.h"
 #include "model/puppet.h"
@@ -228,4 +229,7 @@ int Main(int argc, char** argv) {
 }  // namespace
 }  // namespace sinew
 
-int main(int argc, char** argv) { return sinew::Main(argc, argv); }
+int main(int argc, char** argv) {
+  sinew::ConfigureAllocator();
+  return sinew::Main(argc, argv);
+}

@@ -10,6 +10,12 @@
 #include "core/parallel.h"
 
 namespace sinew {
+namespace {
+
+// Half the side of DetectDots' background closing with its default max_radius_px (12 px).
+constexpr int kBackgroundHalfWidth = 13;
+
+}  // namespace
 
 void MultiViewLabelOptions::Check() const {
   const auto positive = [](double v) { return std::isfinite(v) && v > 0; };
@@ -57,7 +63,7 @@ void MultiViewLabelOptions::Check() const {
 
 bool MeasureDotAt(const MultiViewLabelOptions& options,
                   const cv::Mat& gray,
-                  const cv::Mat& background,
+                  const cv::Mat& background_in,
                   const std::vector<Eigen::Vector2d>& outline,
                   Eigen::Vector2d* center_px,
                   const std::vector<Dot>& other_dots) {
@@ -77,6 +83,19 @@ bool MeasureDotAt(const MultiViewLabelOptions& options,
       cv::Rect(int(std::floor(x0)) - pad, int(std::floor(y0)) - pad,
                int(std::ceil(x1 - x0)) + 2 * pad + 2, int(std::ceil(y1 - y0)) + 2 * pad + 2) &
       cv::Rect(0, 0, gray.cols, gray.rows);
+  // Without a background, the closing of the plate (as DetectDots) computed around the window
+  // only: the closing is local, so this equals the full plate's closing there.
+  cv::Mat background = background_in;  // indexed from `origin`
+  cv::Point origin(0, 0);
+  if (background.empty()) {
+    const int k = 2 * kBackgroundHalfWidth + 1, m = 2 * kBackgroundHalfWidth;
+    const cv::Rect around = cv::Rect(window.x - m, window.y - m, window.width + 2 * m,
+                                     window.height + 2 * m) &
+                            cv::Rect(0, 0, gray.cols, gray.rows);
+    cv::morphologyEx(gray(around), background, cv::MORPH_CLOSE,
+                     cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k)));
+    origin = around.tl();
+  }
   // Outline mask at 4x, so thin outlines keep their area; then per pixel the covered fraction.
   constexpr int kUp = 4;
   std::vector<cv::Point> poly;
@@ -129,7 +148,7 @@ bool MeasureDotAt(const MultiViewLabelOptions& options,
   for (int y = 0; y < window.height; ++y) {
     for (int x = 0; x < window.width; ++x) {
       const int gx = window.x + x, gy = window.y + y;
-      const double b = background.at<float>(gy, gx);
+      const double b = background.at<float>(gy - origin.y, gx - origin.x);
       const double cov =
           std::clamp((b - gray.at<float>(gy, gx)) / std::max(1e-6, b - level), 0.0, 1.0);
       const double w_in = inside.at<uint8_t>(y, x) / 255.0, w_ring = ring.at<uint8_t>(y, x) / 255.0;
@@ -207,8 +226,8 @@ MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
   std::vector<MultiViewLabelSummary> per_frame(F);
   ParallelFor(0, F, options.threads, [&](int f) {
     MultiViewLabelSummary& s = per_frame[f];
-    // Plates of this frame, loaded when first needed: gray and its closing (as DetectDots).
-    std::vector<cv::Mat> gray(C), background(C);
+    // Plates of this frame, loaded when first needed (MeasureDotAt closes them locally).
+    std::vector<cv::Mat> gray(C);
     const auto plate = [&](int c) {
       if (gray[c].empty()) {
         cv::Mat image = plates[c](tracks[c].first_frame + f);
@@ -223,9 +242,6 @@ MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
           SINEW_THROW_INPUT() << "LabelAcrossViews: camera '" << tracks[c].camera << "' frame "
                               << tracks[c].first_frame + f << ": expected a gray or RGB plate";
         }
-        const int k = 2 * 12 + 3;
-        cv::morphologyEx(gray[c], background[c], cv::MORPH_CLOSE,
-                         cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k)));
       }
     };
     // Detection taken by each marker per camera on this frame (by position).
@@ -330,7 +346,7 @@ MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
               const bool other_piece = dd.piece && (dd.center_px - p).norm() > dd.radius_px;
               if (dot_sized || other_piece) near_dots.push_back(dd);
             }
-            if (!MeasureDotAt(options, gray[c], background[c], outline, &centre, near_dots))
+            if (!MeasureDotAt(options, gray[c], cv::Mat(), outline, &centre, near_dots))
               continue;
             if ((centre - p).norm() > options.take_px) continue;
             tracks[c].x_px(f, m) = centre.x();

@@ -4,11 +4,13 @@
 #include <exception>
 
 #include "cli/commands.h"
+#include "core/allocator.h"
 #include "core/error.h"
 #include "core/logging.h"
 #include "core/progress.h"
 
 int main(int argc, char** argv) {
+  sinew::ConfigureAllocator();
   CLI::App app{"sinew: facial performance capture onto an anatomically parameterised face"};
   app.set_version_flag("--version", std::string("sinew ") + SINEW_VERSION);
   app.require_subcommand(1);
