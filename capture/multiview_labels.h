@@ -67,8 +67,9 @@ MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
                                        const std::vector<PlateLoader>& plates = {});
 
 // The dot measured inside its predicted outline (see MultiViewLabelOptions::measure_missing):
-// `outline` is a polygon in the image (pixels), `gray` and `background` the plate and its closing
-// (DetectDots). The discs of `other_dots` (grown by a pixel) are left out of the ring test.
+// `outline` is a polygon in the image (pixels), `gray` the plate (CV_32FC1) and `background` its
+// closing as DetectDots computes it, or empty to compute that closing around the outline only.
+// The discs of `other_dots` (grown by a pixel) are left out of the ring test.
 // False when the contrast, ink or ring tests fail or the outline leaves the image.
 bool MeasureDotAt(const MultiViewLabelOptions& options,
                   const cv::Mat& gray,
