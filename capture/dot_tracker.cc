@@ -19,21 +19,6 @@ namespace {
 
 bool Positive(double v) { return std::isfinite(v) && v > 0; }
 
-// Single-channel linear float view of a plate.
-cv::Mat ToGrayFloat(const cv::Mat& image) {
-  cv::Mat gray;
-  if (image.type() == CV_32FC1) return image;
-  if (image.type() == CV_8UC1) {
-    image.convertTo(gray, CV_32F, 1.0 / 255.0);
-  } else if (image.type() == CV_32FC3) {
-    cv::transform(image, gray, cv::Matx13f(1.f / 3, 1.f / 3, 1.f / 3));
-  } else {
-    SINEW_THROW_INPUT() << "DetectDots: expected a CV_32FC1, CV_32FC3 or CV_8UC1 image, got type "
-                        << image.type();
-  }
-  return gray;
-}
-
 // 8-bit image for Lucas–Kanade; a square-root tone curve keeps the dark dots' edges steep.
 cv::Mat ToLkImage(const cv::Mat& gray) {
   cv::Mat clamped = cv::min(cv::max(gray, 0.0), 1.0), root, out;
@@ -302,6 +287,30 @@ int SplitAtNecks(const cv::Mat& blob, cv::Mat* pieces) {
 
 }  // namespace
 
+cv::Mat PlateGray(const cv::Mat& image) {
+  cv::Mat gray;
+  if (image.type() == CV_32FC1) return image;
+  if (image.type() == CV_8UC1) {
+    image.convertTo(gray, CV_32F, 1.0 / 255.0);
+  } else if (image.type() == CV_32FC3) {
+    cv::transform(image, gray, cv::Matx13f(1.f / 3, 1.f / 3, 1.f / 3));
+  } else {
+    SINEW_THROW_INPUT() << "DetectDots: expected a CV_32FC1, CV_32FC3 or CV_8UC1 image, got type "
+                        << image.type();
+  }
+  return gray;
+}
+
+int DotBackgroundHalfWidth(double max_radius_px) { return int(std::ceil(max_radius_px)) + 1; }
+
+cv::Mat DotBackground(const cv::Mat& gray, double max_radius_px) {
+  const int k = 2 * DotBackgroundHalfWidth(max_radius_px) + 1;
+  cv::Mat background;
+  cv::morphologyEx(gray, background, cv::MORPH_CLOSE,
+                   cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k)));
+  return background;
+}
+
 void DotDetectionOptions::Check() const {
   if (!Positive(min_radius_px)) {
     SINEW_THROW_INPUT() << "DotDetectionOptions.min_radius_px: expected a positive number, got "
@@ -330,11 +339,8 @@ void DotDetectionOptions::Check() const {
 std::vector<Dot> DetectDots(const DotDetectionOptions& options, const cv::Mat& image) {
   options.Check();
   if (image.empty()) SINEW_THROW_INPUT() << "DetectDots: empty image";
-  const cv::Mat gray = ToGrayFloat(image);
-  const int k = 2 * int(std::ceil(options.max_radius_px)) + 3;
-  cv::Mat background;
-  cv::morphologyEx(gray, background, cv::MORPH_CLOSE,
-                   cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k)));
+  const cv::Mat gray = PlateGray(image);
+  const cv::Mat background = DotBackground(gray, options.max_radius_px);
   const cv::Mat dark = background - gray;
   const double max_area = 4.0 * M_PI * options.max_radius_px * options.max_radius_px;
   const double min_area = 0.25 * M_PI * options.min_radius_px * options.min_radius_px;
@@ -1075,7 +1081,7 @@ Tracks2d TrackDots(const DotTrackerOptions& options,
                           << ": plate is " << image.cols << "x" << image.rows << ", calibration says "
                           << camera.width << "x" << camera.height;
     }
-    const std::vector<int> label = tracker.Frame(ToGrayFloat(image), f == 0, s);
+    const std::vector<int> label = tracker.Frame(PlateGray(image), f == 0, s);
     if (detections) {
       if (f == 0) detections->assign(num_frames, {});
       (*detections)[f] = tracker.dots();

@@ -61,6 +61,15 @@ struct DotDetectionOptions {
   void Check() const;  // Throws InputError naming the bad field.
 };
 
+// Single-channel linear float view of a plate (CV_32FC1 as is; CV_32FC3 averaged; CV_8UC1
+// scaled to [0, 1]). Throws InputError for other types.
+cv::Mat PlateGray(const cv::Mat& image);
+// DetectDots' background of a gray plate: the morphological closing with a square of side
+// 2 ceil(max_radius_px) + 3, which removes every dark structure up to a dot's size.
+cv::Mat DotBackground(const cv::Mat& gray, double max_radius_px);
+// Half that side: how far outside a region the closing reaches in.
+int DotBackgroundHalfWidth(double max_radius_px);
+
 // Detects dark dots. Background: morphological closing of the image (removes structures smaller
 // than the largest dot); a blob's centroid weights each pixel by its dot coverage
 // (background - value) / (background - dot level), so anti-aliased rims count in proportion.

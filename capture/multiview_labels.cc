@@ -10,13 +10,6 @@
 #include "core/parallel.h"
 
 namespace sinew {
-namespace {
-
-// Half the side of DetectDots' background closing with its default max_radius_px (12 px).
-constexpr int kBackgroundHalfWidth = 13;
-
-}  // namespace
-
 void MultiViewLabelOptions::Check() const {
   const auto positive = [](double v) { return std::isfinite(v) && v > 0; };
   if (!positive(agree_px)) {
@@ -55,6 +48,11 @@ void MultiViewLabelOptions::Check() const {
     SINEW_THROW_INPUT() << "MultiViewLabelOptions.max_ring_ink: expected a fraction in [0, 1], got "
                         << max_ring_ink;
   }
+  if (!positive(max_dot_radius_px)) {
+    SINEW_THROW_INPUT()
+        << "MultiViewLabelOptions.max_dot_radius_px: expected a positive number, got "
+        << max_dot_radius_px;
+  }
   if (!positive(min_contrast)) {
     SINEW_THROW_INPUT() << "MultiViewLabelOptions.min_contrast: expected a positive number, got "
                         << min_contrast;
@@ -88,12 +86,12 @@ bool MeasureDotAt(const MultiViewLabelOptions& options,
   cv::Mat background = background_in;  // indexed from `origin`
   cv::Point origin(0, 0);
   if (background.empty()) {
-    const int k = 2 * kBackgroundHalfWidth + 1, m = 2 * kBackgroundHalfWidth;
+    // Dilation then erosion: each reaches in by the half width.
+    const int m = 2 * DotBackgroundHalfWidth(options.max_dot_radius_px);
     const cv::Rect around = cv::Rect(window.x - m, window.y - m, window.width + 2 * m,
                                      window.height + 2 * m) &
                             cv::Rect(0, 0, gray.cols, gray.rows);
-    cv::morphologyEx(gray(around), background, cv::MORPH_CLOSE,
-                     cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k)));
+    background = DotBackground(gray(around), options.max_dot_radius_px);
     origin = around.tl();
   }
   // Outline mask at 4x, so thin outlines keep their area; then per pixel the covered fraction.
@@ -229,20 +227,7 @@ MultiViewLabelSummary LabelAcrossViews(const MultiViewLabelOptions& options,
     // Plates of this frame, loaded when first needed (MeasureDotAt closes them locally).
     std::vector<cv::Mat> gray(C);
     const auto plate = [&](int c) {
-      if (gray[c].empty()) {
-        cv::Mat image = plates[c](tracks[c].first_frame + f);
-        if (image.type() == CV_32FC3) {
-          cv::transform(image, gray[c], cv::Matx13f(1.f / 3, 1.f / 3, 1.f / 3));
-        } else if (image.type() == CV_8UC1) {
-          image.convertTo(gray[c], CV_32F, 1.0 / 255.0);
-        } else {
-          gray[c] = image;
-        }
-        if (gray[c].type() != CV_32FC1) {
-          SINEW_THROW_INPUT() << "LabelAcrossViews: camera '" << tracks[c].camera << "' frame "
-                              << tracks[c].first_frame + f << ": expected a gray or RGB plate";
-        }
-      }
+      if (gray[c].empty()) gray[c] = PlateGray(plates[c](tracks[c].first_frame + f));
     };
     // Detection taken by each marker per camera on this frame (by position).
     std::vector<std::vector<int>> owner(C);

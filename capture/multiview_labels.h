@@ -39,6 +39,9 @@ struct MultiViewLabelOptions {
   double min_ink = 0.5;
   double max_ring_ink = 0.35;
   double min_contrast = 0.02;  // linear units, background minus ink
+  // The detector's largest dot radius (DotDetectionOptions::max_radius_px): sets the background
+  // closing, as in DetectDots.
+  double max_dot_radius_px = 12.0;
   int threads = 0;             // over frames; 0 = all cores. Results do not depend on it.
 
   void Check() const;  // Throws InputError naming the bad field.

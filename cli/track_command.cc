@@ -100,6 +100,7 @@ void RunTrack(const TrackArgs& args) {
   if (across) {
     MultiViewLabelOptions o = args.multiview;
     o.threads = args.threads;
+    o.max_dot_radius_px = args.tracker.detection.max_radius_px;
     std::vector<PlateLoader> plates;
     for (const std::string& name : cameras) {
       plates.push_back([&shot, name](int f) { return ReadPlate(shot.PlatePath(name, f)); });
@@ -126,10 +127,13 @@ void RunTrack(const TrackArgs& args) {
     if (std::rename(tmp.c_str(), path.c_str()) != 0) SINEW_THROW_INPUT() << path << ": cannot write";
     shot.tracks2d[cameras[i]] = rel;
     const DotTrackerSummary& s = summaries[i];
-    std::printf("%s: %d frames, %ld samples (%d labelled on frame %d, %ld tracked, %ld dropped, %ld "
-                "re-acquired) -> %s\n",
-                cameras[i].c_str(), s.frames, s.samples, s.labelled_first_frame, first, s.tracked,
-                s.dropped, s.reacquired, rel.c_str());
+    // Samples written: the tracker's, after the check across the cameras.
+    const long written = long((tracks[i].weight.array() > 0).count());
+    std::printf(
+        "%s: %d frames, %ld samples (%d labelled on frame %d, %ld tracked, %ld dropped, %ld "
+        "re-acquired) -> %s\n",
+        cameras[i].c_str(), s.frames, written, s.labelled_first_frame, first, s.tracked, s.dropped,
+        s.reacquired, rel.c_str());
   }
   WriteShot(shot.dir, shot);
 }

@@ -19,14 +19,7 @@ Camera Look(const std::string& name, const Eigen::Vector3d& center, const Eigen:
   c.fx = c.fy = 500;
   c.cx = 320;
   c.cy = 240;
-  const Eigen::Vector3d z = (target - center).normalized();
-  const Eigen::Vector3d x = Eigen::Vector3d(0, -1, 0).cross(z).normalized();
-  const Eigen::Vector3d y = z.cross(x);
-  Eigen::Matrix3d R;
-  R.row(0) = x.transpose();
-  R.row(1) = y.transpose();
-  R.row(2) = z.transpose();
-  c.cam_from_rig = Rigid3d(R, -R * center);
+  c.cam_from_rig = testing::CamFromRigLookingAt(center, target);
   return c;
 }
 

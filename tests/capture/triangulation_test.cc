@@ -34,14 +34,7 @@ Camera LookAtCamera(const std::string& name,
   c.cx = 641.2;
   c.cy = 358.7;
   c.distortion = {k1, 0.05, 2e-4, -3e-4, -0.004};
-  const Eigen::Vector3d z = (target - center).normalized();
-  const Eigen::Vector3d x = Eigen::Vector3d(0, -1, 0).cross(z).normalized();
-  const Eigen::Vector3d y = z.cross(x);
-  Eigen::Matrix3d R;
-  R.row(0) = x.transpose();
-  R.row(1) = y.transpose();
-  R.row(2) = z.transpose();
-  c.cam_from_rig = Rigid3d(R, -R * center);
+  c.cam_from_rig = testing::CamFromRigLookingAt(center, target);
   return c;
 }
 

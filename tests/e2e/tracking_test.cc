@@ -626,7 +626,16 @@ TEST(TrackCli, CommandsAndBadInput) {
   EXPECT_EQ(testing::RunCommand(bin + "track --shot " + shot + actor + " --frames 5:2", &out), 2) << out;
   EXPECT_EQ(testing::RunCommand(bin + "track --shot " + shot + actor + " --frames 0:999", &out), 2) << out;
   EXPECT_EQ(testing::RunCommand(bin + "track --shot " + shot + actor + " --frames x", &out), 2) << out;
+  EXPECT_EQ(testing::RunCommand(bin + "track --shot " + shot + actor + " --across-take-px 0", &out),
+            2)
+      << out;
+  EXPECT_NE(out.find("take_px"), std::string::npos) << out;
   EXPECT_EQ(testing::RunCommand(bin + "triangulate --shot " + tmp.File("missing") + actor, &out), 2) << out;
+  EXPECT_EQ(testing::RunCommand(
+                bin + "triangulate --shot " + shot + actor + " --temporal-gate-px -1", &out),
+            2)
+      << out;
+  EXPECT_NE(out.find("temporal_gate_px"), std::string::npos) << out;
   EXPECT_EQ(testing::RunCommand(bin + "tracks convert " + tmp.File("none.c3d") + " " + tmp.File("x.trc"), &out), 2)
       << out;
   EXPECT_EQ(testing::RunCommand(bin + "tracks convert " + shot + "/markers3d.c3d " + tmp.File("x.xyz"), &out), 2)

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "core/error.h"
+#include "core/rigid.h"
 
 namespace sinew::testing {
 
@@ -29,6 +30,10 @@ std::string SharedDataDir();
 std::string SinewBinary();
 // Runs a shell command, returns its exit status (0..255); stdout+stderr go to *output if given.
 int RunCommand(const std::string& command, std::string* output = nullptr);
+
+// cam_from_rig of a camera at `center` (rig space, mm) looking at `target`, image y down (the
+// rig's -Y is up in the image).
+Rigid3d CamFromRigLookingAt(const Eigen::Vector3d& center, const Eigen::Vector3d& target);
 
 }  // namespace sinew::testing
 
