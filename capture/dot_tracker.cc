@@ -285,6 +285,37 @@ int SplitAtNecks(const cv::Mat& blob, cv::Mat* pieces) {
   return groups;
 }
 
+// A dot with a thin dark line attached (a crease, a lid or nostril edge) that no neck separates:
+// the opening of the blob (CV_8U mask) by a disc of half its largest inscribed radius keeps the
+// dot and drops the line. True, with `core` the opening's largest connected part, when that
+// removes at least a fifth of the blob.
+bool TrimThinParts(const cv::Mat& blob, cv::Mat* core) {
+  cv::Mat padded;
+  cv::copyMakeBorder(blob, padded, 1, 1, 1, 1, cv::BORDER_CONSTANT, 0);
+  cv::Mat dt;
+  cv::distanceTransform(padded, dt, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  double max_dt = 0;
+  cv::minMaxLoc(dt, nullptr, &max_dt);
+  const int rho = int(std::lround(0.5 * max_dt));
+  if (rho < 1) return false;
+  const cv::Mat disc = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * rho + 1, 2 * rho + 1));
+  cv::Mat opened;
+  cv::morphologyEx(padded, opened, cv::MORPH_OPEN, disc);
+  opened = opened(cv::Rect(1, 1, blob.cols, blob.rows)) & blob;
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(opened, labels, stats, centroids, 8, CV_32S);
+  int best = 0, best_area = 0;
+  for (int i = 1; i < n; ++i) {
+    if (stats.at<int>(i, cv::CC_STAT_AREA) > best_area) {
+      best_area = stats.at<int>(i, cv::CC_STAT_AREA);
+      best = i;
+    }
+  }
+  if (best == 0 || best_area > 0.8 * cv::countNonZero(blob)) return false;
+  *core = labels == best;
+  return true;
+}
+
 }  // namespace
 
 cv::Mat PlateGray(const cv::Mat& image) {
@@ -465,6 +496,17 @@ std::vector<Dot> DetectDots(const DotDetectionOptions& options, const cv::Mat& i
           const cv::Mat piece = pieces == i;
           Dot dot;
           if (measure(window, piece, other | (own & ~piece), &dot)) {
+            dot.piece = true;
+            dot.blob = blobs;
+            dots.push_back(dot);
+          }
+        }
+        for (int i = 1; i <= num_pieces; ++i) {
+          const cv::Mat piece = num_pieces >= 2 ? cv::Mat(pieces == i) : own;
+          cv::Mat core;
+          if (!TrimThinParts(piece, &core)) continue;
+          Dot dot;
+          if (measure(window, core, other | (own & ~core), &dot)) {
             dot.piece = true;
             dot.blob = blobs;
             dots.push_back(dot);
@@ -961,16 +1003,17 @@ class CameraTracker {
   // Size and shape of blob j against marker m's predicted dot: a disc of radius R seen at a
   // facing cosine c is an ellipse of equivalent radius R sqrt(c) and axis ratio ~c (widened by
   // the pixel footprint). Expressions turn the skin, so the facing is taken with a margin.
-  // A blob cut at a neck offers its whole and its pieces; for each marker only the one closest to
-  // the marker's predicted dot size among those of an acceptable size and shape.
+  // A blob cut at a neck offers its whole and its pieces: the whole competes with its pieces, and
+  // each piece with the whole only, for the one nearest the marker's predicted dot size among
+  // those of an acceptable size and shape (two pieces may be two dots).
   bool SizeOk(int m, int j) const {
     if (!ShapeOk(m, j)) return false;
     const int whole = dots_[j].piece ? whole_[j] : int(j);
     if (whole < 0 || pieces_[whole].empty()) return true;
     const double e = SizeError(m, j);
-    if (j != whole && ShapeOk(m, whole) && SizeError(m, whole) <= e) return false;
+    if (j != whole) return !(ShapeOk(m, whole) && SizeError(m, whole) <= e);
     for (int k : pieces_[whole]) {
-      if (k != j && ShapeOk(m, k) && SizeError(m, k) < e) return false;
+      if (ShapeOk(m, k) && SizeError(m, k) < e) return false;
     }
     return true;
   }

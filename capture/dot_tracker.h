@@ -133,8 +133,10 @@ struct DotTrackerOptions {
   double foreshortened_min_axis_ratio = 0.08;
   // Markers whose normal faces away from the camera (cosine below this) are not predicted.
   double min_facing = 0.1;
-  // Margin inside the image for predicted markers, pixels.
-  double image_margin_px = 3.0;
+  // Margin inside the image for predicted markers, pixels. A dot cut by the border is not
+  // detected (DetectDots skips blobs touching it), so a small margin only lets a dot 1-3 px from
+  // the border be labelled.
+  double image_margin_px = 1.0;
 
   // Labelling (first frame, and re-acquisition): gated Hungarian rounds against the projected
   // layout plus a smooth displacement field interpolated from the labelled neighbours (leave-one-

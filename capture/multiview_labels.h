@@ -26,7 +26,7 @@ struct MultiViewLabelOptions {
   // projection decides), but a marker on the far side of the face is never labelled.
   double min_facing = 0.0;
   // Margin inside the image for a projection to be labelled (pixels).
-  double image_margin_px = 3.0;
+  double image_margin_px = 1.0;
   // Unlabel views the agreeing ones contradict when no detection lies near the projection.
   bool remove_contradicted = true;
   // With plates: where no detection lies near the projection, measure the dot there (the

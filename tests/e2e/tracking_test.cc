@@ -374,17 +374,16 @@ TEST(TrackDots, SyntheticPlates) {
               "dot centre: median %.3f px, p90 %.3f px\n",
               Median(error_px), Percentile(error_px, 0.9), Median(error_dot_px),
               Percentile(error_dot_px, 0.9));
-  // Issue 4 asks >= 99% of visible samples correctly labelled; this tracker reaches 99.4% of
-  // labelled samples correct and 98.7% of visible samples (docs/tracking.md lists what remains:
-  // dots merged with an eye corner or a nostril at a neck too wide to cut, edge-on slivers). Steps
-  // that got here: the neighbour field over the skin (95.1% -> 97.9%), blobs cut at their necks
-  // (98.3%), labels checked across the cameras (precision 98.9% -> 99.4%), dots measured at the
-  // other views' projection (98.7%). The recall floor keeps what is reached from regressing; the
-  // issue stays open until the target holds.
+  // Issue 4 asks >= 99% of visible samples correctly labelled. Steps that got here from 95.1%:
+  // the neighbour field over the skin (97.9%), blobs cut at their necks (98.3%), labels checked
+  // across the cameras (precision 98.9% -> 99.4%), dots measured at the other views'
+  // projection (98.7%), dots 1-3 px from the border predicted (98.8%), pieces competing with
+  // their whole only (98.8%), thin lines trimmed off dots (99.0%). docs/tracking.md lists what
+  // remains.
   std::printf("[ target   ] issue 4: precision and recall >= 99%%: %s\n",
               precision >= 0.99 && recall >= 0.99 ? "met" : "NOT MET");
   EXPECT_GE(precision, 0.99);
-  EXPECT_GE(recall, 0.985);
+  EXPECT_GE(recall, 0.99);
   EXPECT_LE(Median(error_px), 0.25);
 }
 
