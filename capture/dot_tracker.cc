@@ -298,7 +298,8 @@ bool TrimThinParts(const cv::Mat& blob, cv::Mat* core) {
   cv::minMaxLoc(dt, nullptr, &max_dt);
   const int rho = int(std::lround(0.5 * max_dt));
   if (rho < 1) return false;
-  const cv::Mat disc = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * rho + 1, 2 * rho + 1));
+  const cv::Mat disc =
+      cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * rho + 1, 2 * rho + 1));
   cv::Mat opened;
   cv::morphologyEx(padded, opened, cv::MORPH_OPEN, disc);
   opened = opened(cv::Rect(1, 1, blob.cols, blob.rows)) & blob;

@@ -25,8 +25,10 @@ class Plate {
              cv::LINE_8, 4);
   }
   void Ellipse(const Eigen::Vector2d& c, double major, double minor, double angle_deg) {
-    cv::ellipse(hi_, Hi(c), cv::Size(int(std::lround(major * kSuper * 16)), int(std::lround(minor * kSuper * 16))),
-                angle_deg, 0, 360, cv::Scalar(0.035), cv::FILLED, cv::LINE_8, 4);
+    cv::ellipse(
+        hi_, Hi(c),
+        cv::Size(int(std::lround(major * kSuper * 16)), int(std::lround(minor * kSuper * 16))),
+        angle_deg, 0, 360, cv::Scalar(0.035), cv::FILLED, cv::LINE_8, 4);
   }
   cv::Mat Image() const {
     cv::Mat plate;
