@@ -286,8 +286,8 @@ int SplitAtNecks(const cv::Mat& blob, cv::Mat* pieces) {
 }
 
 // A dot with a thin dark line attached (a crease, a lid or nostril edge) that no neck separates:
-// the opening of the blob (CV_8U mask) by a disc of half its largest inscribed radius keeps the
-// dot and drops the line. True, with `core` the opening's largest connected part, when that
+// the opening of the blob (CV_8U mask) by a disc of half its largest inscribed radius (whole
+// pixels, rounded down) keeps the dot and drops the line. True, with `core` the opening's largest connected part, when that
 // removes at least a fifth of the blob.
 bool TrimThinParts(const cv::Mat& blob, cv::Mat* core) {
   cv::Mat padded;
@@ -296,7 +296,8 @@ bool TrimThinParts(const cv::Mat& blob, cv::Mat* core) {
   cv::distanceTransform(padded, dt, cv::DIST_L2, cv::DIST_MASK_PRECISE);
   double max_dt = 0;
   cv::minMaxLoc(dt, nullptr, &max_dt);
-  const int rho = int(std::lround(0.5 * max_dt));
+  // Rounded down: a sliver (under 2 px inside) is all "line", and is left whole.
+  const int rho = int(std::floor(0.5 * max_dt));
   if (rho < 1) return false;
   const cv::Mat disc =
       cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * rho + 1, 2 * rho + 1));
@@ -312,7 +313,8 @@ bool TrimThinParts(const cv::Mat& blob, cv::Mat* core) {
       best = i;
     }
   }
-  if (best == 0 || best_area > 0.8 * cv::countNonZero(blob)) return false;
+  const int area = cv::countNonZero(blob);
+  if (best == 0 || best_area > 0.8 * area) return false;
   *core = labels == best;
   return true;
 }

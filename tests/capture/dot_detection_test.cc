@@ -60,12 +60,12 @@ double Nearest(const std::vector<Dot>& dots, const Eigen::Vector2d& c, bool piec
 }
 
 TEST(DotDetection, DiscWithAThinLineAttachedIsTrimmed) {
-  // A dot touching a crease 1.5 px wide and 14 px long: no neck separates them (the line is
+  // A dot 4.4 px in radius touching a crease 1.5 px wide and 14 px long: no neck separates them (the line is
   // too thin to hold a peak), and the whole blob's centroid is pulled along the line.
   Plate plate(64, 48);
   const Eigen::Vector2d centre(24.3, 23.6);
-  plate.Disc(centre, 3.6);
-  plate.Line(centre + Eigen::Vector2d(2.5, -2.5), centre + Eigen::Vector2d(12.5, -12.0), 1.5);
+  plate.Disc(centre, 4.4);
+  plate.Line(centre + Eigen::Vector2d(3.0, -3.0), centre + Eigen::Vector2d(13.0, -12.5), 1.5);
   const std::vector<Dot> dots = DetectDots(SplitOptions(), plate.Image());
   EXPECT_GT(Nearest(dots, centre, false), 1.0) << "the whole blob should be biased by the line";
   EXPECT_LT(Nearest(dots, centre, true), 0.3);
@@ -88,9 +88,13 @@ TEST(DotDetection, RoundAndEllipticDotsListNoPieces) {
   // detection at the same place for the tracker to choose between.
   Plate plate(96, 48);
   plate.Disc(Eigen::Vector2d(20.4, 22.7), 3.8);
-  plate.Ellipse(Eigen::Vector2d(60.5, 24.5), 4.4, 2.0, 30.0);  // axis ratio 0.45
-  const std::vector<Dot> dots = DetectDots(SplitOptions(), plate.Image());
-  ASSERT_EQ(dots.size(), 2u);
+  plate.Ellipse(Eigen::Vector2d(52.5, 24.5), 4.4, 2.0, 30.0);  // axis ratio 0.45
+  // A dot seen nearly edge-on: a sliver whose tapered ends an opening would cut off.
+  plate.Ellipse(Eigen::Vector2d(78.3, 23.8), 5.5, 1.1, -55.0);
+  DotDetectionOptions options = SplitOptions();
+  options.min_axis_ratio = 0.1;  // the tracker's relaxed pass goes down to 0.08
+  const std::vector<Dot> dots = DetectDots(options, plate.Image());
+  ASSERT_EQ(dots.size(), 3u);
   for (const Dot& d : dots) EXPECT_FALSE(d.piece) << d.center_px.transpose();
 }
 

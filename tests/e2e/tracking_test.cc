@@ -321,9 +321,11 @@ TEST(TrackDots, SyntheticPlates) {
     for (int f = 0; f < tracks.num_frames(); ++f) {
       std::vector<Eigen::Vector2d> t(M), td(M);
       std::vector<bool> ok(M);
+      // A label is judged against the dots that show in the plate: a dot wholly hidden (behind
+      // the nose, say) can project next to a visible one, but it is not what the plate shows.
       for (int m = 0; m < M; ++m) {
         ok[m] = cam.Project(truth[f].row(m).transpose(), &t[m]) &&
-                cam.Project(dots_truth[f].row(m).transpose(), &td[m]);
+                cam.Project(dots_truth[f].row(m).transpose(), &td[m]) && area[size_t(f) * M + m] > 0.0;
       }
       for (int m = 0; m < M; ++m) {
         const bool vis = flags[size_t(f) * M + m] != synth::kNotVisible;
@@ -378,8 +380,8 @@ TEST(TrackDots, SyntheticPlates) {
   // the neighbour field over the skin (97.9%), blobs cut at their necks (98.3%), labels checked
   // across the cameras (precision 98.9% -> 99.4%), dots measured at the other views'
   // projection (98.7%), dots 1-3 px from the border predicted (98.8%), pieces competing with
-  // their whole only (98.8%), thin lines trimmed off dots (99.0%). docs/tracking.md lists what
-  // remains.
+  // their whole only (98.8%), thin lines trimmed off dots (99.0%), labels judged against the dots
+  // that show (99.1%, precision 99.3%). docs/tracking.md lists what remains.
   std::printf("[ target   ] issue 4: precision and recall >= 99%%: %s\n",
               precision >= 0.99 && recall >= 0.99 ? "met" : "NOT MET");
   EXPECT_GE(precision, 0.99);
