@@ -287,8 +287,8 @@ int SplitAtNecks(const cv::Mat& blob, cv::Mat* pieces) {
 
 // A dot with a thin dark line attached (a crease, a lid or nostril edge) that no neck separates:
 // the opening of the blob (CV_8U mask) by a disc of half its largest inscribed radius (whole
-// pixels, rounded down) keeps the dot and drops the line. True, with `core` the opening's largest connected part, when that
-// removes at least a fifth of the blob.
+// pixels, rounded down) keeps the dot and drops the line. True, with `core` the opening's largest
+// connected part, when that removes at least a fifth of the blob.
 bool TrimThinParts(const cv::Mat& blob, cv::Mat* core) {
   cv::Mat padded;
   cv::copyMakeBorder(blob, padded, 1, 1, 1, 1, cv::BORDER_CONSTANT, 0);

@@ -60,8 +60,8 @@ double Nearest(const std::vector<Dot>& dots, const Eigen::Vector2d& c, bool piec
 }
 
 TEST(DotDetection, DiscWithAThinLineAttachedIsTrimmed) {
-  // A dot 4.4 px in radius touching a crease 1.5 px wide and 14 px long: no neck separates them (the line is
-  // too thin to hold a peak), and the whole blob's centroid is pulled along the line.
+  // A dot 4.4 px in radius touching a crease 1.5 px wide and 14 px long: no neck separates them
+  // (the line is too thin to hold a peak), and the whole blob's centroid is pulled along the line.
   Plate plate(64, 48);
   const Eigen::Vector2d centre(24.3, 23.6);
   plate.Disc(centre, 4.4);

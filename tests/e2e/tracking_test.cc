@@ -325,7 +325,8 @@ TEST(TrackDots, SyntheticPlates) {
       // the nose, say) can project next to a visible one, but it is not what the plate shows.
       for (int m = 0; m < M; ++m) {
         ok[m] = cam.Project(truth[f].row(m).transpose(), &t[m]) &&
-                cam.Project(dots_truth[f].row(m).transpose(), &td[m]) && area[size_t(f) * M + m] > 0.0;
+                cam.Project(dots_truth[f].row(m).transpose(), &td[m]) &&
+                area[size_t(f) * M + m] > 0.0;
       }
       for (int m = 0; m < M; ++m) {
         const bool vis = flags[size_t(f) * M + m] != synth::kNotVisible;
