@@ -88,15 +88,32 @@ Net<S> ToNet(const std::vector<StrainAutoencoder::Layer>& layers) {
   return net;
 }
 
-// a[0] = input [x; ĉ] ((n + c) x K), a[k + 1] = activation of layer k.
+// Layer k's weights and biases, of a Net or of the autoencoder's own layers (double: evaluation
+// reads them in place rather than copying the network on every call).
 template <typename S>
-void ForwardPass(const Net<S>& net, Mat<S> input, std::vector<Mat<S>>* a) {
+const Mat<S>& Weight(const Net<S>& net, int k) {
+  return net.w[k];
+}
+template <typename S>
+const Vec<S>& Bias(const Net<S>& net, int k) {
+  return net.b[k];
+}
+const Eigen::MatrixXd& Weight(const std::vector<StrainAutoencoder::Layer>& layers, int k) {
+  return layers[k].weight;
+}
+const Eigen::VectorXd& Bias(const std::vector<StrainAutoencoder::Layer>& layers, int k) {
+  return layers[k].bias;
+}
+
+// a[0] = input [x; ĉ] ((n + c) x K), a[k + 1] = activation of layer k.
+template <typename S, typename N>
+void ForwardPass(const N& net, Mat<S> input, std::vector<Mat<S>>* a) {
   a->resize(kNumLayers + 1);
   (*a)[0] = std::move(input);
   for (int k = 0; k < kNumLayers; ++k) {
     Mat<S>& out = (*a)[k + 1];
-    out.noalias() = net.w[k] * (*a)[k];
-    out.colwise() += net.b[k];
+    out.noalias() = Weight(net, k) * (*a)[k];
+    out.colwise() += Bias(net, k);
     switch (LayerActivation(k)) {
       case Activation::kCelu:  // exp(min(v, 0)) − 1 on the negative side, vectorised
         out = (out.array() > S(0)).select(out.array(), out.array().min(S(0)).exp() - S(1)).matrix();
@@ -309,7 +326,7 @@ Eigen::MatrixXd StrainAutoencoder::ProjectBatch(const Eigen::MatrixXd& gammas,
   }
   const Eigen::MatrixXd x = gamma_scale_.cwiseInverse().asDiagonal() * gammas.transpose();
   const Eigen::MatrixXd c = NormalizeConds(conds);
-  const Net<double> net = ToNet<double>(layers_);
+  const std::vector<Layer>& net = layers_;
   std::vector<Eigen::MatrixXd> p, p0;
   Eigen::MatrixXd input(input_size_ + conditioning_size_, x.cols());
   input << x, c;
@@ -328,7 +345,7 @@ Eigen::VectorXd StrainAutoencoder::Reconstruct(const Eigen::VectorXd& gamma,
   Eigen::MatrixXd input(input_size_ + conditioning_size_, 1);
   input << gamma.cwiseQuotient(gamma_scale_), NormalizeConds(cond.transpose());
   std::vector<Eigen::MatrixXd> p;
-  ForwardPass(ToNet<double>(layers_), input, &p);
+  ForwardPass<double>(layers_, input, &p);
   return gamma_scale_.cwiseProduct(p[kNumLayers].col(0));
 }
 
@@ -337,13 +354,23 @@ Eigen::MatrixXd StrainAutoencoder::InputJacobian(const Eigen::VectorXd& x,
   Eigen::MatrixXd input(input_size_ + conditioning_size_, 1);
   input << x, c_norm;
   std::vector<Eigen::MatrixXd> p;
-  ForwardPass(ToNet<double>(layers_), input, &p);
-  Eigen::MatrixXd jac = layers_[0].weight;
-  for (int k = 1; k < kNumLayers; ++k) {
-    const Eigen::VectorXd d = ActivationDerivative(LayerActivation(k - 1), p[k]).col(0);
-    jac = layers_[k].weight * (d.asDiagonal() * jac);
-  }
-  return jac;  // n x (n + c), of the normalised output y
+  ForwardPass<double>(layers_, input, &p);
+  // J = W5 D5 W4 … D1 W0 (D_k the activation derivative at p[k], layer k − 1's output), taken
+  // from both ends towards the narrowest activation (the latent): two thin products and one
+  // outer product instead of a chain as wide as the input (about 0.6× the multiply-adds).
+  int split = 1;
+  for (int k = 2; k < kNumLayers; ++k)
+    if (p[k].rows() < p[split].rows()) split = k;
+  auto derivative = [&](int k) {
+    return Eigen::VectorXd(ActivationDerivative(LayerActivation(k - 1), p[k]).col(0));
+  };
+  Eigen::MatrixXd right = layers_[0].weight;
+  for (int k = 1; k < split; ++k) right = layers_[k].weight * (derivative(k).asDiagonal() * right);
+  right = derivative(split).asDiagonal() * right;
+  Eigen::MatrixXd left = layers_[kNumLayers - 1].weight;
+  for (int k = kNumLayers - 1; k > split; --k)
+    left = (left * derivative(k).asDiagonal()) * layers_[k - 1].weight;
+  return left * right;  // n x (n + c), of the normalised output y
 }
 
 Eigen::MatrixXd StrainAutoencoder::JacobianGamma(const Eigen::VectorXd& gamma,

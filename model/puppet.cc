@@ -35,6 +35,38 @@ void BlendedAffine(const PoseEvaluation& pe, const double* w, Eigen::Matrix3d* A
   }
 }
 
+// PoseFeatureJacobianProduct (puppet.h).
+Eigen::MatrixXd PoseFeatureJacobianProductImpl(
+    const Eigen::Ref<const Eigen::MatrixXd>& P,
+    const Eigen::Matrix<double, kNumPoseFeatures, kNumPoseParameters>& D) {
+  Eigen::MatrixXd out = Eigen::MatrixXd::Zero(P.rows(), kNumPoseParameters);
+  int q = 0;
+  while (q < kNumPoseParameters) {
+    int lo = kNumPoseFeatures, hi = -1;
+    for (int k = 0; k < kNumPoseFeatures; ++k)
+      if (D(k, q) != 0.0) {
+        lo = std::min(lo, k);
+        hi = std::max(hi, k);
+      }
+    int q1 = q + 1;
+    while (q1 < kNumPoseParameters) {
+      int l = kNumPoseFeatures, h = -1;
+      for (int k = 0; k < kNumPoseFeatures; ++k)
+        if (D(k, q1) != 0.0) {
+          l = std::min(l, k);
+          h = std::max(h, k);
+        }
+      if (l != lo || h != hi) break;
+      ++q1;
+    }
+    if (hi >= lo)
+      out.middleCols(q, q1 - q).noalias() =
+          P.middleCols(lo, hi - lo + 1) * D.block(lo, q, hi - lo + 1, q1 - q);
+    q = q1;
+  }
+  return out;
+}
+
 // M(θ, γ) on row blocks (T 3m, W m x 4, P 3m x 30, E 3m x S) into out (3m).
 void EvaluateBlock(const Puppet& puppet,
                    const Eigen::Ref<const Eigen::VectorXd>& T,
@@ -73,7 +105,7 @@ void EvaluateBlock(const Puppet& puppet,
   out->resize(3 * m);
   Eigen::MatrixXd x_theta, x_gamma;
   if (want) {
-    x_theta = P * pe.d_features;
+    x_theta = PoseFeatureJacobianProductImpl(P, pe.d_features);
     if (S > 0) x_theta.noalias() += E * dg_dtheta;
     x_gamma = S > 0 ? Eigen::MatrixXd(E * dg_dgamma) : Eigen::MatrixXd(3 * m, 0);
     jac->d_theta.resize(3 * m, kNumPoseParameters);
@@ -191,6 +223,12 @@ ControlRange ReadRange(const JsonReader& r) {
 }
 
 }  // namespace
+
+Eigen::MatrixXd PoseFeatureJacobianProduct(
+    const Eigen::Ref<const Eigen::MatrixXd>& P,
+    const Eigen::Matrix<double, kNumPoseFeatures, kNumPoseParameters>& D) {
+  return PoseFeatureJacobianProductImpl(P, D);
+}
 
 PoseParameters MakePoseParameters(const Eigen::Vector3d& jaw_controls,
                                   const Eigen::Vector2d& eye_left,

@@ -87,6 +87,13 @@ struct PoseEvaluation {
       Eigen::Matrix<double, kNumPoseFeatures, kNumPoseParameters>::Zero();
 };
 
+// P ∂R(θ)/∂θ (P: rows x 30 pose correctives, D: PoseEvaluation::d_features) without D's zeros:
+// each feature depends on one joint, so θ's columns sharing a range of non-zero feature rows are
+// one product with that slice of P (about a third of the dense product's multiply-adds).
+Eigen::MatrixXd PoseFeatureJacobianProduct(
+    const Eigen::Ref<const Eigen::MatrixXd>& P,
+    const Eigen::Matrix<double, kNumPoseFeatures, kNumPoseParameters>& D);
+
 // Row blocks of the model for a vertex subset (markers, solve vertices), precomputed once.
 struct PuppetRows {
   std::vector<int> vertex_ids;       // m ids into the full mesh

@@ -1,9 +1,9 @@
 #include "solver/pose_step.h"
 
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
 #include <algorithm>
 #include <map>
-
-#include <Eigen/LU>
 
 #include "core/error.h"
 #include "core/rigid.h"
@@ -133,7 +133,7 @@ void UnposedPoseResidual(const Puppet& puppet, const PuppetRows& rows, const Pos
   const bool want = true;
   const PoseEvaluation pe = puppet.EvaluatePose(theta, want);
   *y = -(rows.neutral + rows.pose_correctives * (pe.features - IdentityPoseFeatures()));
-  if (want) *jacobian = -(rows.pose_correctives * pe.d_features);
+  if (want) *jacobian = -PoseFeatureJacobianProduct(rows.pose_correctives, pe.d_features);
   for (int v = 0; v < m; ++v) {
     Eigen::Matrix3d A = Eigen::Matrix3d::Identity();
     Eigen::Vector3d b = Eigen::Vector3d::Zero();
@@ -161,46 +161,82 @@ void UnposedPoseResidual(const Puppet& puppet, const PuppetRows& rows, const Pos
 
 namespace {
 
+// The projected data cost in compressed form: with r the full residual [W(y − E g*); √ρ g*]
+// (3R + S rows) and J its Jacobian, Gauss–Newton needs only ‖r‖², Jᵀr and JᵀJ, and these have
+// closed forms that never build r or J:
+//   ‖r‖² = yᵀW²y − bᵀK⁻¹b,  b = EᵀW²y;
+//   Jᵀr = J_yᵀW²y − Cᵀg*,  JᵀJ = J_yᵀW²J_y − CᵀK⁻¹C,  C = EᵀW²J_y  (J_y = ∂y/∂θ).
+// The block hands Ceres 8 residuals r' with J' = Λ^½Vᵀ (JᵀJ = VΛVᵀ), r'₁…₇ = Λ^-½Vᵀ(Jᵀr) and
+// r'₈ = (‖r‖² − ‖r'₁…₇‖²)^½ with a zero Jacobian row: ‖r'‖² = ‖r‖², J'ᵀr' = Jᵀr and J'ᵀJ' = JᵀJ,
+// so every Gauss–Newton and Levenberg–Marquardt step, and every cost Ceres compares, is the one
+// of the full residual. J' is not the derivative of r' (only its Gauss–Newton model is exact).
 class ProjectedPoseCost : public ceres::CostFunction {
  public:
-  ProjectedPoseCost(const PoseStepModel* m, Eigen::VectorXd posed, Eigen::VectorXd w, const Eigen::MatrixXd& gram,
+  static constexpr int kResiduals = kNumPoseParameters + 1;
+  ProjectedPoseCost(const PoseStepModel* m,
+                    Eigen::VectorXd posed,
+                    Eigen::VectorXd w,
+                    const Eigen::MatrixXd& gram,
                     double ridge)
-      : m_(m), posed_(std::move(posed)), w_(std::move(w)), llt_(gram), sqrt_ridge_(std::sqrt(ridge)) {
+      : m_(m), posed_(std::move(posed)), w_(std::move(w)), llt_(gram) {
     SINEW_CHECK(llt_.info() == Eigen::Success) << "pose step: the strain projection cannot be factored";
-    w3_.resize(3 * w_.size());
-    for (int k = 0; k < int(w_.size()); ++k) w3_.segment<3>(3 * k).setConstant(w_[k]);
-    w3_squared_ = w3_.cwiseAbs2();
-    set_num_residuals(int(posed_.size()) + int(m->projection_rows.strain_basis.cols()));
+    (void)ridge;  // in `gram` already
+    w3_squared_.resize(3 * w_.size());
+    for (int k = 0; k < int(w_.size()); ++k)
+      w3_squared_.segment<3>(3 * k).setConstant(w_[k] * w_[k]);
+    set_num_residuals(kResiduals);
     mutable_parameter_block_sizes()->push_back(kNumPoseParameters);
   }
   bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
     const Eigen::MatrixXd& E = m_->projection_rows.strain_basis;
-    const int n = int(posed_.size()), S = int(E.cols());
     const bool want = jacobians != nullptr && jacobians[0] != nullptr;
     Eigen::VectorXd y;
-    Eigen::MatrixXd J;
-    UnposedPoseResidual(*m_->puppet, m_->projection_rows, Eigen::Map<const PoseParameters>(p[0]), posed_, &y,
-                        want ? &J : nullptr);
-    const Eigen::VectorXd g = llt_.solve(E.transpose() * w3_squared_.cwiseProduct(y));
-    Eigen::Map<Eigen::VectorXd> r(residuals, n + S);
-    r.head(n) = w3_.cwiseProduct(y - E * g);
-    r.tail(S) = sqrt_ridge_ * g;
-    if (want) {
-      const Eigen::MatrixXd Jg = llt_.solve(E.transpose() * (w3_squared_.asDiagonal() * J));
-      Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, kNumPoseParameters, Eigen::RowMajor>> Jr(jacobians[0], n + S,
-                                                                                                 kNumPoseParameters);
-      Jr.topRows(n) = w3_.asDiagonal() * (J - E * Jg);
-      Jr.bottomRows(S) = sqrt_ridge_ * Jg;
+    Eigen::MatrixXd Jy;
+    UnposedPoseResidual(*m_->puppet, m_->projection_rows, Eigen::Map<const PoseParameters>(p[0]),
+                        posed_, &y, want ? &Jy : nullptr);
+    const Eigen::VectorXd w2y = w3_squared_.cwiseProduct(y);
+    const Eigen::VectorXd b = E.transpose() * w2y;
+    const Eigen::VectorXd g = llt_.solve(b);
+    const double cost2 = std::max(0.0, y.dot(w2y) - b.dot(g));
+    Eigen::Map<Eigen::Matrix<double, kResiduals, 1>> r(residuals);
+    r.setZero();
+    if (!want) {
+      r[kNumPoseParameters] = std::sqrt(cost2);
+      return true;
     }
+    const Eigen::MatrixXd w2J = w3_squared_.asDiagonal() * Jy;
+    const Eigen::MatrixXd C = E.transpose() * w2J;  // S x 7
+    const Eigen::Matrix<double, kNumPoseParameters, 1> grad =
+        Jy.transpose() * w2y - C.transpose() * g;
+    Eigen::Matrix<double, kNumPoseParameters, kNumPoseParameters> H = Jy.transpose() * w2J;
+    H.noalias() -= C.transpose() * llt_.solve(C);
+    H = 0.5 * (H + H.transpose()).eval();
+    const Eigen::SelfAdjointEigenSolver<
+        Eigen::Matrix<double, kNumPoseParameters, kNumPoseParameters>>
+        eig(H);
+    const auto& lambda = eig.eigenvalues();
+    const auto& V = eig.eigenvectors();
+    const double floor = 1e-14 * std::max(1e-300, lambda.cwiseAbs().maxCoeff());
+    Eigen::Map<Eigen::Matrix<double, kResiduals, kNumPoseParameters, Eigen::RowMajor>> Jr(
+        jacobians[0]);
+    Jr.setZero();
+    double explained = 0;
+    for (int i = 0; i < kNumPoseParameters; ++i) {
+      if (!(lambda[i] > floor)) continue;
+      const double s = std::sqrt(lambda[i]);
+      Jr.row(i) = s * V.col(i).transpose();
+      r[i] = V.col(i).dot(grad) / s;
+      explained += r[i] * r[i];
+    }
+    r[kNumPoseParameters] = std::sqrt(std::max(0.0, cost2 - explained));
     return true;
   }
 
  private:
   const PoseStepModel* m_;
   Eigen::VectorXd posed_;
-  Eigen::VectorXd w_, w3_, w3_squared_;  // per row; per coordinate; its square (W²)
+  Eigen::VectorXd w_, w3_squared_;  // per row; W² per coordinate
   Eigen::LLT<Eigen::MatrixXd> llt_;
-  double sqrt_ridge_;
 };
 
 class PoseTargetCost : public ceres::CostFunction {
@@ -265,6 +301,96 @@ class PoseMarkerCost : public ceres::SizedCostFunction<3, kNumPoseParameters> {
   int k_;
   Eigen::Vector3d obs_;
   double w_;
+};
+
+// All visible markers of one frame under their Huber loss, compressed like ProjectedPoseCost:
+// per marker k the weighted residual r_k = w (Σ_i b_i M(θ)_{v_i} + o − m) and its Jacobian J_k,
+// corrected for the loss as Ceres corrects a residual block (HuberLoss(a), a = w · scale: within
+// a, r̃ = r; beyond, where ρ'' < 0, Ceres takes r̃ = √ρ' r and J̃ = √ρ' J). The block returns 8
+// residuals whose Gauss–Newton model is Σ_k of the corrected blocks' (J'ᵀJ' = Σ J̃ᵀJ̃,
+// J'ᵀr' = Σ J̃ᵀr̃) and whose squared norm is Σ_k ρ(‖r_k‖²): the cost Ceres would compute with one
+// block per marker, at a single block's overhead per frame.
+class PoseMarkersCost : public ceres::CostFunction {
+ public:
+  static constexpr int kResiduals = kNumPoseParameters + 1;
+  PoseMarkersCost(PoseFrameEvaluator* e,
+                  const PoseStepModel* m,
+                  std::vector<int> markers,
+                  std::vector<Eigen::Vector3d> observed,
+                  double w,
+                  double loss_scale)
+      : e_(e),
+        m_(m),
+        markers_(std::move(markers)),
+        obs_(std::move(observed)),
+        w_(w),
+        a2_(loss_scale * loss_scale) {
+    set_num_residuals(kResiduals);
+    mutable_parameter_block_sizes()->push_back(kNumPoseParameters);
+  }
+  bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
+    const bool want = jacobians != nullptr && jacobians[0] != nullptr;
+    const Eigen::VectorXd* v;
+    const Eigen::MatrixXd* J;
+    e_->Evaluate(p[0], &v, &J);
+    double cost2 = 0;
+    Eigen::Matrix<double, kNumPoseParameters, 1> grad =
+        Eigen::Matrix<double, kNumPoseParameters, 1>::Zero();
+    Eigen::Matrix<double, kNumPoseParameters, kNumPoseParameters> H =
+        Eigen::Matrix<double, kNumPoseParameters, kNumPoseParameters>::Zero();
+    for (size_t i = 0; i < markers_.size(); ++i) {
+      const int k = markers_[i];
+      const MarkerEmbedding& me = m_->markers[k];
+      const Eigen::Vector3i& rows = m_->marker_rows[k];
+      Eigen::Vector3d x = me.offset_mm;
+      for (int c = 0; c < 3; ++c) x += me.weights[c] * v->segment<3>(3 * rows[c]);
+      const Eigen::Vector3d r = w_ * (x - obs_[i]);
+      const double s = r.squaredNorm();
+      const bool outer = s > a2_;
+      cost2 += outer ? 2.0 * std::sqrt(a2_ * s) - a2_ : s;
+      if (!want) continue;
+      Eigen::Matrix<double, 3, kNumPoseParameters> dx =
+          Eigen::Matrix<double, 3, kNumPoseParameters>::Zero();
+      for (int c = 0; c < 3; ++c)
+        dx += me.weights[c] * J->block<3, kNumPoseParameters>(3 * rows[c], 0);
+      // ρ'(s) = a / √s beyond a: the corrected block is √ρ' (r, J).
+      const double rho1 = outer ? std::sqrt(a2_ / s) : 1.0;
+      grad.noalias() += (rho1 * w_ * w_) * (dx.transpose() * (x - obs_[i]));
+      H.noalias() += (rho1 * w_ * w_) * (dx.transpose() * dx);
+    }
+    Eigen::Map<Eigen::Matrix<double, kResiduals, 1>> out(residuals);
+    out.setZero();
+    if (!want) {
+      out[kNumPoseParameters] = std::sqrt(cost2);
+      return true;
+    }
+    const Eigen::SelfAdjointEigenSolver<
+        Eigen::Matrix<double, kNumPoseParameters, kNumPoseParameters>>
+        eig(H);
+    const auto& lambda = eig.eigenvalues();
+    const auto& V = eig.eigenvectors();
+    const double floor = 1e-14 * std::max(1e-300, lambda.cwiseAbs().maxCoeff());
+    Eigen::Map<Eigen::Matrix<double, kResiduals, kNumPoseParameters, Eigen::RowMajor>> Jr(
+        jacobians[0]);
+    Jr.setZero();
+    double explained = 0;
+    for (int i = 0; i < kNumPoseParameters; ++i) {
+      if (!(lambda[i] > floor)) continue;
+      const double sq = std::sqrt(lambda[i]);
+      Jr.row(i) = sq * V.col(i).transpose();
+      out[i] = V.col(i).dot(grad) / sq;
+      explained += out[i] * out[i];
+    }
+    out[kNumPoseParameters] = std::sqrt(std::max(0.0, cost2 - explained));
+    return true;
+  }
+
+ private:
+  PoseFrameEvaluator* e_;
+  const PoseStepModel* m_;
+  std::vector<int> markers_;
+  std::vector<Eigen::Vector3d> obs_;
+  double w_, a2_;
 };
 
 class PoseAccelerationCost
@@ -393,6 +519,16 @@ ceres::CostFunction* MakePoseMarkerCost(PoseFrameEvaluator* evaluator, const Pos
                                         int marker, Eigen::Vector3d observed, double weight) {
   return new PoseMarkerCost(evaluator, model, marker, observed, weight);
 }
+ceres::CostFunction* MakePoseMarkersCost(PoseFrameEvaluator* evaluator,
+                                         const PoseStepModel* model,
+                                         std::vector<int> markers,
+                                         std::vector<Eigen::Vector3d> observed,
+                                         double weight,
+                                         double loss_scale) {
+  SINEW_CHECK_EQ(markers.size(), observed.size());
+  return new PoseMarkersCost(evaluator, model, std::move(markers), std::move(observed), weight,
+                             loss_scale);
+}
 ceres::CostFunction* MakePoseAccelerationCost(const PoseParameters& weights) {
   return new PoseAccelerationCost(weights);
 }
@@ -465,12 +601,21 @@ PoseWindowResult SolvePoseWindow(const PoseStepModel& model, const Eigen::Matrix
       K.diagonal().array() += ridge + 1e-12 * (1.0 + K.diagonal().cwiseAbs().maxCoeff());
       problem.AddResidualBlock(MakeProjectedPoseCost(&model, std::move(posed), std::move(w), K, ridge), nullptr, p);
     }
-    for (int k = 0; k < M && !project; ++k) {
-      if (!visible(t, k)) continue;
-      const Eigen::Vector3d obs = markers.row(t).segment<3>(3 * k).transpose();
-      // Huber on the weighted residual: scale in the weighted units.
-      problem.AddResidualBlock(MakePoseMarkerCost(e, &model, k, obs, marker_w),
-                               new ceres::HuberLoss(marker_w * options.marker_loss_scale_mm), p);
+    if (!project && marker_w > 0) {
+      // Huber on each marker's weighted residual (scale in the weighted units), one block per
+      // frame.
+      std::vector<int> ids;
+      std::vector<Eigen::Vector3d> obs;
+      for (int k = 0; k < M; ++k) {
+        if (!visible(t, k)) continue;
+        ids.push_back(k);
+        obs.push_back(markers.row(t).segment<3>(3 * k).transpose());
+      }
+      if (!ids.empty())
+        problem.AddResidualBlock(
+            MakePoseMarkersCost(e, &model, std::move(ids), std::move(obs), marker_w,
+                                marker_w * options.marker_loss_scale_mm),
+            nullptr, p);
     }
     if (pupils != nullptr && options.pupil_weight > 0) {
       const int row = first_row + t;

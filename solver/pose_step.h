@@ -94,12 +94,25 @@ ceres::CostFunction* MakePoseTargetCost(PoseFrameEvaluator* evaluator, const Pos
 // g*(θ) = K⁻¹EᵀW²y(θ), the residual is [W(y − E g*); √ρ g*], whose squared norm is
 // min_g ‖W(y − E g)‖² + ρ‖g‖²: the pose is judged by what no strain combination explains, so an
 // expression is not read as pose. E is constant, so the Jacobian [W(I − E K⁻¹EᵀW²) ∂y;
-// √ρ K⁻¹EᵀW² ∂y] is exact.
+// √ρ K⁻¹EᵀW² ∂y] is exact. The block does not return that 3R + S residual but 8 numbers with
+// the same squared norm and the same Gauss–Newton model (JᵀJ, Jᵀr, from closed forms that never
+// build the long residual); their Jacobian is not their derivative (pose_step.cc,
+// ProjectedPoseCost). `ridge` is in `gram` already.
 ceres::CostFunction* MakeProjectedPoseCost(const PoseStepModel* model, Eigen::VectorXd posed,
                                            Eigen::VectorXd row_weights, const Eigen::MatrixXd& gram, double ridge);
-// w (Σ_i b_i M(θ)_{v_i} + o − m) for one marker (3 residuals).
+// w (Σ_i b_i M(θ)_{v_i} + o − m) for one marker (3 residuals). SolvePoseWindow puts all of a
+// frame's markers, each under its Huber loss, in one compressed block of 8 residuals with the
+// same cost and Gauss–Newton model as one block per marker (pose_step.cc, PoseMarkersCost).
 ceres::CostFunction* MakePoseMarkerCost(PoseFrameEvaluator* evaluator, const PoseStepModel* model,
                                         int marker, Eigen::Vector3d observed, double weight);
+// The markers `markers` (observations `observed`) of one frame, each w (Σ_i b_i M(θ)_{v_i} + o − m)
+// under HuberLoss(loss_scale), in one compressed block (8 residuals, no loss function of its own).
+ceres::CostFunction* MakePoseMarkersCost(PoseFrameEvaluator* evaluator,
+                                         const PoseStepModel* model,
+                                         std::vector<int> markers,
+                                         std::vector<Eigen::Vector3d> observed,
+                                         double weight,
+                                         double loss_scale);
 // weights ⊙ (θ_{t−1} − 2θ_t + θ_{t+1}) (7 residuals, three θ blocks).
 ceres::CostFunction* MakePoseAccelerationCost(const PoseParameters& weights);
 

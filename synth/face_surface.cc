@@ -42,7 +42,7 @@ FaceShape FaceShapeVariant(const std::string& name) {
 FaceSurface::FaceSurface(const FaceShape& shape) : shape_(shape) {
   for (int side = 0; side < 2; ++side) {
     const Eigen::Vector2d c = EyeCenterXY(side);
-    double u, v;
+    double u = 0, v = 0;
     Invert(c.x(), c.y(), &u, &v);
     // The cornea apex sits just behind the socket surface at the opening centre.
     eyeball_center_[side] = UnwrappedPoint(u, v) - Eigen::Vector3d(0, 0, shape_.eyeball_radius_mm + 0.8);

@@ -86,6 +86,73 @@ TEST(PoseStep, CostJacobiansMatchFiniteDifferences) {
   EXPECT_LT((r - expected).norm(), 1e-9 * (1 + expected.norm()));
 }
 
+// One compressed block for a frame's markers under their Huber losses has the cost and the
+// Gauss–Newton model Ceres forms from one block per marker with a HuberLoss each.
+TEST(PoseStep, CompressedMarkerBlockMatchesOneBlockPerMarker) {
+  const Puppet p = MakeTestPuppet();
+  Random rng(13);
+  const int M = 6;
+  std::vector<MarkerEmbedding> markers(M);
+  for (int k = 0; k < M; ++k) {
+    markers[k].vertices = p.faces.row(2 * k + 1).transpose();
+    markers[k].weights = Eigen::Vector3d(0.2, 0.5, 0.3);
+    markers[k].offset_mm = Eigen::Vector3d(0.1 * k, -0.2, 0.3);
+  }
+  const PoseStepModel model = MakePoseStepModel(p, {}, markers, 0.05);
+  PoseFrameEvaluator evaluator(&model);
+  const PoseParameters theta = RandomTheta(&rng);
+  const double w = 0.8, scale = 0.6;  // weighted residuals of 0.1-4 mm: both sides of the loss
+  std::vector<int> ids;
+  std::vector<Eigen::Vector3d> obs;
+  const Eigen::MatrixX3d V = p.EvaluateMesh(theta, Eigen::VectorXd::Zero(p.num_strains()));
+  for (int k = 0; k < M; ++k) {
+    if (k == 2) continue;  // a missing marker
+    Eigen::Vector3d x = markers[k].offset_mm;
+    for (int i = 0; i < 3; ++i)
+      x += markers[k].weights[i] * V.row(markers[k].vertices[i]).transpose();
+    ids.push_back(k);
+    obs.push_back(x + (0.1 + 0.8 * k) * Eigen::Vector3d(0.6, -0.48, 0.64));
+  }
+  double cost = 0;
+  Eigen::Matrix<double, kNumPoseParameters, kNumPoseParameters> H =
+      Eigen::Matrix<double, kNumPoseParameters, kNumPoseParameters>::Zero();
+  Eigen::Matrix<double, kNumPoseParameters, 1> g =
+      Eigen::Matrix<double, kNumPoseParameters, 1>::Zero();
+  const ceres::HuberLoss loss(w * scale);
+  const double* params[1] = {theta.data()};
+  int outer = 0;
+  for (size_t i = 0; i < ids.size(); ++i) {
+    std::unique_ptr<ceres::CostFunction> one(
+        MakePoseMarkerCost(&evaluator, &model, ids[i], obs[i], w));
+    Eigen::Vector3d r;
+    Eigen::Matrix<double, 3, kNumPoseParameters, Eigen::RowMajor> J;
+    double* jacs[1] = {J.data()};
+    ASSERT_TRUE(one->Evaluate(params, r.data(), jacs));
+    double rho[3];
+    loss.Evaluate(r.squaredNorm(), rho);
+    outer += rho[1] < 1.0;
+    cost += rho[0];
+    // Ceres' corrector where ρ'' <= 0: √ρ' (r, J).
+    H += rho[1] * J.transpose() * J;
+    g += rho[1] * J.transpose() * r;
+  }
+  ASSERT_GT(outer, 0);
+  ASSERT_LT(outer, int(ids.size()));
+  std::unique_ptr<ceres::CostFunction> block(
+      MakePoseMarkersCost(&evaluator, &model, ids, obs, w, w * scale));
+  const int n = block->num_residuals();
+  Eigen::VectorXd r(n), r_only(n);
+  Eigen::Matrix<double, Eigen::Dynamic, kNumPoseParameters, Eigen::RowMajor> J(n,
+                                                                               kNumPoseParameters);
+  double* jacs[1] = {J.data()};
+  ASSERT_TRUE(block->Evaluate(params, r.data(), jacs));
+  ASSERT_TRUE(block->Evaluate(params, r_only.data(), nullptr));
+  EXPECT_NEAR(r.squaredNorm(), cost, 1e-9 * (1 + cost));
+  EXPECT_NEAR(r_only.squaredNorm(), cost, 1e-9 * (1 + cost));
+  EXPECT_LT((J.transpose() * J - H).norm(), 1e-9 * (1 + H.norm()));
+  EXPECT_LT((J.transpose() * r - g).norm(), 1e-9 * (1 + g.norm()));
+}
+
 // Markers at every vertex of the test puppet (weights (1, 0, 0), so a marker's blended row is its
 // vertex's row exactly), with small head-space offsets.
 std::vector<MarkerEmbedding> MarkersAtVertices(const Puppet& p) {
@@ -134,20 +201,52 @@ TEST(PoseStep, ProjectedCostIsTheEliminatedLeastSquares) {
   K.diagonal().array() += ridge;
   std::unique_ptr<ceres::CostFunction> cost(MakeProjectedPoseCost(&model, posed, w, K, ridge));
   const PoseParameters theta = RandomTheta(&rng);
-  CheckCostJacobian(cost.get(), theta);
-  // ‖r‖² = min_g ‖W(y − E g)‖² + ρ‖g‖², checked against a direct least-squares solve.
+  // The full residual r = [W(y − E g*); √ρ g*] and its exact Jacobian (E is constant), built
+  // densely with a direct least-squares solve.
   Eigen::VectorXd y;
-  UnposedPoseResidual(p, model.projection_rows, theta, posed, &y, nullptr);
+  Eigen::MatrixXd Jy;
+  UnposedPoseResidual(p, model.projection_rows, theta, posed, &y, &Jy);
   Eigen::MatrixXd A(3 * R + S, S);
   A << w3.asDiagonal() * E, std::sqrt(ridge) * Eigen::MatrixXd::Identity(S, S);
   Eigen::VectorXd b(3 * R + S);
   b << w3.cwiseProduct(y), Eigen::VectorXd::Zero(S);
-  const Eigen::VectorXd g = A.colPivHouseholderQr().solve(b);
-  const double expected = (A * g - b).squaredNorm();
-  Eigen::VectorXd r(cost->num_residuals());
+  const auto qr = A.colPivHouseholderQr();
+  const Eigen::VectorXd g = qr.solve(b);
+  const Eigen::VectorXd r_full = b - A * g;
+  Eigen::MatrixXd db(3 * R + S, kNumPoseParameters);
+  db << w3.asDiagonal() * Jy, Eigen::MatrixXd::Zero(S, kNumPoseParameters);
+  const Eigen::MatrixXd J_full = db - A * qr.solve(db);
+  // The block's compressed residual: the same cost, and the same Gauss–Newton model (JᵀJ, Jᵀr).
+  const int n = cost->num_residuals();
+  EXPECT_EQ(n, kNumPoseParameters + 1);
+  Eigen::VectorXd r(n), r_only(n);
+  Eigen::Matrix<double, Eigen::Dynamic, kNumPoseParameters, Eigen::RowMajor> J(n,
+                                                                               kNumPoseParameters);
   const double* params[1] = {theta.data()};
-  ASSERT_TRUE(cost->Evaluate(params, r.data(), nullptr));
+  double* jacs[1] = {J.data()};
+  ASSERT_TRUE(cost->Evaluate(params, r.data(), jacs));
+  ASSERT_TRUE(cost->Evaluate(params, r_only.data(), nullptr));
+  const double expected = r_full.squaredNorm();
   EXPECT_NEAR(r.squaredNorm(), expected, 1e-8 * (1 + expected));
+  EXPECT_NEAR(r_only.squaredNorm(), expected, 1e-8 * (1 + expected));
+  const Eigen::MatrixXd H_full = J_full.transpose() * J_full;
+  const Eigen::VectorXd g_full = J_full.transpose() * r_full;
+  EXPECT_LT((J.transpose() * J - H_full).norm(), 1e-8 * (1 + H_full.norm()));
+  EXPECT_LT((J.transpose() * r - g_full).norm(), 1e-8 * (1 + g_full.norm()));
+  // And Jᵀr is half the gradient of the cost (finite differences of ‖r‖²).
+  const double h = 1e-6;
+  for (int q = 0; q < kNumPoseParameters; ++q) {
+    PoseParameters tp = theta, tm = theta;
+    tp[q] += h;
+    tm[q] -= h;
+    Eigen::VectorXd rp(n), rm(n);
+    const double* pp[1] = {tp.data()};
+    const double* pm[1] = {tm.data()};
+    ASSERT_TRUE(cost->Evaluate(pp, rp.data(), nullptr));
+    ASSERT_TRUE(cost->Evaluate(pm, rm.data(), nullptr));
+    const double fd = (rp.squaredNorm() - rm.squaredNorm()) / (4 * h);
+    EXPECT_NEAR(fd, g_full[q], 1e-5 * (1 + std::abs(fd))) << "parameter " << q;
+  }
 }
 
 TEST(PoseStep, ProjectedPoseIsNotBiasedByStrains) {
