@@ -90,11 +90,17 @@ void RunFacsBaseline(const SolveArgs& a, const Puppet& puppet, const SolveMarker
   std::printf("mean marker residual %.3f mm; wrote %s\n", r.summary.mean_marker_residual_mm(), a.out_dir.c_str());
 }
 
-// The shot's pupils2d/<camera>.csv (DESIGN §4) with its calibration and head_from_rig.json, for
-// the pose step's 2D pupil terms; false (and nothing loaded) when any of them is absent or the
-// puppet does not know its pupils.
-bool LoadPupils(const ShotInfo& shot, const Puppet& puppet, const SolveMarkers& markers, PupilObservations* out) {
-  if (!(puppet.pupil_distance_mm[0] > 0 || puppet.pupil_distance_mm[1] > 0)) return false;
+// The shot's pupils2d/<camera>.csv and teeth2d/<camera>.csv (DESIGN §4) with its calibration
+// and head_from_rig.json, for the pose step's 2D pupil and lower-incisor terms; false (and nothing
+// loaded) when the calibration or stabilisation is absent, when neither track kind exists or when
+// the puppet knows neither its pupils nor its incisors.
+bool LoadLandmarks(const ShotInfo& shot,
+                   const Puppet& puppet,
+                   const SolveMarkers& markers,
+                   LandmarkObservations* out) {
+  const bool pupils = puppet.pupil_distance_mm[0] > 0 || puppet.pupil_distance_mm[1] > 0;
+  const bool teeth = puppet.has_incisor(1);
+  if (!pupils && !teeth) return false;
   const std::string head_path = shot.Path("head_from_rig.json");
   if (!FileExists(head_path) || !FileExists(shot.Path(shot.calibration))) return false;
   const Calibration calibration = ReadCalibration(shot.Path(shot.calibration));
@@ -108,24 +114,43 @@ bool LoadPupils(const ShotInfo& shot, const Puppet& puppet, const SolveMarkers& 
     out->head_from_rig[f] = head.head_from_rig[row];
     out->head_valid[f] = head.Valid(row);
   }
-  for (const Camera& cam : calibration.cameras) {
-    const std::string path = shot.Path("pupils2d/" + cam.name + ".csv");
-    if (!FileExists(path)) continue;
-    const Tracks2d t = ReadTracks2dCsv(path, cam.name, markers.fps);
+  // F × 4 pixels of two named landmarks from one camera's track file (NaN where absent).
+  auto read = [&](const std::string& path, const std::string& name, const char* first,
+                  const char* second, bool* found) {
     Eigen::MatrixXd px = Eigen::MatrixXd::Constant(F, 4, std::numeric_limits<double>::quiet_NaN());
-    for (int eye = 0; eye < 2; ++eye) {
-      const int k = t.MarkerIndex(eye == 0 ? "eye_left" : "eye_right");
+    if (!FileExists(path)) return px;
+    *found = true;
+    const Tracks2d t = ReadTracks2dCsv(path, name, markers.fps);
+    for (int i = 0; i < 2; ++i) {
+      const int k = t.MarkerIndex(i == 0 ? first : second);
       if (k < 0) continue;
       for (int r = 0; r < t.num_frames(); ++r) {
         const int f = t.first_frame + r - markers.first_frame;
         if (f < 0 || f >= F || !t.Valid(r, k)) continue;
-        px(f, 2 * eye) = t.x_px(r, k);
-        px(f, 2 * eye + 1) = t.y_px(r, k);
+        px(f, 2 * i) = t.x_px(r, k);
+        px(f, 2 * i + 1) = t.y_px(r, k);
       }
     }
+    return px;
+  };
+  bool any_teeth = false;
+  for (const Camera& cam : calibration.cameras) {
+    bool p = false, t = false;
+    Eigen::MatrixXd pupil_px =
+        read(shot.Path("pupils2d/" + cam.name + ".csv"), cam.name, "eye_left", "eye_right", &p);
+    Eigen::MatrixXd teeth_px =
+        read(shot.Path("teeth2d/" + cam.name + ".csv"), cam.name, "teeth_upper", "teeth_lower", &t);
+    p = p && pupils;
+    t = t && teeth;
+    if (!p && !t) continue;
+    if (!p) pupil_px.setConstant(std::numeric_limits<double>::quiet_NaN());
+    if (!t) teeth_px.setConstant(std::numeric_limits<double>::quiet_NaN());
+    any_teeth |= t;
     out->cameras.push_back(cam);
-    out->pixels.push_back(std::move(px));
+    out->pupils.push_back(std::move(pupil_px));
+    out->teeth.push_back(std::move(teeth_px));
   }
+  if (!any_teeth) out->teeth.clear();
   return !out->cameras.empty();
 }
 
@@ -163,10 +188,18 @@ void RunSolve(const SolveArgs& a) {
   if (options.blend_only && !IsDirectory(windows_dir))
     SINEW_THROW_INPUT() << windows_dir << ": no window checkpoints to blend (run sinew solve --window-index K first)";
   MakeDirectories(windows_dir);
-  PupilObservations pupils;
-  const bool use_pupils = LoadPupils(shot, puppet, markers, &pupils);
-  const SolveResult r = Solve(puppet, markers, options, use_pupils ? &pupils : nullptr);
-  if (use_pupils) std::printf("pose step uses pupils2d/ of %zu camera(s)\n", pupils.cameras.size());
+  LandmarkObservations landmarks;
+  const bool use_landmarks = LoadLandmarks(shot, puppet, markers, &landmarks);
+  auto observed = [](const std::vector<Eigen::MatrixXd>& tracks) {
+    for (const Eigen::MatrixXd& px : tracks)
+      if (px.array().isFinite().any()) return true;
+    return false;
+  };
+  if (use_landmarks && options.pose.pupil_weight > 0 && observed(landmarks.pupils))
+    std::printf("pose step uses pupils2d/\n");
+  if (use_landmarks && options.pose.teeth_weight > 0 && observed(landmarks.teeth))
+    std::printf("pose step uses teeth2d/ (lower incisor)\n");
+  const SolveResult r = Solve(puppet, markers, options, use_landmarks ? &landmarks : nullptr);
   if (!r.complete) {
     std::printf("solved window(s)");
     for (int k : r.solved_windows) std::printf(" %d", k);
@@ -240,6 +273,9 @@ void AddSolveCommand(CLI::App& app) {
                 "solve nothing: blend the window checkpoints in OUT/windows into the curves (after farm tasks)");
   cmd->add_option("--alternations", a->options.alternations, "extra pose-then-strain rounds")->capture_default_str();
   cmd->add_option("--pupil-weight", a->options.pose.pupil_weight, "pose step 2D pupil term weight (per px; 0: off)")->capture_default_str();
+  cmd->add_option("--teeth-weight", a->options.pose.teeth_weight,
+                  "pose step 2D lower-incisor term weight (per px; 0: off)")
+      ->capture_default_str();
   cmd->add_option("--pose-iterations", a->options.pose.max_iterations, "pose step iterations (Ceres)")->capture_default_str();
   cmd->add_option("--baseline", a->baseline, "solver: sinew, or facs for the FACS-blendshape baseline (DESIGN 5.9)")
       ->capture_default_str()

@@ -65,6 +65,11 @@ struct Actor {
   const RigidPart* FindPart(const std::string& name) const;
 };
 
+// The teeth landmark of a teeth part (rest pose, head space): the front-centre incisal point,
+// the rest vertex maximising z ± y − 10 |x| (+y for teeth_lower, −y for teeth_upper). The shot
+// generator's teeth2d/, the puppet's incisors (pose-step teeth terms) and review all use it.
+Eigen::Vector3d IncisorPoint(const RigidPart& teeth);
+
 // Reads `dir/actor.json` and the files it names; validates counts, ids and finiteness,
 // throwing InputError naming the file and field.
 Actor ReadActor(const std::string& dir);

@@ -520,6 +520,8 @@ void WritePuppet(const std::string& dir, Puppet* puppet) {
   j["jaw_controls"] = jaw;
   j["rest_jaw_controls"] = ToJson(p.rest_jaw_controls);
   j["pupil_distance_mm"] = {p.pupil_distance_mm[0], p.pupil_distance_mm[1]};
+  if (p.has_incisor(0) && p.has_incisor(1))
+    j["incisors_mm"] = {ToJson(p.incisor_mm[0]), ToJson(p.incisor_mm[1])};
   j["eye_yaw"] = RangeJson(p.eye_yaw);
   j["eye_pitch"] = RangeJson(p.eye_pitch);
   const TrainingRanges& tr = p.training_ranges;
@@ -627,6 +629,16 @@ Puppet ReadPuppet(const std::string& dir) {
     for (int s = 0; s < 2; ++s) {
       if (!std::isfinite(d[s]) || d[s] < 0) r.Fail("pupil_distance_mm", "two distances >= 0 (mm)");
       p.pupil_distance_mm[s] = d[s];
+    }
+  }
+  if (r.Has("incisors_mm")) {  // optional: older puppets have none
+    const JsonReader inc = r.At("incisors_mm");
+    if (inc.Size() != 2) r.Fail("incisors_mm", "[upper, lower] incisor points (mm)");
+    for (int s = 0; s < 2; ++s) {
+      const JsonReader point = inc.At(s);
+      const std::vector<double> x = point.AsDoubles(3);
+      p.incisor_mm[s] = Eigen::Vector3d(x[0], x[1], x[2]);
+      if (!p.incisor_mm[s].allFinite()) r.Fail("incisors_mm", "finite points (mm)");
     }
   }
   p.eye_yaw = ReadRange(r.At("eye_yaw"));

@@ -18,6 +18,7 @@
 // ∂AE'/∂γ, ∂AE'/∂θ (closed form, StrainAutoencoder). Stacked vectors are 3m (x0 y0 z0 x1 …).
 
 #include <Eigen/Core>
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -125,6 +126,12 @@ class Puppet {
   // Distance (mm) from each eye's centre to its pupil centre along the gaze (+Z at rest), for the
   // pose step's 2D pupil terms; 0 when unknown (then pupil tracks are not used). [left, right].
   double pupil_distance_mm[2] = {0.0, 0.0};
+  // Rest incisor points (head space, mm; IncisorPoint of the actor's teeth parts) [upper, lower],
+  // for the pose step's 2D teeth terms: the lower one moves with the jaw joint. NaN when unknown
+  // (then teeth tracks are not used).
+  Eigen::Vector3d incisor_mm[2] = {Eigen::Vector3d::Constant(std::nan("")),
+                                   Eigen::Vector3d::Constant(std::nan(""))};
+  bool has_incisor(int i) const { return incisor_mm[i].allFinite(); }
   TrainingRanges training_ranges;
   Eigen::MatrixXd lbs_weights;       // N x 4
   Eigen::MatrixXd pose_correctives;  // 3N x 30

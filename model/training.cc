@@ -396,6 +396,10 @@ void Trainer::LoadAndValidate() {
     const double R = part.eye.eyeball_radius_mm, r = part.eye.pupil_radius_mm;
     p_.pupil_distance_mm[side] = std::sqrt(std::max(0.0, R * R - r * r));  // the pupil disc on the eyeball
   }
+  for (int s = 0; s < 2; ++s)
+    if (const RigidPart* teeth = actor_.FindPart(s == 0 ? "teeth_upper" : "teeth_lower")) {
+      if (teeth->mesh.vertices.rows() > 0) p_.incisor_mm[s] = IncisorPoint(*teeth);
+    }
   p_.jaw_controls = actor_.jaw_controls;
   p_.eye_yaw = actor_.eye_yaw;
   p_.eye_pitch = actor_.eye_pitch;
@@ -848,18 +852,12 @@ void Trainer::StageJawRbf() {
   opt.num_neurons = std::max(1, std::min(opt.num_neurons, distinct));
   const JawRbfFitSummary s = p_.jaw_rbf.Fit(opt, C, Tm);
   // Incisor error: the front-centre tip of the lower teeth (or the chin landmark).
-  Eigen::Vector3d tip = actor_.neutral.vertices.row(actor_.landmarks.size() > 8 ? actor_.landmarks[8] : 0).transpose();
-  if (const RigidPart* lower = actor_.FindPart("teeth_lower")) {
-    double best = -1e300;
-    for (int v = 0; v < lower->mesh.vertices.rows(); ++v) {
-      const Eigen::Vector3d q = lower->mesh.vertices.row(v).transpose();
-      const double score = q.z() + q.y() - 10.0 * std::abs(q.x());
-      if (score > best) {
-        best = score;
-        tip = q;
-      }
-    }
-  }
+  const Eigen::Vector3d tip =
+      p_.has_incisor(1)
+          ? p_.incisor_mm[1]
+          : Eigen::Vector3d(
+                actor_.neutral.vertices.row(actor_.landmarks.size() > 8 ? actor_.landmarks[8] : 0)
+                    .transpose());
   const Eigen::Vector3d pivot = actor_.joint_rest_positions[int(Joint::kJaw)];
   auto apply = [&](const Eigen::Matrix<double, 6, 1>& j6) {
     const Eigen::Matrix3d R = AxisAngleToRotation<double>(Eigen::Vector3d(j6.head<3>()));

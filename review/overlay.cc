@@ -202,22 +202,6 @@ void ReviewScene::Finish() {
   }
 }
 
-Eigen::Vector3d IncisorPoint(const RigidPart& teeth) {
-  SINEW_CHECK(teeth.mesh.vertices.rows() > 0) << teeth.name << ": empty mesh";
-  const double sy = teeth.name == "teeth_upper" ? -1.0 : 1.0;
-  Eigen::Vector3d best_p = teeth.mesh.vertices.row(0).transpose();
-  double best = -1e300;
-  for (int v = 0; v < teeth.mesh.vertices.rows(); ++v) {
-    const Eigen::Vector3d p = teeth.mesh.vertices.row(v).transpose();
-    const double score = p.z() + sy * p.y() - 10.0 * std::abs(p.x());
-    if (score > best) {
-      best = score;
-      best_p = p;
-    }
-  }
-  return best_p;
-}
-
 EyeCircle IrisCircle(const RigidPart& eye, const Eigen::Vector3d& eye_centre) {
   EyeCircle c;
   c.normal_in_head = Eigen::Vector3d::UnitZ();

@@ -58,10 +58,6 @@ struct ReviewFrame {
   Rigid3d head_from_rig;
 };
 
-// The teeth landmark of a teeth part (rest pose, head space): the front-centre incisal point,
-// the rest vertex maximising z ± y − 10 |x| (+y for teeth_lower, −y for teeth_upper).
-Eigen::Vector3d IncisorPoint(const RigidPart& teeth);
-
 // Iris and pupil circles of an eye part in its rest frame: centre (head space) and radius (mm).
 // The eye looks down +Z from its joint's rest position. The iris (limbus) lies at the plane
 // eye.iris_depth_mm in front of the centre; the pupil is the circle where the eyeball sphere

@@ -485,15 +485,79 @@ struct PupilResidual {
   }
 };
 
+// The lower incisor in one camera. x(θ) = R_jaw(θ) x₀ + t_jaw(θ) and ∂x/∂θ from
+// Puppet::EvaluatePose (d_transform rows 4r + c); the projection's 2 × 3 derivative by Jets.
+class TeethCost : public ceres::SizedCostFunction<2, kNumPoseParameters> {
+ public:
+  TeethCost(const Puppet* puppet,
+            const Camera& camera,
+            const Rigid3d& cam_from_head,
+            const Eigen::Vector3d& rest,
+            const Eigen::Vector2d& observed,
+            double weight)
+      : puppet_(puppet),
+        model_(camera.model),
+        intrinsics_(camera.Intrinsics()),
+        cam_from_head_(cam_from_head),
+        rest_(rest),
+        observed_(observed),
+        weight_(weight) {}
+  bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
+    const bool want = jacobians != nullptr && jacobians[0] != nullptr;
+    const PoseEvaluation pe = puppet_->EvaluatePose(Eigen::Map<const PoseParameters>(p[0]), want);
+    const Rigid3d& jaw = pe.joint_from_rest[int(Joint::kJaw)];
+    const Eigen::Vector3d x = jaw.rotation * rest_ + jaw.translation;
+    using Jet3 = ceres::Jet<double, 3>;
+    Eigen::Matrix<Jet3, 3, 1> xj;
+    for (int r = 0; r < 3; ++r) xj[r] = Jet3(x[r], r);
+    const Eigen::Matrix<Jet3, 3, 1> pc =
+        cam_from_head_.rotation.cast<Jet3>() * xj + cam_from_head_.translation.cast<Jet3>();
+    Jet3 intr[kMaxIntrinsics];
+    for (size_t i = 0; i < intrinsics_.size(); ++i) intr[i] = Jet3(intrinsics_[i]);
+    Jet3 px[2];
+    if (!ProjectPoint(model_, intr, pc.data(), px)) return false;
+    for (int r = 0; r < 2; ++r) residuals[r] = weight_ * (px[r].a - observed_[r]);
+    if (want) {
+      Eigen::Matrix<double, 3, kNumPoseParameters> dx;
+      const auto& d = pe.d_transform[int(Joint::kJaw)];
+      for (int r = 0; r < 3; ++r)
+        dx.row(r) = rest_[0] * d.row(4 * r) + rest_[1] * d.row(4 * r + 1) +
+                    rest_[2] * d.row(4 * r + 2) + d.row(4 * r + 3);
+      Eigen::Matrix<double, 2, 3> dpx;
+      for (int r = 0; r < 2; ++r) dpx.row(r) = px[r].v.transpose();
+      Eigen::Map<Eigen::Matrix<double, 2, kNumPoseParameters, Eigen::RowMajor>> J(jacobians[0]);
+      J = weight_ * dpx * dx;
+    }
+    return true;
+  }
+
+ private:
+  const Puppet* puppet_;
+  CameraModel model_;
+  std::vector<double> intrinsics_;
+  Rigid3d cam_from_head_;
+  Eigen::Vector3d rest_;
+  Eigen::Vector2d observed_;
+  double weight_;
+};
+
 }  // namespace
 
-void PupilObservations::Check(int num_frames) const {
-  if (pixels.size() != cameras.size()) SINEW_THROW_INPUT() << "pupils: " << pixels.size() << " tracks for " << cameras.size() << " cameras";
-  for (const Eigen::MatrixXd& p : pixels)
-    if (p.rows() != num_frames || p.cols() != 4)
-      SINEW_THROW_INPUT() << "pupils: expected " << num_frames << " x 4 pixels per camera, got " << p.rows() << " x " << p.cols();
+void LandmarkObservations::Check(int num_frames) const {
+  if (pupils.size() != cameras.size())
+    SINEW_THROW_INPUT() << "landmarks: " << pupils.size() << " pupil tracks for " << cameras.size()
+                        << " cameras";
+  if (!teeth.empty() && teeth.size() != cameras.size())
+    SINEW_THROW_INPUT() << "landmarks: " << teeth.size() << " teeth tracks for " << cameras.size()
+                        << " cameras";
+  for (const auto* tracks : {&pupils, &teeth})
+    for (const Eigen::MatrixXd& p : *tracks)
+      if (p.rows() != num_frames || p.cols() != 4)
+        SINEW_THROW_INPUT() << "landmarks: expected " << num_frames
+                            << " x 4 pixels per camera, got " << p.rows() << " x " << p.cols();
   if (int(head_from_rig.size()) != num_frames || int(head_valid.size()) != num_frames)
-    SINEW_THROW_INPUT() << "pupils: expected head_from_rig for " << num_frames << " frames, got " << head_from_rig.size();
+    SINEW_THROW_INPUT() << "landmarks: expected head_from_rig for " << num_frames << " frames, got "
+                        << head_from_rig.size();
 }
 
 ceres::CostFunction* MakePupilCost(const Camera& camera, const Rigid3d& cam_from_head, const Eigen::Vector3d& eye_centre,
@@ -502,6 +566,16 @@ ceres::CostFunction* MakePupilCost(const Camera& camera, const Rigid3d& cam_from
   auto* r = new PupilResidual{camera.model, camera.Intrinsics(), cam_from_head.rotation, cam_from_head.translation,
                               eye_centre, pupil_distance_mm, eye, observed, weight};
   return new ceres::AutoDiffCostFunction<PupilResidual, 2, kNumPoseParameters>(r);
+}
+
+ceres::CostFunction* MakeTeethCost(const Puppet* puppet,
+                                   const Camera& camera,
+                                   const Rigid3d& cam_from_head,
+                                   const Eigen::Vector3d& incisor_rest,
+                                   const Eigen::Vector2d& observed,
+                                   double weight) {
+  SINEW_CHECK(camera.Intrinsics().size() <= kMaxIntrinsics);
+  return new TeethCost(puppet, camera, cam_from_head, incisor_rest, observed, weight);
 }
 
 ceres::CostFunction* MakePoseTargetCost(PoseFrameEvaluator* evaluator, const PoseStepModel* model,
@@ -533,13 +607,17 @@ ceres::CostFunction* MakePoseAccelerationCost(const PoseParameters& weights) {
   return new PoseAccelerationCost(weights);
 }
 
-PoseWindowResult SolvePoseWindow(const PoseStepModel& model, const Eigen::MatrixXd& targets,
-                                 const Eigen::MatrixXd& markers, const VisibilityMask& visible,
-                                 double fps, const PoseStepOptions& options,
+PoseWindowResult SolvePoseWindow(const PoseStepModel& model,
+                                 const Eigen::MatrixXd& targets,
+                                 const Eigen::MatrixXd& markers,
+                                 const VisibilityMask& visible,
+                                 double fps,
+                                 const PoseStepOptions& options,
                                  const std::vector<PoseParameters>* initial,
                                  const std::vector<Eigen::VectorXd>* unposed_offsets,
                                  const std::map<int, Eigen::Vector3d>* jaw_keys,
-                                 const PupilObservations* pupils, int first_row) {
+                                 const LandmarkObservations* landmarks,
+                                 int first_row) {
   const Puppet& puppet = *model.puppet;
   const int n = int(targets.rows());
   const int M = int(model.markers.size());
@@ -617,19 +695,29 @@ PoseWindowResult SolvePoseWindow(const PoseStepModel& model, const Eigen::Matrix
                                 marker_w * options.marker_loss_scale_mm),
             nullptr, p);
     }
-    if (pupils != nullptr && options.pupil_weight > 0) {
+    if (landmarks != nullptr && (options.pupil_weight > 0 || options.teeth_weight > 0) &&
+        landmarks->head_valid[first_row + t]) {
       const int row = first_row + t;
-      for (size_t c = 0; c < pupils->cameras.size(); ++c) {
-        if (!pupils->head_valid[row]) break;
-        const Rigid3d cam_from_head = pupils->cameras[c].cam_from_rig * pupils->head_from_rig[row].Inverse();
-        for (int eye = 0; eye < 2; ++eye) {
+      for (size_t c = 0; c < landmarks->cameras.size(); ++c) {
+        const Rigid3d cam_from_head =
+            landmarks->cameras[c].cam_from_rig * landmarks->head_from_rig[row].Inverse();
+        for (int eye = 0; eye < 2 && options.pupil_weight > 0; ++eye) {
           if (!(puppet.pupil_distance_mm[eye] > 0)) continue;
-          const Eigen::Vector2d obs = pupils->pixels[c].row(row).segment<2>(2 * eye).transpose();
+          const Eigen::Vector2d obs = landmarks->pupils[c].row(row).segment<2>(2 * eye).transpose();
           if (!obs.allFinite()) continue;
           problem.AddResidualBlock(
-              MakePupilCost(pupils->cameras[c], cam_from_head, puppet.joint_rest_positions[int(Joint::kEyeLeft) + eye],
+              MakePupilCost(landmarks->cameras[c], cam_from_head,
+                            puppet.joint_rest_positions[int(Joint::kEyeLeft) + eye],
                             puppet.pupil_distance_mm[eye], eye, obs, options.pupil_weight),
               new ceres::HuberLoss(options.pupil_weight * options.pupil_loss_scale_px), p);
+        }
+        if (options.teeth_weight > 0 && puppet.has_incisor(1) && c < landmarks->teeth.size()) {
+          const Eigen::Vector2d obs = landmarks->teeth[c].row(row).segment<2>(2).transpose();
+          if (obs.allFinite())
+            problem.AddResidualBlock(
+                MakeTeethCost(model.pose_puppet.get(), landmarks->cameras[c], cam_from_head,
+                              puppet.incisor_mm[1], obs, options.teeth_weight),
+                new ceres::HuberLoss(options.teeth_weight * options.teeth_loss_scale_px), p);
         }
       }
     }

@@ -116,15 +116,19 @@ ceres::CostFunction* MakePoseMarkersCost(PoseFrameEvaluator* evaluator,
 // weights ⊙ (θ_{t−1} − 2θ_t + θ_{t+1}) (7 residuals, three θ blocks).
 ceres::CostFunction* MakePoseAccelerationCost(const PoseParameters& weights);
 
-// 2D pupil observations for the pose step (DESIGN §5.6 (c)): pupil centres tracked in the plates,
-// reprojected through the cameras from head space with the stabilisation. Rows are shot-relative
-// frames (0 … F−1).
-struct PupilObservations {
+// 2D landmarks for the pose step (DESIGN §5.6 (c), (d)): pupil centres and incisor points
+// tracked in the plates (pupils2d/, teeth2d/), reprojected through the cameras from head space
+// with the stabilisation. Rows are shot-relative frames (0 … F−1).
+struct LandmarkObservations {
   std::vector<Camera> cameras;
-  // Per camera: F × 4 (x_left, y_left, x_right, y_right) pixels, NaN where not observed.
-  std::vector<Eigen::MatrixXd> pixels;
+  // Per camera: F × 4 (x_left, y_left, x_right, y_right) pupil pixels, NaN where not observed.
+  std::vector<Eigen::MatrixXd> pupils;
+  // Per camera: F × 4 (x_upper, y_upper, x_lower, y_lower) incisor pixels, NaN where not
+  // observed; empty when the shot has no teeth tracks. Only the lower incisor carries the pose
+  // (the upper teeth are rigid with the head).
+  std::vector<Eigen::MatrixXd> teeth;
   std::vector<Rigid3d> head_from_rig;  // F; x_in_head = head_from_rig * x_in_rig
-  std::vector<bool> head_valid;        // F; frames whose stabilisation failed carry no pupil terms
+  std::vector<bool> head_valid;        // F; frames whose stabilisation failed carry no 2D terms
   int num_frames() const { return int(head_from_rig.size()); }
   // Throws InputError on inconsistent sizes.
   void Check(int num_frames) const;
@@ -134,6 +138,16 @@ struct PupilObservations {
 // residuals, one θ block; autodiff through the one templated projection, distortion included).
 ceres::CostFunction* MakePupilCost(const Camera& camera, const Rigid3d& cam_from_head, const Eigen::Vector3d& eye_centre,
                                    double pupil_distance_mm, int eye, const Eigen::Vector2d& observed, double weight);
+
+// w (π_c(cam_from_head · J(θ) x) − observed) for the lower incisor x (rest, head space) carried by
+// the jaw joint's transform J(θ) (the jaw RBF, Puppet::EvaluatePose) in one camera (2 residuals,
+// one θ block; the projection's derivative by Jets, the joint's in closed form).
+ceres::CostFunction* MakeTeethCost(const Puppet* puppet,
+                                   const Camera& camera,
+                                   const Rigid3d& cam_from_head,
+                                   const Eigen::Vector3d& incisor_rest,
+                                   const Eigen::Vector2d& observed,
+                                   double weight);
 
 struct PoseWindowResult {
   std::vector<PoseParameters> theta;
@@ -145,14 +159,19 @@ struct PoseWindowResult {
 // `visible` n × M. Started from `initial` (n poses) when given, else from the rest pose;
 // `unposed_offsets` (n vectors of 3m, model rows) are held-fixed strain displacements.
 // `jaw_keys` (window-relative frame → jaw controls) are hard constraints: those frames' jaw
-// controls are set to the key and held constant (eyes stay free). `pupils` (rows first_row …
-// first_row + n − 1 are this window) add the 2D pupil terms when the puppet knows its pupils.
-PoseWindowResult SolvePoseWindow(const PoseStepModel& model, const Eigen::MatrixXd& targets,
-                                 const Eigen::MatrixXd& markers, const VisibilityMask& visible,
-                                 double fps, const PoseStepOptions& options,
+// controls are set to the key and held constant (eyes stay free). `landmarks` (rows first_row …
+// first_row + n − 1 are this window) add the 2D pupil terms when the puppet knows its pupils and
+// the lower-incisor terms when it knows its incisors.
+PoseWindowResult SolvePoseWindow(const PoseStepModel& model,
+                                 const Eigen::MatrixXd& targets,
+                                 const Eigen::MatrixXd& markers,
+                                 const VisibilityMask& visible,
+                                 double fps,
+                                 const PoseStepOptions& options,
                                  const std::vector<PoseParameters>* initial = nullptr,
                                  const std::vector<Eigen::VectorXd>* unposed_offsets = nullptr,
                                  const std::map<int, Eigen::Vector3d>* jaw_keys = nullptr,
-                                 const PupilObservations* pupils = nullptr, int first_row = 0);
+                                 const LandmarkObservations* landmarks = nullptr,
+                                 int first_row = 0);
 
 }  // namespace sinew

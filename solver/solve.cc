@@ -39,6 +39,10 @@ void PoseStepOptions::Check() const {
   RequireFiniteNonNegative(pupil_weight, "pose.pupil_weight");
   if (!(pupil_loss_scale_px > 0) || !std::isfinite(pupil_loss_scale_px))
     SINEW_THROW_INPUT() << "solve options: pose.pupil_loss_scale_px must be > 0, got " << pupil_loss_scale_px;
+  RequireFiniteNonNegative(teeth_weight, "pose.teeth_weight");
+  if (!(teeth_loss_scale_px > 0) || !std::isfinite(teeth_loss_scale_px))
+    SINEW_THROW_INPUT() << "solve options: pose.teeth_loss_scale_px must be > 0, got "
+                        << teeth_loss_scale_px;
   RequireFiniteNonNegative(pose_sensitive_min_weight, "pose.pose_sensitive_min_weight");
   if (!(marker_loss_scale_mm > 0) || !std::isfinite(marker_loss_scale_mm))
     SINEW_THROW_INPUT() << "solve options: pose.marker_loss_scale_mm must be > 0, got " << marker_loss_scale_mm;
@@ -217,14 +221,26 @@ struct Fnv {
 
 }  // namespace
 
-std::string SolveSignature(const Puppet& puppet, const SolveMarkers& markers, const SolveOptions& o,
-                           const PupilObservations* pupils) {
+std::string SolveSignature(const Puppet& puppet,
+                           const SolveMarkers& markers,
+                           const SolveOptions& o,
+                           const LandmarkObservations* landmarks) {
   Fnv h;
-  if (pupils != nullptr) {
-    for (const Eigen::MatrixXd& px : pupils->pixels)
-      for (int i = 0; i < int(px.size()); ++i)
-        if (std::isfinite(px.data()[i])) h.Double(px.data()[i]);
-    for (const Rigid3d& r : pupils->head_from_rig) h.Bytes(r.rotation.data(), 9 * sizeof(double));
+  if (landmarks != nullptr) {
+    for (const auto* tracks : {&landmarks->pupils, &landmarks->teeth}) {
+      h.Int(int(tracks->size()));
+      for (const Eigen::MatrixXd& px : *tracks)
+        for (int i = 0; i < int(px.size()); ++i)
+          if (std::isfinite(px.data()[i])) h.Double(px.data()[i]);
+    }
+    for (const Rigid3d& r : landmarks->head_from_rig)
+      h.Bytes(r.rotation.data(), 9 * sizeof(double));
+  }
+  // What the puppet's content hash (its arrays) leaves out but the 2D terms read.
+  for (int s = 0; s < 2; ++s) {
+    h.Double(puppet.pupil_distance_mm[s]);
+    if (puppet.has_incisor(s))
+      for (int d = 0; d < 3; ++d) h.Double(puppet.incisor_mm[s][d]);
   }
   for (const std::string& n : markers.names) h.String(n);
   for (int f = 0; f < markers.num_frames(); ++f)
@@ -236,17 +252,40 @@ std::string SolveSignature(const Puppet& puppet, const SolveMarkers& markers, co
   h.Double(markers.fps);
   h.Int(markers.first_frame);
   Fnv opt;
-  for (double v : {double(o.window.length), double(o.window.overlap), o.pseudo_inverse.noise_mm,
-                   double(o.pseudo_inverse.outlier_passes), o.pseudo_inverse.outlier_min_mm,
-                   o.pseudo_inverse.outlier_mad_factor, o.pose.target_weight, o.pose.marker_weight,
-                   o.pose.marker_loss_scale_mm, o.pose.jaw_acceleration_weight, o.pose.eye_acceleration_weight,
-                   o.pose.eye_prior_weight, o.pose.jaw_prior_weight, o.pose.pupil_weight, o.pose.pupil_loss_scale_px,
-                   o.pose.pose_sensitive_min_weight, double(o.pose.max_iterations), o.pose.function_tolerance,
-                   double(o.pose.project_strains), o.pose.projection_ridge, double(o.pose.projected_start_iterations),
+  for (double v : {double(o.window.length),
+                   double(o.window.overlap),
+                   o.pseudo_inverse.noise_mm,
+                   double(o.pseudo_inverse.outlier_passes),
+                   o.pseudo_inverse.outlier_min_mm,
+                   o.pseudo_inverse.outlier_mad_factor,
+                   o.pose.target_weight,
+                   o.pose.marker_weight,
+                   o.pose.marker_loss_scale_mm,
+                   o.pose.jaw_acceleration_weight,
+                   o.pose.eye_acceleration_weight,
+                   o.pose.eye_prior_weight,
+                   o.pose.jaw_prior_weight,
+                   o.pose.pupil_weight,
+                   o.pose.pupil_loss_scale_px,
+                   o.pose.teeth_weight,
+                   o.pose.teeth_loss_scale_px,
+                   o.pose.pose_sensitive_min_weight,
+                   double(o.pose.max_iterations),
+                   o.pose.function_tolerance,
+                   double(o.pose.project_strains),
+                   o.pose.projection_ridge,
+                   double(o.pose.projected_start_iterations),
                    double(o.pose.projected_max_iterations),
-                   o.strain.target_weight, o.strain.marker_weight, o.strain.autoencoder_weight, o.strain.smoothness_weight,
-                   o.strain.ridge_weight, double(o.strain.max_iterations), o.strain.function_tolerance,
-                   double(o.max_solve_vertices), double(o.solve_strains), double(o.alternations),
+                   o.strain.target_weight,
+                   o.strain.marker_weight,
+                   o.strain.autoencoder_weight,
+                   o.strain.smoothness_weight,
+                   o.strain.ridge_weight,
+                   double(o.strain.max_iterations),
+                   o.strain.function_tolerance,
+                   double(o.max_solve_vertices),
+                   double(o.solve_strains),
+                   double(o.alternations),
                    double(o.alternation_all_vertices)})
     opt.Double(v);
   for (const auto& [f, c] : o.jaw_keys) {
@@ -287,8 +326,10 @@ void AddMarkerStrainTerm(const Puppet& puppet, const PuppetRows& rows, const Eig
 
 }  // namespace
 
-SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const SolveOptions& options,
-                  const PupilObservations* pupils) {
+SolveResult Solve(const Puppet& puppet,
+                  const SolveMarkers& markers,
+                  const SolveOptions& options,
+                  const LandmarkObservations* landmarks) {
   options.Check();
   const auto t_start = std::chrono::steady_clock::now();
   const int F = markers.num_frames(), M = markers.num_markers(), S = puppet.num_strains();
@@ -298,7 +339,7 @@ SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const Solve
       markers.visible.cols() != M)
     SINEW_THROW_INPUT() << "solve: marker arrays have inconsistent sizes";
   if (puppet.prior.rank() < 1) SINEW_THROW_INPUT() << "solve: the puppet has no pseudo-inverse prior";
-  if (pupils != nullptr) pupils->Check(F);
+  if (landmarks != nullptr) landmarks->Check(F);
   for (int f = 0; f < F; ++f)
     for (int k = 0; k < M; ++k)
       if (markers.visible(f, k) && !markers.xyz.row(f).segment<3>(3 * k).allFinite())
@@ -375,7 +416,7 @@ SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const Solve
   for (size_t wi = 0; wi < windows.size(); ++wi) to_solve[wi] = int(wi);
   std::string signature;
   if (!options.checkpoint_dir.empty()) {
-    signature = SolveSignature(puppet, markers, options, pupils);
+    signature = SolveSignature(puppet, markers, options, landmarks);
     const std::vector<CheckpointStatus> status =
         CheckWindowCheckpoints(options.checkpoint_dir, windows, result.channels, signature);
     to_solve = WindowsToSolve(status, options.resume || options.blend_only);
@@ -434,14 +475,15 @@ SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const Solve
       PoseStepOptions plain = options.pose;
       plain.project_strains = false;
       plain.max_iterations = options.pose.projected_start_iterations;
-      const PoseWindowResult p0 = SolvePoseWindow(pose_model, window_targets, window_markers, window_visible,
-                                                  markers.fps, plain, nullptr, nullptr, &keys, pupils, w.begin);
+      const PoseWindowResult p0 =
+          SolvePoseWindow(pose_model, window_targets, window_markers, window_visible, markers.fps,
+                          plain, nullptr, nullptr, &keys, landmarks, w.begin);
       start = p0.theta;
       ws.pose_iterations += p0.iterations;
     }
-    PoseWindowResult pose = SolvePoseWindow(pose_model, window_targets, window_markers, window_visible, markers.fps,
-                                            options.pose, start.empty() ? nullptr : &start, nullptr, &keys, pupils,
-                                            w.begin);
+    PoseWindowResult pose = SolvePoseWindow(
+        pose_model, window_targets, window_markers, window_visible, markers.fps, options.pose,
+        start.empty() ? nullptr : &start, nullptr, &keys, landmarks, w.begin);
     ws.pose_iterations += pose.iterations;
     ws.pose_cost = pose.cost;
     ws.pose_time_s += Seconds(tw);
@@ -454,8 +496,9 @@ SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const Solve
         for (int t = 0; t < n; ++t)
           offsets[t] = round_model.strain_basis * puppet.ProjectStrains(gamma.row(t).transpose(), pose.theta[t]);
         const std::vector<PoseParameters> initial = pose.theta;
-        pose = SolvePoseWindow(round_model, window_targets, window_markers, window_visible, markers.fps, options.pose,
-                               &initial, &offsets, &keys, pupils, w.begin);
+        pose = SolvePoseWindow(round_model, window_targets, window_markers, window_visible,
+                               markers.fps, options.pose, &initial, &offsets, &keys, landmarks,
+                               w.begin);
         ws.pose_iterations += pose.iterations;
         ws.pose_cost = pose.cost;
         ws.pose_time_s += Seconds(tw);

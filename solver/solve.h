@@ -54,6 +54,16 @@ struct PoseStepOptions {
   // pixel of reprojection error, and the Huber scale (px) beyond which a detection pulls linearly.
   double pupil_weight = 1.0;
   double pupil_loss_scale_px = 2.0;
+  // 2D lower-incisor terms (when the shot has teeth2d/ and the puppet knows its incisors): the
+  // teeth are the jaw bone seen directly, where the markers sit on skin a muscle also moves.
+  // Weight per pixel and Huber scale (px). Unlike the pupils (the only data on the eyes) the
+  // teeth share the jaw with 340 markers (weighted 1/√M per mm each): at 1 per px one incisor
+  // outweighed them all and, seen from two cameras almost edge-on to protrusion, dragged the jaw
+  // into poses the RBF jaw proxy was never trained on (demo shot: 0.089 → 0.103 mm). At 0.03 a
+  // pixel weighs about as much as a few markers: 0.086 mm; 0.003–0.1 gave 0.086–0.094
+  // (docs/solver.md, "Teeth").
+  double teeth_weight = 0.03;
+  double teeth_loss_scale_px = 2.0;
   // Vertices whose LBS weight on the jaw and eyes is at least this are pose-sensitive.
   double pose_sensitive_min_weight = 0.05;
   // The first pose step of every window eliminates the strains instead of fixing them at 0
@@ -207,11 +217,15 @@ PoseParameters ThetaFromValues(const Eigen::MatrixXd& values, int frame, int num
 
 // Fingerprint of everything a window's values depend on: the puppet's content hash, the markers
 // (names, samples, visibility, fps) and every option except threads and checkpoint handling.
-std::string SolveSignature(const Puppet& puppet, const SolveMarkers& markers, const SolveOptions& options,
-                           const PupilObservations* pupils = nullptr);
+std::string SolveSignature(const Puppet& puppet,
+                           const SolveMarkers& markers,
+                           const SolveOptions& options,
+                           const LandmarkObservations* landmarks = nullptr);
 
-// `pupils` (optional): 2D pupil observations of the same frames (rows 0 … F−1).
-SolveResult Solve(const Puppet& puppet, const SolveMarkers& markers, const SolveOptions& options,
-                  const PupilObservations* pupils = nullptr);
+// `landmarks` (optional): 2D pupil and teeth observations of the same frames (rows 0 … F−1).
+SolveResult Solve(const Puppet& puppet,
+                  const SolveMarkers& markers,
+                  const SolveOptions& options,
+                  const LandmarkObservations* landmarks = nullptr);
 
 }  // namespace sinew

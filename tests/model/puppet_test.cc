@@ -205,6 +205,25 @@ TEST(Puppet, RoundTrip) {
   EXPECT_EQ(r.content_hash, p.content_hash);
 }
 
+// The incisors (for the pose step's teeth terms) and pupil distances survive the round trip; a
+// puppet written without incisors reads back without them.
+TEST(Puppet, IncisorsAndPupilsRoundTrip) {
+  testing::TempDir tmp, tmp2;
+  Puppet p = MakeTestPuppet();
+  WritePuppet(tmp2.path(), &p);
+  EXPECT_FALSE(ReadPuppet(tmp2.path()).has_incisor(1));
+  p.incisor_mm[0] = Eigen::Vector3d(0.5, -38, 71);
+  p.incisor_mm[1] = Eigen::Vector3d(0.25, -45, 70);
+  p.pupil_distance_mm[0] = p.pupil_distance_mm[1] = 11.8;
+  WritePuppet(tmp.path(), &p);
+  const Puppet q = ReadPuppet(tmp.path());
+  for (int s = 0; s < 2; ++s) {
+    ASSERT_TRUE(q.has_incisor(s));
+    EXPECT_EQ(q.incisor_mm[s], p.incisor_mm[s]);
+    EXPECT_EQ(q.pupil_distance_mm[s], 11.8);
+  }
+}
+
 TEST(Puppet, ReadRejectsModifiedAndBadFiles) {
   testing::TempDir tmp;
   Puppet p = MakeTestPuppet();

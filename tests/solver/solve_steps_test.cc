@@ -86,6 +86,106 @@ TEST(PoseStep, CostJacobiansMatchFiniteDifferences) {
   EXPECT_LT((r - expected).norm(), 1e-9 * (1 + expected.norm()));
 }
 
+// Two pinhole cameras 250 mm in front of the test puppet's face, looking down −z of head space.
+std::vector<Camera> TeethCameras() {
+  std::vector<Camera> cams(2);
+  for (int c = 0; c < 2; ++c) {
+    Camera& cam = cams[c];
+    cam.name = c == 0 ? "left" : "right";
+    cam.model = CameraModel::kPinhole;
+    cam.distortion.clear();
+    cam.width = 720;
+    cam.height = 1280;
+    cam.fx = cam.fy = 1500;
+    cam.cx = 360;
+    cam.cy = 640;
+    const Eigen::Matrix3d R = Eigen::Vector3d(1, -1, -1).asDiagonal();
+    const Eigen::Vector3d centre(c == 0 ? 45 : -45, -60, 300);
+    cam.cam_from_rig = Rigid3d(R, -R * centre);
+  }
+  return cams;
+}
+
+TEST(PoseStep, TeethCostMatchesFiniteDifferencesAndProjection) {
+  const Puppet p = MakeTestPuppet();
+  Random rng(17);
+  const Eigen::Vector3d incisor(1.5, -45, 70);
+  const Camera cam = TeethCameras()[0];
+  const Rigid3d cam_from_head = cam.cam_from_rig;  // head_from_rig = identity
+  for (int trial = 0; trial < 3; ++trial) {
+    const PoseParameters theta = RandomTheta(&rng);
+    std::unique_ptr<ceres::CostFunction> cost(
+        MakeTeethCost(&p, cam, cam_from_head, incisor, Eigen::Vector2d(300, 700), 0.7));
+    CheckCostJacobian(cost.get(), theta);
+    // The residual is the jaw joint's transform of the incisor, projected.
+    const PoseEvaluation pe = p.EvaluatePose(theta, false);
+    const Rigid3d& jaw = pe.joint_from_rest[int(Joint::kJaw)];
+    Eigen::Vector2d px;
+    ASSERT_TRUE(cam.Project(jaw * incisor, &px));
+    Eigen::Vector2d r;
+    const double* params[1] = {theta.data()};
+    ASSERT_TRUE(cost->Evaluate(params, r.data(), nullptr));
+    EXPECT_LT((r - 0.7 * (px - Eigen::Vector2d(300, 700))).norm(), 1e-9);
+  }
+}
+
+// With no markers and no targets, the lower incisor seen in two cameras sets the three jaw
+// controls; without teeth terms the jaw stays at rest.
+TEST(PoseStep, TeethLandmarksSetTheJaw) {
+  Puppet p = MakeTestPuppet();
+  p.incisor_mm[0] = Eigen::Vector3d(1.5, -38, 71);
+  p.incisor_mm[1] = Eigen::Vector3d(1.5, -45, 70);
+  const PoseStepModel model = MakePoseStepModel(p, {}, {}, 0.05);
+  Random rng(19);
+  const int n = 4;
+  std::vector<PoseParameters> truth(n);
+  LandmarkObservations lm;
+  lm.cameras = TeethCameras();
+  lm.head_from_rig.assign(n, Rigid3d());
+  lm.head_valid.assign(n, true);
+  for (size_t c = 0; c < lm.cameras.size(); ++c) {
+    lm.pupils.push_back(Eigen::MatrixXd::Constant(n, 4, NAN));
+    lm.teeth.push_back(Eigen::MatrixXd::Constant(n, 4, NAN));
+  }
+  for (int t = 0; t < n; ++t) {
+    truth[t] = MakePoseParameters(
+        Eigen::Vector3d(rng.Uniform(0.1, 0.6), rng.Uniform(-0.4, 0.4), rng.Uniform(-0.4, 0.4)),
+        Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero());
+    const Rigid3d jaw = p.EvaluatePose(truth[t], false).joint_from_rest[int(Joint::kJaw)];
+    for (size_t c = 0; c < lm.cameras.size(); ++c) {
+      Eigen::Vector2d px;
+      ASSERT_TRUE(lm.cameras[c].Project(jaw * p.incisor_mm[1], &px));
+      lm.teeth[c].row(t).segment<2>(2) = px.transpose();
+      ASSERT_TRUE(lm.cameras[c].Project(p.incisor_mm[0], &px));
+      lm.teeth[c].row(t).segment<2>(0) = px.transpose();  // the upper incisor: no pose information
+    }
+  }
+  lm.Check(n);
+  PoseStepOptions o;
+  o.jaw_prior_weight = 0;
+  o.jaw_acceleration_weight = 0;
+  o.project_strains = false;
+  const Eigen::MatrixXd targets(n, 0), markers(n, 0);
+  const VisibilityMask visible(n, 0);
+  const PoseWindowResult with =
+      SolvePoseWindow(model, targets, markers, visible, 60, o, nullptr, nullptr, nullptr, &lm);
+  double err_with = 0, err_without = 0;
+  for (int t = 0; t < n; ++t)
+    err_with = std::max(err_with,
+                        (with.theta[t] - truth[t]).head<kNumJawControls>().cwiseAbs().maxCoeff());
+  o.teeth_weight = 0;
+  const PoseWindowResult without =
+      SolvePoseWindow(model, targets, markers, visible, 60, o, nullptr, nullptr, nullptr, &lm);
+  for (int t = 0; t < n; ++t)
+    err_without = std::max(
+        err_without, (without.theta[t] - truth[t]).head<kNumJawControls>().cwiseAbs().maxCoeff());
+  EXPECT_LT(err_with, 1e-4);
+  EXPECT_GT(err_without, 0.1);
+  // A track file with fewer frames than the shot is an input error.
+  lm.teeth[1].conservativeResize(n - 1, 4);
+  EXPECT_THROW(lm.Check(n), InputError);
+}
+
 // One compressed block for a frame's markers under their Huber losses has the cost and the
 // Gauss–Newton model Ceres forms from one block per marker with a HuberLoss each.
 TEST(PoseStep, CompressedMarkerBlockMatchesOneBlockPerMarker) {
