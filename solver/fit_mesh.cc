@@ -191,9 +191,14 @@ double ProjectedPoseCostAndHessian(const FitMeshModel& model, const PoseParamete
 }
 
 // Projected Gauss–Newton with Levenberg damping on θ within the bounds; stops when a step lowers
-// the per-vertex cost by less than `absolute_tolerance` (mm²) or a relative 1e-10.
-int SolveProjectedPose(const FitMeshModel& model, const Eigen::VectorXd& posed, int max_iterations,
-                       double absolute_tolerance, PoseParameters* theta) {
+// the per-vertex cost by less than `absolute_tolerance` (mm²) or a relative 1e-10. Parameters in
+// `hold_mask` (bit q: θ_q) stay where they are.
+int SolveProjectedPose(const FitMeshModel& model,
+                       const Eigen::VectorXd& posed,
+                       int max_iterations,
+                       double absolute_tolerance,
+                       PoseParameters* theta,
+                       unsigned hold_mask = 0) {
   Eigen::VectorXd grad;
   Eigen::Matrix<double, 7, 7> H;
   double cost = ProjectedPoseCostAndHessian(model, *theta, posed, &grad, &H);
@@ -202,10 +207,29 @@ int SolveProjectedPose(const FitMeshModel& model, const Eigen::VectorXd& posed, 
   while (it < max_iterations) {
     ++it;
     bool accepted = false;
+    // Parameters on a bound that the gradient pushes outwards stay there this step; the step of
+    // the others solves their own block (clipping a step of all 7 would leave the free ones at a
+    // point chosen for the clipped ones, and a rejected step every time).
+    std::vector<int> free_ids;
+    for (int q = 0; q < kNumPoseParameters; ++q) {
+      const double span = 1e-12 * (1.0 + model.theta_upper[q] - model.theta_lower[q]);
+      const bool held = ((*theta)[q] <= model.theta_lower[q] + span && grad[q] > 0) ||
+                        ((*theta)[q] >= model.theta_upper[q] - span && grad[q] < 0);
+      if (!held && !(hold_mask & (1u << q))) free_ids.push_back(q);
+    }
+    if (free_ids.empty()) break;
+    const int nf = int(free_ids.size());
     for (int tries = 0; tries < 8; ++tries) {
-      Eigen::Matrix<double, 7, 7> Hd = H;
-      Hd.diagonal() += damping * (H.diagonal().array().abs() + 1e-12).matrix();
-      const PoseParameters step = Hd.ldlt().solve(-grad);
+      Eigen::MatrixXd Hd(nf, nf);
+      Eigen::VectorXd gf(nf);
+      for (int a = 0; a < nf; ++a) {
+        gf[a] = grad[free_ids[a]];
+        for (int b = 0; b < nf; ++b) Hd(a, b) = H(free_ids[a], free_ids[b]);
+        Hd(a, a) += damping * (std::abs(H(free_ids[a], free_ids[a])) + 1e-12);
+      }
+      const Eigen::VectorXd sf = Hd.ldlt().solve(-gf);
+      PoseParameters step = PoseParameters::Zero();
+      for (int a = 0; a < nf; ++a) step[free_ids[a]] = sf[a];
       const PoseParameters t1 = (*theta + step).cwiseMax(model.theta_lower).cwiseMin(model.theta_upper);
       if (!t1.allFinite()) {
         damping *= 10;
@@ -251,6 +275,9 @@ void FitMeshOptions::Check() const {
   if (!std::isfinite(pose_sensitive_min_weight) || pose_sensitive_min_weight < 0)
     SINEW_THROW_INPUT() << "fit-mesh options: pose_sensitive_min_weight must be finite and >= 0";
   if (alternations < 0) SINEW_THROW_INPUT() << "fit-mesh options: alternations must be >= 0, got " << alternations;
+  if (projected_open_first_iterations < 0)
+    SINEW_THROW_INPUT() << "fit-mesh options: projected_open_first_iterations must be >= 0, got "
+                        << projected_open_first_iterations;
   if (!std::isfinite(pose_tolerance) || pose_tolerance < 0)
     SINEW_THROW_INPUT() << "fit-mesh options: pose_tolerance must be finite and >= 0";
   if (!std::isfinite(strain_precision_mm) || strain_precision_mm < 0)
@@ -392,9 +419,22 @@ FitMeshResult FitMesh(const FitMeshModel& model, const Eigen::MatrixX3d& target,
     //    strain step of a cold fit).
     auto t_step = std::chrono::steady_clock::now();
     if (p > 0 && round == 0 && options.projected_pose_step) {
+      const double tolerance = options.strain_precision_mm * options.strain_precision_mm;
+      const PoseParameters theta0 = result.theta;
       result.pose_iterations += SolveProjectedPose(model, pose_posed, options.pose.max_iterations,
-                                                   options.strain_precision_mm * options.strain_precision_mm,
-                                                   &result.theta);
+                                                   tolerance, &result.theta);
+      if (start == nullptr && options.projected_open_first_iterations > 0) {
+        // The second start: opening and eyes first, then everything; the lower cost wins.
+        PoseParameters staged = theta0;
+        result.pose_iterations += SolveProjectedPose(
+            model, pose_posed, options.projected_open_first_iterations, tolerance, &staged,
+            (1u << (kThetaJaw + 1)) | (1u << (kThetaJaw + 2)));
+        result.pose_iterations +=
+            SolveProjectedPose(model, pose_posed, options.pose.max_iterations, tolerance, &staged);
+        if (ProjectedPoseCostAndHessian(model, staged, pose_posed) <
+            ProjectedPoseCostAndHessian(model, result.theta, pose_posed))
+          result.theta = staged;
+      }
     } else if (p > 0) {
       const std::vector<PoseParameters> initial{result.theta};
       std::vector<Eigen::VectorXd> offsets;

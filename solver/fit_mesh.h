@@ -49,6 +49,14 @@ struct FitMeshOptions {
   // γ = 0 reads expression as pose and needs several alternations to undo it; false: the shot
   // solve's pose step at γ = 0 (or at the warm start's strains) first.
   bool projected_pose_step = true;
+  // A cold fit runs the projected step from two starts and keeps the lower cost: everything from
+  // rest, and the jaw opening and eyes alone for this many iterations (lateral and protrusion
+  // held at rest) before everything (0: the first start only). From rest a full Gauss–Newton
+  // step on a wide-open, expressive target can overshoot lateral and protrusion into controls the
+  // RBF jaw proxy was hardly trained on, whose cost has basins of its own (demo shot's 300 truth
+  // meshes: 0.32 mm mean error from rest alone, 0.026 mm with both starts); on random rig poses
+  // with large lateral and protrusion the staged start is the one that fails (docs/solver.md).
+  int projected_open_first_iterations = 5;
   // Pose step (markers unused; one frame, so no acceleration terms). The defaults leave out the
   // jaw prior of the shot solve: a dense target sees the jaw directly.
   PoseStepOptions pose;

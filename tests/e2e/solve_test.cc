@@ -1,4 +1,6 @@
 // End to end: synthetic actor -> train -> shot -> triangulate -> sinew solve -> sinew eval.
+#include "solver/solve.h"
+
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -16,9 +18,10 @@
 #include "core/json.h"
 #include "export/curves.h"
 #include "model/actor.h"
+#include "model/dataset.h"
 #include "model/puppet.h"
 #include "model/training.h"
-#include "solver/solve.h"
+#include "solver/fit_mesh.h"
 #include "synth/synth_actor.h"
 #include "synth/synth_shot.h"
 #include "tests/testing/testing.h"
@@ -238,6 +241,39 @@ TEST(SolveEndToEnd, BadInput) {
   EXPECT_NE(log.find("not in the marker layout"), std::string::npos) << log;
   EXPECT_FALSE(FileExists(out));
   EXPECT_EQ(RunCommand(SolveCommand(d, out, "--window 0"), &log), 2) << log;
+}
+
+// fit-mesh on the held-out shot's truth meshes (the trained puppet, not the rig that made them):
+// at the rig's own floor (on this small actor the best strains at the truth pose leave 0.185 mm,
+// bench/solver_diag's "truth θ, γ fit to truth"; fit-mesh, free to move the pose too, reaches
+// 0.160), and the two-start projected pose step is never worse than the start from rest alone
+// (FitMeshOptions::projected_open_first_iterations).
+TEST(FitMeshEndToEnd, HeldOutShotMeshes) {
+  const SolveData& d = SolveData::Get();
+  const Puppet puppet = ReadPuppet(d.puppet_dir);
+  const ClipMeshes truth =
+      ReadClipMeshes(JoinPath(d.shot_dir, "truth/meshes.npy"), puppet.num_vertices());
+  FitMeshOptions both, rest_only;
+  rest_only.projected_open_first_iterations = 0;
+  const FitMeshModel model = MakeFitMeshModel(puppet, both);
+  double sum_both = 0, sum_rest = 0, worst_both = 0;
+  const int F = truth.num_frames;
+  ASSERT_GT(F, 0);
+  for (int f = 0; f < F; ++f) {
+    const Eigen::MatrixX3d target = truth.Frame(f);
+    const FitMeshResult a = FitMesh(model, target, both), b = FitMesh(model, target, rest_only);
+    const double ea = FaceMaskError(puppet, a.theta, a.gamma, target).mean_mm;
+    const double eb = FaceMaskError(puppet, b.theta, b.gamma, target).mean_mm;
+    sum_both += ea;
+    sum_rest += eb;
+    worst_both = std::max(worst_both, ea);
+    EXPECT_LE(ea, eb + 0.01) << "frame " << f;
+  }
+  std::printf(
+      "fit-mesh on %d held-out meshes: mean %.4f mm (worst frame %.4f) with both starts, %.4f mm "
+      "from rest\n",
+      F, sum_both / F, worst_both, sum_rest / F);
+  EXPECT_LT(sum_both / F, 0.2);
 }
 
 }  // namespace

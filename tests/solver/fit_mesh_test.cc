@@ -47,6 +47,33 @@ void RandomTruth(const Puppet& p, Random* rng, PoseParameters* theta, Eigen::Vec
   *gamma = RandomGamma(p.num_strains(), rng).cwiseMax(-0.25).cwiseMin(0.25);
 }
 
+// Poses as faces make them (jaw open, small lateral and protrusion): from rest alone the
+// projected pose step lands in a wrong basin of the random jaw proxy in several of these, the
+// second start (opening and eyes first) finds the truth in all.
+TEST(FitMesh, TwoStartsFindMostlyOpeningJaws) {
+  int rest_failures = 0;
+  for (uint64_t seed : {2, 3, 4}) {
+    const Puppet p = GridPuppet(false, seed);
+    FitMeshOptions both, rest;
+    rest.projected_open_first_iterations = 0;
+    const FitMeshModel model = MakeFitMeshModel(p, both);
+    Random rng(seed);
+    for (int trial = 0; trial < 10; ++trial) {
+      PoseParameters theta;
+      Eigen::VectorXd gamma;
+      RandomTruth(p, &rng, &theta, &gamma);
+      theta[kThetaJaw + 1] *= 0.2;
+      theta[kThetaJaw + 2] *= 0.2;
+      const Eigen::MatrixX3d target = p.EvaluateMesh(theta, gamma);
+      const FitMeshResult a = FitMesh(model, target, both), b = FitMesh(model, target, rest);
+      EXPECT_LT(FaceMaskError(p, a.theta, a.gamma, target).mean_mm, 1e-3)
+          << "seed " << seed << " trial " << trial;
+      rest_failures += FaceMaskError(p, b.theta, b.gamma, target).mean_mm > 1e-3;
+    }
+  }
+  EXPECT_GE(rest_failures, 3);  // what the second start is for
+}
+
 TEST(FitMesh, RecoversKnownPoseAndStrains) {
   // Without autoencoders AE' is the identity: the fit must give back the truth itself.
   const Puppet p = GridPuppet(false);
