@@ -4,9 +4,10 @@
 //   solver_diag PUPPET SHOT [--markers FILE] [name=value ...]
 //
 // name=value overrides a solve option: eye_prior, jaw_acc, eye_acc, pose_target, pose_marker,
-// ae, smooth, ridge, vertices, alt, jaw_prior, psw, siters, stol, piters, ptol, pupil, huber, alt_all,
-// project (the projected first pose step, 0/1), pridge (its ridge), smarker (strain-step marker weight),
-// threads, quick (1: only the targets, the solve and its pose errors; for paper scale).
+// ae, smooth, ridge, vertices, alt, jaw_prior, psw, siters, stol, piters, ptol, pupil, huber,
+// alt_all, project (the projected first pose step, 0/1), pridge (its ridge), smarker (strain-step
+// marker weight), tstart (the pose step started from fit-mesh's pose on the targets, 0/1), threads,
+// quick (1: only the targets, the solve and its pose errors; for paper scale).
 //
 // Rows (mean and max vertex error, mm, face mask, against truth/meshes.npy):
 //   model floor        truth θ, truth strains through the rig (AE') and through E alone
@@ -96,6 +97,8 @@ int Main(int argc, char** argv) {
     else if (k == "huber") options.pose.marker_loss_scale_mm = v;
     else if (k == "alt_all") options.alternation_all_vertices = v != 0;
     else if (k == "project") options.pose.project_strains = v != 0;
+    else if (k == "tstart")
+      options.pose_start_from_targets = v != 0;
     else if (k == "pridge") options.pose.projection_ridge = v;
     else { std::fprintf(stderr, "unknown option %s\n", k.c_str()); return 2; }
   }

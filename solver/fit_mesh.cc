@@ -254,6 +254,31 @@ int SolveProjectedPose(const FitMeshModel& model,
 
 }  // namespace
 
+PoseParameters ProjectedPoseFit(const FitMeshModel& model,
+                                const Eigen::VectorXd& pose_posed,
+                                const FitMeshOptions& options,
+                                const PoseParameters& start,
+                                bool cold,
+                                int* iterations) {
+  const double tolerance = options.strain_precision_mm * options.strain_precision_mm;
+  int it = 0;
+  PoseParameters theta = start.cwiseMax(model.theta_lower).cwiseMin(model.theta_upper);
+  const PoseParameters theta0 = theta;
+  it += SolveProjectedPose(model, pose_posed, options.pose.max_iterations, tolerance, &theta);
+  if (cold && options.projected_open_first_iterations > 0) {
+    // The second start: opening and eyes first, then everything; the lower cost wins.
+    PoseParameters staged = theta0;
+    it += SolveProjectedPose(model, pose_posed, options.projected_open_first_iterations, tolerance,
+                             &staged, (1u << (kThetaJaw + 1)) | (1u << (kThetaJaw + 2)));
+    it += SolveProjectedPose(model, pose_posed, options.pose.max_iterations, tolerance, &staged);
+    if (ProjectedPoseCostAndHessian(model, staged, pose_posed) <
+        ProjectedPoseCostAndHessian(model, theta, pose_posed))
+      theta = staged;
+  }
+  if (iterations != nullptr) *iterations = it;
+  return theta;
+}
+
 FitMeshOptions::FitMeshOptions() {
   // A dense target sees the jaw and the eyelids directly: no priors pulling towards rest.
   pose.jaw_prior_weight = 0.0;
@@ -419,22 +444,10 @@ FitMeshResult FitMesh(const FitMeshModel& model, const Eigen::MatrixX3d& target,
     //    strain step of a cold fit).
     auto t_step = std::chrono::steady_clock::now();
     if (p > 0 && round == 0 && options.projected_pose_step) {
-      const double tolerance = options.strain_precision_mm * options.strain_precision_mm;
-      const PoseParameters theta0 = result.theta;
-      result.pose_iterations += SolveProjectedPose(model, pose_posed, options.pose.max_iterations,
-                                                   tolerance, &result.theta);
-      if (start == nullptr && options.projected_open_first_iterations > 0) {
-        // The second start: opening and eyes first, then everything; the lower cost wins.
-        PoseParameters staged = theta0;
-        result.pose_iterations += SolveProjectedPose(
-            model, pose_posed, options.projected_open_first_iterations, tolerance, &staged,
-            (1u << (kThetaJaw + 1)) | (1u << (kThetaJaw + 2)));
-        result.pose_iterations +=
-            SolveProjectedPose(model, pose_posed, options.pose.max_iterations, tolerance, &staged);
-        if (ProjectedPoseCostAndHessian(model, staged, pose_posed) <
-            ProjectedPoseCostAndHessian(model, result.theta, pose_posed))
-          result.theta = staged;
-      }
+      int iterations = 0;
+      result.theta =
+          ProjectedPoseFit(model, pose_posed, options, result.theta, start == nullptr, &iterations);
+      result.pose_iterations += iterations;
     } else if (p > 0) {
       const std::vector<PoseParameters> initial{result.theta};
       std::vector<Eigen::VectorXd> offsets;

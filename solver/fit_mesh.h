@@ -136,6 +136,17 @@ struct FitMeshResult {
 FitMeshResult FitMesh(const FitMeshModel& model, const Eigen::MatrixX3d& target, const FitMeshOptions& options,
                       const FitMeshStart* start = nullptr);
 
+// FitMesh's projected pose step alone: θ for a target given at the model's pose vertices
+// (`pose_posed`, 3 × #pose_ids stacked in pose_ids order), from `start` (clamped to the bounds);
+// `cold` adds the second start (FitMeshOptions::projected_open_first_iterations). `iterations`
+// (optional) receives the Gauss–Newton iterations of both starts.
+PoseParameters ProjectedPoseFit(const FitMeshModel& model,
+                                const Eigen::VectorXd& pose_posed,
+                                const FitMeshOptions& options,
+                                const PoseParameters& start,
+                                bool cold,
+                                int* iterations = nullptr);
+
 // The projected pose step's cost per pose vertex (mm²), F(θ) = min_g ‖y(θ) − E_p g‖² + ρ‖g‖²
 // over the model's pose rows, `posed` their target (3 × #pose_ids, pose_ids order); with its
 // exact gradient (7) on request. Exposed for gradient checks.

@@ -2,9 +2,9 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
-#include <cmath>
 #include <limits>
 #include <map>
 #include <mutex>
@@ -13,6 +13,7 @@
 #include "core/mesh.h"
 #include "core/parallel.h"
 #include "core/progress.h"
+#include "solver/fit_mesh.h"
 #include "solver/pose_step.h"
 #include "solver/strain_step.h"
 
@@ -284,6 +285,7 @@ std::string SolveSignature(const Puppet& puppet,
                    double(o.strain.max_iterations),
                    o.strain.function_tolerance,
                    double(o.max_solve_vertices),
+                   double(o.pose_start_from_targets),
                    double(o.solve_strains),
                    double(o.alternations),
                    double(o.alternation_all_vertices)})
@@ -401,6 +403,14 @@ SolveResult Solve(const Puppet& puppet,
   lower = lower.cwiseMin(0.0);
   upper = upper.cwiseMax(0.0);
 
+  // fit-mesh's pose step on the targets, for the pose step's start.
+  const FitMeshOptions fit_options;
+  const FitMeshModel fit_model =
+      options.pose_start_from_targets ? MakeFitMeshModel(puppet, fit_options) : FitMeshModel();
+  const Eigen::MatrixXd pose_targets = options.pose_start_from_targets
+                                           ? pinv.TargetsAt(coeffs.coefficients, fit_model.pose_ids)
+                                           : Eigen::MatrixXd();
+
   // Markers in the strain step: their blended rows, Gram, and weight relative to the targets'.
   const PuppetRows marker_strain_rows = MarkerProjectionRows(pose_model);
   const Eigen::MatrixXd marker_gram = marker_strain_rows.strain_basis.transpose() * marker_strain_rows.strain_basis;
@@ -468,10 +478,22 @@ SolveResult Solve(const Puppet& puppet,
     std::map<int, Eigen::Vector3d> keys;  // window-relative
     for (const auto& [f, c] : options.jaw_keys)
       if (f >= w.begin && f < w.end) keys[f - w.begin] = c;
-    // The projected pose step is started from a cheap pose at γ = 0 (projected_start_iterations
-    // iterations of the plain step), which it then corrects.
+    // The projected pose step is started from each frame's pose fitted to its target, or from a
+    // cheap pose at γ = 0 (projected_start_iterations iterations of the plain step), which it
+    // then corrects.
     std::vector<PoseParameters> start;
-    if (options.pose.project_strains && options.pose.projected_start_iterations > 0) {
+    if (options.pose_start_from_targets && fit_model.pose_ids.size() > 0) {
+      start.resize(n);
+      for (int t = 0; t < n; ++t) {
+        int iterations = 0;
+        start[t] = ProjectedPoseFit(
+            fit_model, Eigen::VectorXd(pose_targets.row(w.begin + t).transpose()), fit_options,
+            MakePoseParameters(puppet.rest_jaw_controls, Eigen::Vector2d::Zero(),
+                               Eigen::Vector2d::Zero()),
+            true, &iterations);
+        ws.pose_iterations += iterations;
+      }
+    } else if (options.pose.project_strains && options.pose.projected_start_iterations > 0) {
       PoseStepOptions plain = options.pose;
       plain.project_strains = false;
       plain.max_iterations = options.pose.projected_start_iterations;

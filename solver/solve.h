@@ -123,6 +123,12 @@ struct SolveOptions {
   // Face-mask vertices kept as solve vertices (evenly strided); marker-triangle vertices are
   // always added. The strain step cost per iteration does not depend on it (reduction).
   int max_solve_vertices = 800;
+  // Each window's pose step starts, frame by frame, from fit-mesh's projected pose step on the
+  // frame's pseudo-inverse target (FitMeshOptions defaults: 300 pose-sensitive face-mask
+  // vertices, strains eliminated, two starts) instead of from the plain pose step on the markers
+  // (PoseStepOptions::projected_start_iterations, then unused). The targets are a dense reading
+  // of the whole face, so the jaw is seen through the chin and the cheeks as well as the markers.
+  bool pose_start_from_targets = true;
   // Run the strain step (false: pose only, γ = 0).
   bool solve_strains = true;
   // Extra rounds of (pose step with the strains' displacement held fixed, then strain step).
