@@ -257,6 +257,11 @@ void AddSolveCommand(CLI::App& app) {
   cmd->add_option("--eye-prior", a->options.pose.eye_prior_weight, "pull of the eye angles towards straight ahead")->capture_default_str();
   cmd->add_flag("--no-projected-pose", [a](int64_t) { a->options.pose.project_strains = false; },
                 "first pose step at strains 0 instead of with the strains eliminated (variable projection)");
+  cmd->add_flag(
+      "--no-target-pose-start", [a](int64_t) { a->options.pose_start_from_targets = false; },
+      "start the pose step from the plain pose step on the markers instead of fit-mesh's pose on "
+      "each "
+      "frame's pseudo-inverse target");
   cmd->add_option("--pose-target-weight", a->options.pose.target_weight,
                   "pose step weight of the pseudo-inverse targets (0: markers alone)")
       ->capture_default_str();

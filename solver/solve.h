@@ -129,6 +129,8 @@ struct SolveOptions {
   // (PoseStepOptions::projected_start_iterations, then unused). The targets are a dense reading
   // of the whole face, so the jaw is seen through the chin and the cheeks as well as the markers.
   bool pose_start_from_targets = true;
+  // Gauss–Newton iterations of each of that fit's two starts.
+  int pose_start_iterations = 8;
   // Run the strain step (false: pose only, γ = 0).
   bool solve_strains = true;
   // Extra rounds of (pose step with the strains' displacement held fixed, then strain step).

@@ -119,11 +119,30 @@ TEST(SolveEndToEnd, AccuracyThreadsAndSeams) {
   // float32 meshes vs meshes evaluated from the curves.
   EXPECT_NEAR(e2["solve_vertex_error"]["mean_mm"].get<double>(), solve_mm, 1e-3);
   // Measured (2000 vertices, 400 dataset frames, AE 60 epochs, 60-frame shot, window 30/8):
-  // solve 0.244 mm (max 3.62), pseudo-inverse targets 0.110 mm (max 3.95); jitter solve 0.046,
-  // truth 0.0074 mm/frame²; marker residual 0.284 mm. The solve does NOT beat the targets yet
-  // (limited by the puppet's own accuracy, see docs/solver.md), so the bound is 3× the targets.
+  // solve 0.165 mm (max 5.47), pseudo-inverse targets 0.087 mm (max 4.73); jitter solve 0.034,
+  // truth 0.0074 mm/frame²; marker residual 0.198 mm. The solve does not beat the targets here:
+  // this small puppet's own floor (truth pose, best strains) is 0.185 mm (bench/solver_diag), so
+  // the bound is 3× the targets.
   EXPECT_LT(solve_mm, 0.35);
   EXPECT_LT(solve_mm, 3.0 * target_mm);  // the solve does not beat the targets yet (docs/solver.md)
+  // The pose start from fit-mesh's pose on the targets against the plain pose step on the markers
+  // (measured: 0.165 against 0.183 mm; on the demo shot 0.040 against 0.093 mm).
+  const std::string out3 = JoinPath(d.root, "solve_plain_start");
+  ASSERT_EQ(RunCommand(
+                SolveCommand(d, out3, "--threads 2 --window 30 --overlap 8 --no-target-pose-start"),
+                &log),
+            0)
+      << log;
+  std::string json3;
+  ASSERT_EQ(RunCommand(SinewBinary() + " eval --json --solve " + out3 + " --shot " + d.shot_dir +
+                           " --puppet " + d.puppet_dir + " 2>/dev/null",
+                       &json3),
+            0)
+      << json3;
+  const double plain_mm = Json::parse(json3)["solve_vertex_error"]["mean_mm"].get<double>();
+  std::printf("pose start from the targets %.4f mm, from the markers %.4f mm\n", solve_mm,
+              plain_mm);
+  EXPECT_LT(solve_mm, 0.95 * plain_mm);
 
   // Window seams: in the blend regions, the frame-to-frame change of the curves stays within
   // the variation seen elsewhere in the shot.
