@@ -4,8 +4,9 @@
 //
 //   1. Pseudo-inverse targets (solver/pseudo_inverse.h) at a few hundred solve vertices (the face
 //      mask, subsampled, plus the vertices of every marker's triangle), all frames at once.
-//   2. Pose step (§5.6, solver/pose_step.h) per window: Ceres over θ_t with γ = 0; target fit on
-//      pose-sensitive solve vertices, markers directly under a Huber loss, temporal acceleration.
+//   2. Pose step (§5.6, solver/pose_step.h) per window: each frame's pose first fitted to its
+//      target (fit-mesh's projected pose step, solver/fit_mesh.h), then Ceres over θ_t with the
+//      strains eliminated on the markers, pupil and teeth 2D terms, temporal acceleration.
 //   3. Strain step (§5.7, solver/strain_step.h) per window: θ_t fixed; γ_t by block Gauss–Newton
 //      on the reduced unposed normal equations (G = EᵀE, b_t = Eᵀy_t), AE prior, bounds, smoothing.
 //   4. Windows are solved in parallel and cross-faded (solver/windows.h).
@@ -77,8 +78,8 @@ struct PoseStepOptions {
   // markers' weights below; γ unitless).
   double projection_ridge = 1e-5;
   // Iterations of the plain pose step (γ = 0, markers under the Huber loss) that give the
-  // projected step its start (0: start at the rest pose), and the projected step's own cap (0:
-  // max_iterations). Measured on the demo-scale shot (11,910 vertices, 300 frames, triangulated
+  // projected step its start when SolveOptions::pose_start_from_targets is off (0: start at the
+  // rest pose), and the projected step's own cap (0: max_iterations). Measured on the demo-scale shot (11,910 vertices, 300 frames, triangulated
   // markers): from the rest pose with 30 projected iterations 0.112 mm mean vertex error and 55 s
   // of pose step; from 30 plain iterations, then 10 projected, 0.078 mm and 18 s.
   int projected_start_iterations = 30;
