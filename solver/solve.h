@@ -79,11 +79,14 @@ struct PoseStepOptions {
   double projection_ridge = 1e-5;
   // Iterations of the plain pose step (γ = 0, markers under the Huber loss) that give the
   // projected step its start when SolveOptions::pose_start_from_targets is off (0: start at the
-  // rest pose), and the projected step's own cap (0: max_iterations). Measured on the demo-scale shot (11,910 vertices, 300 frames, triangulated
-  // markers): from the rest pose with 30 projected iterations 0.112 mm mean vertex error and 55 s
-  // of pose step; from 30 plain iterations, then 10 projected, 0.078 mm and 18 s.
+  // rest pose), and the projected step's own cap (0: max_iterations). Measured on the demo-scale
+  // shot (11,910 vertices, 300 frames, triangulated markers): from the rest pose with 30 projected
+  // iterations 0.112 mm mean vertex error and 55 s of pose step; from 30 plain iterations, then 10
+  // projected, 0.078 mm and 18 s. From the target pose start 5 projected iterations leave the demo
+  // shot's error where 10 did (0.0400 mm; 3: 0.0403, 1: 0.0430) in two thirds of the pose step's
+  // time (9.6 → 6.6 s).
   int projected_start_iterations = 30;
-  int projected_max_iterations = 10;
+  int projected_max_iterations = 5;
   // Ceres iterations per pose step. The small benchmark's shots (little expression) lose nothing
   // at 8, but on the demo-scale shot 10 iterations raised the mean vertex error from 0.112 to
   // 0.160 mm.

@@ -372,6 +372,8 @@ TEST(PoseStep, ProjectedPoseIsNotBiasedByStrains) {
   o.jaw_prior_weight = 0.0;
   o.jaw_acceleration_weight = 0.0;
   o.max_iterations = 100;
+  o.projected_max_iterations =
+      0;  // from the rest pose, run to convergence (not the production cap)
   double error[2] = {0, 0};
   for (int projected = 0; projected < 2; ++projected) {
     o.project_strains = projected == 1;
