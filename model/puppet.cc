@@ -40,22 +40,24 @@ Eigen::MatrixXd PoseFeatureJacobianProductImpl(
     const Eigen::Ref<const Eigen::MatrixXd>& P,
     const Eigen::Matrix<double, kNumPoseFeatures, kNumPoseParameters>& D) {
   Eigen::MatrixXd out = Eigen::MatrixXd::Zero(P.rows(), kNumPoseParameters);
-  int q = 0;
-  while (q < kNumPoseParameters) {
-    int lo = kNumPoseFeatures, hi = -1;
+  // The range [lo, hi] of D's non-zero rows in column q (lo > hi when there are none).
+  auto rows = [&D](int q, int* lo, int* hi) {
+    *lo = kNumPoseFeatures;
+    *hi = -1;
     for (int k = 0; k < kNumPoseFeatures; ++k)
       if (D(k, q) != 0.0) {
-        lo = std::min(lo, k);
-        hi = std::max(hi, k);
+        *lo = std::min(*lo, k);
+        *hi = std::max(*hi, k);
       }
+  };
+  int q = 0;
+  while (q < kNumPoseParameters) {
+    int lo, hi;
+    rows(q, &lo, &hi);
     int q1 = q + 1;
     while (q1 < kNumPoseParameters) {
-      int l = kNumPoseFeatures, h = -1;
-      for (int k = 0; k < kNumPoseFeatures; ++k)
-        if (D(k, q1) != 0.0) {
-          l = std::min(l, k);
-          h = std::max(h, k);
-        }
+      int l, h;
+      rows(q1, &l, &h);
       if (l != lo || h != hi) break;
       ++q1;
     }

@@ -161,6 +161,36 @@ void UnposedPoseResidual(const Puppet& puppet, const PuppetRows& rows, const Pos
 
 namespace {
 
+// The 8 residuals r' and their 8 x 7 Jacobian J' (row-major) of a compressed block whose full
+// residual has squared norm cost2, Jᵀr = grad and JᵀJ = H: J' = Λ^½Vᵀ (H = VΛVᵀ),
+// r'₁…₇ = Λ^-½Vᵀ grad and r'₈ = (cost2 − ‖r'₁…₇‖²)^½ with a zero Jacobian row, so that
+// ‖r'‖² = cost2, J'ᵀr' = grad and J'ᵀJ' = H.
+void WriteCompressedBlock(double cost2,
+                          const Eigen::Matrix<double, kNumPoseParameters, 1>& grad,
+                          const Eigen::Matrix<double, kNumPoseParameters, kNumPoseParameters>& H,
+                          double* residuals,
+                          double* jacobian) {
+  constexpr int kResiduals = kNumPoseParameters + 1;
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, kNumPoseParameters, kNumPoseParameters>>
+      eig(H);
+  const auto& lambda = eig.eigenvalues();
+  const auto& V = eig.eigenvectors();
+  const double floor = 1e-14 * std::max(1e-300, lambda.cwiseAbs().maxCoeff());
+  Eigen::Map<Eigen::Matrix<double, kResiduals, 1>> r(residuals);
+  Eigen::Map<Eigen::Matrix<double, kResiduals, kNumPoseParameters, Eigen::RowMajor>> Jr(jacobian);
+  r.setZero();
+  Jr.setZero();
+  double explained = 0;
+  for (int i = 0; i < kNumPoseParameters; ++i) {
+    if (!(lambda[i] > floor)) continue;
+    const double s = std::sqrt(lambda[i]);
+    Jr.row(i) = s * V.col(i).transpose();
+    r[i] = V.col(i).dot(grad) / s;
+    explained += r[i] * r[i];
+  }
+  r[kNumPoseParameters] = std::sqrt(std::max(0.0, cost2 - explained));
+}
+
 // The projected data cost in compressed form: with r the full residual [W(y − E g*); √ρ g*]
 // (3R + S rows) and J its Jacobian, Gauss–Newton needs only ‖r‖², Jᵀr and JᵀJ, and these have
 // closed forms that never build r or J:
@@ -211,24 +241,7 @@ class ProjectedPoseCost : public ceres::CostFunction {
     Eigen::Matrix<double, kNumPoseParameters, kNumPoseParameters> H = Jy.transpose() * w2J;
     H.noalias() -= C.transpose() * llt_.solve(C);
     H = 0.5 * (H + H.transpose()).eval();
-    const Eigen::SelfAdjointEigenSolver<
-        Eigen::Matrix<double, kNumPoseParameters, kNumPoseParameters>>
-        eig(H);
-    const auto& lambda = eig.eigenvalues();
-    const auto& V = eig.eigenvectors();
-    const double floor = 1e-14 * std::max(1e-300, lambda.cwiseAbs().maxCoeff());
-    Eigen::Map<Eigen::Matrix<double, kResiduals, kNumPoseParameters, Eigen::RowMajor>> Jr(
-        jacobians[0]);
-    Jr.setZero();
-    double explained = 0;
-    for (int i = 0; i < kNumPoseParameters; ++i) {
-      if (!(lambda[i] > floor)) continue;
-      const double s = std::sqrt(lambda[i]);
-      Jr.row(i) = s * V.col(i).transpose();
-      r[i] = V.col(i).dot(grad) / s;
-      explained += r[i] * r[i];
-    }
-    r[kNumPoseParameters] = std::sqrt(std::max(0.0, cost2 - explained));
+    WriteCompressedBlock(cost2, grad, H, residuals, jacobians[0]);
     return true;
   }
 
@@ -364,24 +377,7 @@ class PoseMarkersCost : public ceres::CostFunction {
       out[kNumPoseParameters] = std::sqrt(cost2);
       return true;
     }
-    const Eigen::SelfAdjointEigenSolver<
-        Eigen::Matrix<double, kNumPoseParameters, kNumPoseParameters>>
-        eig(H);
-    const auto& lambda = eig.eigenvalues();
-    const auto& V = eig.eigenvectors();
-    const double floor = 1e-14 * std::max(1e-300, lambda.cwiseAbs().maxCoeff());
-    Eigen::Map<Eigen::Matrix<double, kResiduals, kNumPoseParameters, Eigen::RowMajor>> Jr(
-        jacobians[0]);
-    Jr.setZero();
-    double explained = 0;
-    for (int i = 0; i < kNumPoseParameters; ++i) {
-      if (!(lambda[i] > floor)) continue;
-      const double sq = std::sqrt(lambda[i]);
-      Jr.row(i) = sq * V.col(i).transpose();
-      out[i] = V.col(i).dot(grad) / sq;
-      explained += out[i] * out[i];
-    }
-    out[kNumPoseParameters] = std::sqrt(std::max(0.0, cost2 - explained));
+    WriteCompressedBlock(cost2, grad, H, residuals, jacobians[0]);
     return true;
   }
 
