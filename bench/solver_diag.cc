@@ -4,10 +4,12 @@
 //   solver_diag PUPPET SHOT [--markers FILE] [name=value ...]
 //
 // name=value overrides a solve option: eye_prior, jaw_acc, eye_acc, pose_target, pose_marker,
-// ae, smooth, ridge, vertices, alt, jaw_prior, psw, siters, stol, piters, ptol, pupil, huber,
-// alt_all, project (the projected first pose step, 0/1), pridge (its ridge), smarker (strain-step
-// marker weight), tstart (the pose step started from fit-mesh's pose on the targets, 0/1), threads,
-// quick (1: only the targets, the solve and its pose errors; for paper scale).
+// ae, smooth, ridge, vertices, alt, jaw_prior, psw, siters, shess (strain Hessian interval), tsit
+// (pose start iterations), tverts (its vertices), aiters (alternation pose iterations), stol,
+// piters, ptol, pupil, huber, alt_all, project (the projected first pose step, 0/1), pridge (its
+// ridge), smarker (strain-step marker weight), tstart (the pose step started from fit-mesh's pose
+// on the targets, 0/1), threads, quick (1: only the targets, the solve and its pose errors; for
+// paper scale).
 //
 // Rows (mean and max vertex error, mm, face mask, against truth/meshes.npy):
 //   model floor        truth θ, truth strains through the rig (AE') and through E alone
@@ -90,6 +92,14 @@ int Main(int argc, char** argv) {
     else if (k == "jaw_prior") options.pose.jaw_prior_weight = v;
     else if (k == "psw") options.pose.pose_sensitive_min_weight = v;
     else if (k == "siters") options.strain.max_iterations = int(v);
+    else if (k == "shess")
+      options.strain.hessian_interval = int(v);
+    else if (k == "tsit")
+      options.pose_start_iterations = int(v);
+    else if (k == "tverts")
+      options.pose_start_vertices = int(v);
+    else if (k == "aiters")
+      options.alternation_pose_iterations = int(v);
     else if (k == "stol") options.strain.function_tolerance = v;
     else if (k == "piters") options.pose.max_iterations = int(v);
     else if (k == "ptol") options.pose.function_tolerance = v;

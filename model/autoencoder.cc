@@ -383,6 +383,25 @@ Eigen::MatrixXd StrainAutoencoder::JacobianGamma(const Eigen::VectorXd& gamma,
          gamma_scale_.cwiseInverse().asDiagonal();
 }
 
+Eigen::VectorXd StrainAutoencoder::VectorJacobianGamma(const Eigen::VectorXd& gamma,
+                                                       const Eigen::VectorXd& cond,
+                                                       const Eigen::VectorXd& v) const {
+  CheckInputs(gamma, cond);
+  SINEW_CHECK(v.size() == input_size_);
+  Eigen::MatrixXd input(input_size_ + conditioning_size_, 1);
+  input << gamma.cwiseQuotient(gamma_scale_), NormalizeConds(cond.transpose());
+  std::vector<Eigen::MatrixXd> p;
+  ForwardPass<double>(layers_, input, &p);
+  // AE' = s ⊙ (y(γ / s, ĉ) − y(0, ĉ)): vᵀ∂AE'/∂γ = (J_xᵀ (s ⊙ v)) ⊘ s, J_x back-propagated.
+  Eigen::VectorXd delta = gamma_scale_.cwiseProduct(v);  // the output layer is linear
+  for (int k = kNumLayers - 1; k > 0; --k) {
+    const Eigen::VectorXd da = layers_[k].weight.transpose() * delta;
+    delta = da.cwiseProduct(ActivationDerivative(LayerActivation(k - 1), p[k]).col(0));
+  }
+  const Eigen::VectorXd dx = layers_[0].weight.leftCols(input_size_).transpose() * delta;
+  return dx.cwiseQuotient(gamma_scale_);
+}
+
 Eigen::MatrixXd StrainAutoencoder::JacobianConditioning(const Eigen::VectorXd& gamma,
                                                         const Eigen::VectorXd& cond) const {
   CheckInputs(gamma, cond);

@@ -160,6 +160,11 @@ class StrainAutoencoder {
   Eigen::VectorXd Reconstruct(const Eigen::VectorXd& gamma, const Eigen::VectorXd& cond) const;
   // ∂AE'/∂γ, n x n, by back-propagating the forward pass (closed form).
   Eigen::MatrixXd JacobianGamma(const Eigen::VectorXd& gamma, const Eigen::VectorXd& cond) const;
+  // vᵀ ∂AE'/∂γ (n) for a vector v (n) by one forward and one backward pass: the gradient of
+  // vᵀAE' without the n × n Jacobian (a few matrix-vector products instead of matrix products).
+  Eigen::VectorXd VectorJacobianGamma(const Eigen::VectorXd& gamma,
+                                      const Eigen::VectorXd& cond,
+                                      const Eigen::VectorXd& v) const;
   // ∂AE'/∂c, n x c (includes the dependence of AE(0, c) on c).
   Eigen::MatrixXd JacobianConditioning(const Eigen::VectorXd& gamma,
                                        const Eigen::VectorXd& cond) const;

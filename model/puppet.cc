@@ -412,6 +412,29 @@ Eigen::VectorXd Puppet::ProjectStrains(const Eigen::VectorXd& gamma,
   return out;
 }
 
+Eigen::VectorXd Puppet::ProjectStrainsVjp(const Eigen::VectorXd& gamma,
+                                          const PoseParameters& theta,
+                                          const Eigen::VectorXd& v) const {
+  const int S = num_strains();
+  if (gamma.size() != S || v.size() != S)
+    SINEW_THROW_INPUT() << "puppet: expected " << S << " strains, got " << gamma.size() << " and "
+                        << v.size();
+  Eigen::VectorXd out = v;  // identity where a partition has no autoencoder
+  for (int part = 0; part < 2; ++part) {
+    const bool lower = part == 0;
+    const StrainAutoencoder& ae = lower ? ae_lower : ae_upper;
+    if (ae.empty()) continue;
+    const std::vector<int> ids =
+        PartitionIndices(lower ? MuscleRegion::kLower : MuscleRegion::kUpper);
+    if (ids.empty()) continue;
+    const Eigen::VectorXd cond = lower ? Eigen::VectorXd(theta.segment<3>(kThetaJaw))
+                                       : Eigen::VectorXd(theta.segment<4>(kThetaEyeLeft));
+    const Eigen::VectorXd p = ae.VectorJacobianGamma(Gather(gamma, ids), cond, Gather(v, ids));
+    for (size_t i = 0; i < ids.size(); ++i) out[ids[i]] = p[i];
+  }
+  return out;
+}
+
 PuppetRows Puppet::Rows(const std::vector<int>& vertex_ids) const {
   const int N = num_vertices();
   PuppetRows rows;

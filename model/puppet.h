@@ -164,6 +164,12 @@ class Puppet {
                                  Eigen::MatrixXd* d_gamma = nullptr,
                                  Eigen::MatrixXd* d_theta = nullptr) const;
 
+  // vᵀ ∂AE'(γ, θ)/∂γ (S) for a vector v (S), without the S × S Jacobian
+  // (StrainAutoencoder::VectorJacobianGamma per partition).
+  Eigen::VectorXd ProjectStrainsVjp(const Eigen::VectorXd& gamma,
+                                    const PoseParameters& theta,
+                                    const Eigen::VectorXd& v) const;
+
   PuppetRows Rows(const std::vector<int>& vertex_ids) const;
   // M(θ, γ) on the rows, 3m stacked; Jacobians when `jacobians` is non-null.
   Eigen::VectorXd Evaluate(const PuppetRows& rows,

@@ -128,7 +128,7 @@ StrainWindowResult SolveFrameStrains(const FitMeshModel& model, const Eigen::Mat
     for (int tries = 0; tries < 6; ++tries) {
       Eigen::MatrixXd Hd = H;
       Hd.diagonal() += damping * (H.diagonal().array().abs() + 1e-9).matrix();
-      const Eigen::VectorXd step = Hd.llt().solve(-grad);
+      const Eigen::VectorXd step = BoundedNewtonStep(Hd, grad, gamma, lower, upper);
       const Eigen::VectorXd g1 = (gamma + step).cwiseMax(lower).cwiseMin(upper);
       if (!g1.allFinite()) {
         damping *= 10;
@@ -292,6 +292,8 @@ FitMeshOptions::FitMeshOptions() {
   // One frame: no temporal terms.
   strain.smoothness_weight = 0.0;
   strain.max_iterations = 8;
+  // A fresh Gauss–Newton matrix every iteration, as the block solver (which assembles it cheaply).
+  strain.hessian_interval = 1;
 }
 
 void FitMeshOptions::Check() const {

@@ -60,6 +60,38 @@ PoseStepModel MakePoseStepModel(const Puppet& puppet, const std::vector<int>& so
       for (int i = 0; i < 3; ++i) blend(nt + k, model.marker_rows[k][i], markers[k].weights[i]);
     model.projection_target_gram = pr.strain_basis.topRows(3 * nt).transpose() * pr.strain_basis.topRows(3 * nt);
     model.projection_marker_gram = pr.strain_basis.bottomRows(3 * M).transpose() * pr.strain_basis.bottomRows(3 * M);
+    const int K = int(pr.pose_correctives.cols());
+    for (int g = 0; g < 2; ++g) {
+      model.still_ep[g] = Eigen::MatrixXd::Zero(S, K);
+      model.still_pp[g] = Eigen::MatrixXd::Zero(K, K);
+    }
+    for (int r = 0; r < R; ++r) {
+      if (pr.lbs_weights.row(r).tail(pr.lbs_weights.cols() - 1).cwiseAbs().maxCoeff() > 0) {
+        model.projection_moving.push_back(r);
+        continue;
+      }
+      model.projection_still.push_back(r);
+      const auto Er = pr.strain_basis.middleRows<3>(3 * r);
+      const auto Pr = pr.pose_correctives.middleRows<3>(3 * r);
+      const int g = r < nt ? 0 : 1;
+      model.still_ep[g].noalias() += Er.transpose() * Pr;
+      model.still_pp[g].noalias() += Pr.transpose() * Pr;
+    }
+    PuppetRows& mv = model.projection_moving_rows;
+    const int Rm = int(model.projection_moving.size());
+    mv.vertex_ids.resize(Rm);
+    mv.neutral.resize(3 * Rm);
+    mv.lbs_weights.resize(Rm, pr.lbs_weights.cols());
+    mv.pose_correctives.resize(3 * Rm, K);
+    mv.strain_basis.resize(3 * Rm, S);
+    for (int i = 0; i < Rm; ++i) {
+      const int r = model.projection_moving[i];
+      mv.vertex_ids[i] = pr.vertex_ids[r];
+      mv.neutral.segment<3>(3 * i) = pr.neutral.segment<3>(3 * r);
+      mv.lbs_weights.row(i) = pr.lbs_weights.row(r);
+      mv.pose_correctives.middleRows<3>(3 * i) = pr.pose_correctives.middleRows<3>(3 * r);
+      mv.strain_basis.middleRows<3>(3 * i) = pr.strain_basis.middleRows<3>(3 * r);
+    }
   }
   model.strain_basis = std::move(model.rows.strain_basis);
   model.rows.strain_basis.resize(3 * model.rows.size(), 0);
@@ -122,16 +154,36 @@ PuppetRows MarkerProjectionRows(const PoseStepModel& model) {
   return rows;
 }
 
+namespace {
+
+// UnposedPoseResidual with the pose evaluated (with derivatives) by the caller.
+void UnposedPoseResidualAt(const PoseEvaluation& pe,
+                           const PuppetRows& rows,
+                           const Eigen::VectorXd& posed,
+                           Eigen::VectorXd* y,
+                           Eigen::MatrixXd* jacobian);
+
+}  // namespace
+
 void UnposedPoseResidual(const Puppet& puppet, const PuppetRows& rows, const PoseParameters& theta,
                          const Eigen::VectorXd& posed, Eigen::VectorXd* y, Eigen::MatrixXd* jacobian) {
-  const int m = rows.size();
-  SINEW_CHECK_EQ(posed.size(), 3 * long(m));
+  SINEW_CHECK_EQ(posed.size(), 3 * long(rows.size()));
   if (jacobian == nullptr) {
     *y = puppet.UnposedStrainTarget(rows, theta, posed);
     return;
   }
+  UnposedPoseResidualAt(puppet.EvaluatePose(theta, true), rows, posed, y, jacobian);
+}
+
+namespace {
+
+void UnposedPoseResidualAt(const PoseEvaluation& pe,
+                           const PuppetRows& rows,
+                           const Eigen::VectorXd& posed,
+                           Eigen::VectorXd* y,
+                           Eigen::MatrixXd* jacobian) {
+  const int m = rows.size();
   const bool want = true;
-  const PoseEvaluation pe = puppet.EvaluatePose(theta, want);
   *y = -(rows.neutral + rows.pose_correctives * (pe.features - IdentityPoseFeatures()));
   if (want) *jacobian = -PoseFeatureJacobianProduct(rows.pose_correctives, pe.d_features);
   for (int v = 0; v < m; ++v) {
@@ -158,8 +210,6 @@ void UnposedPoseResidual(const Puppet& puppet, const PuppetRows& rows, const Pos
     jacobian->middleRows<3>(3 * v) -= lu.solve(D);
   }
 }
-
-namespace {
 
 // The 8 residuals r' and their 8 x 7 Jacobian J' (row-major) of a compressed block whose full
 // residual has squared norm cost2, Jᵀr = grad and JᵀJ = H: J' = Λ^½Vᵀ (H = VΛVᵀ),
@@ -203,42 +253,100 @@ void WriteCompressedBlock(double cost2,
 class ProjectedPoseCost : public ceres::CostFunction {
  public:
   static constexpr int kResiduals = kNumPoseParameters + 1;
+  // The still rows (PoseStepModel::projection_still) are summed here, once per frame, with
+  // d_r = x_r − T_r (their residual is d_r − P_r δf, δf = R(θ) − R*):
+  //   c = Σ w_r² E_rᵀd_r,  B = Σ w_r² E_rᵀP_r,  p = Σ w_r² P_rᵀd_r,  Q = Σ w_r² P_rᵀP_r,
+  //   s = Σ w_r² ‖d_r‖²;
+  // B and Q from the model's unweighted sums per group (targets, markers) at the group's weight,
+  // corrected row by row where a row's weight differs (a missing marker: 0).
   ProjectedPoseCost(const PoseStepModel* m,
-                    Eigen::VectorXd posed,
-                    Eigen::VectorXd w,
+                    const Eigen::VectorXd& posed,
+                    const Eigen::VectorXd& w,
                     const Eigen::MatrixXd& gram,
                     double ridge)
-      : m_(m), posed_(std::move(posed)), w_(std::move(w)), llt_(gram) {
+      : m_(m), llt_(gram) {
     SINEW_CHECK(llt_.info() == Eigen::Success) << "pose step: the strain projection cannot be factored";
     (void)ridge;  // in `gram` already
-    w3_squared_.resize(3 * w_.size());
-    for (int k = 0; k < int(w_.size()); ++k)
-      w3_squared_.segment<3>(3 * k).setConstant(w_[k] * w_[k]);
+    const PuppetRows& pr = m->projection_rows;
+    const int S = int(pr.strain_basis.cols()), K = int(pr.pose_correctives.cols());
+    const int nt = int(m->target_rows.size());
+    double group_w[2] = {0, 0};
+    for (int r = 0; r < int(w.size()); ++r)
+      group_w[r < nt ? 0 : 1] = std::max(group_w[r < nt ? 0 : 1], w[r]);
+    still_b_ = Eigen::MatrixXd::Zero(S, K);
+    still_q_ = Eigen::MatrixXd::Zero(K, K);
+    for (int g = 0; g < 2; ++g) {
+      if (group_w[g] == 0.0 || m->still_ep[g].size() == 0) continue;
+      still_b_ += (group_w[g] * group_w[g]) * m->still_ep[g];
+      still_q_ += (group_w[g] * group_w[g]) * m->still_pp[g];
+    }
+    still_c_ = Eigen::VectorXd::Zero(S);
+    still_p_ = Eigen::VectorXd::Zero(K);
+    still_s_ = 0;
+    for (int r : m->projection_still) {
+      const double w2 = w[r] * w[r];
+      const double gw = group_w[r < nt ? 0 : 1];
+      const auto Er = pr.strain_basis.middleRows<3>(3 * r);
+      const auto Pr = pr.pose_correctives.middleRows<3>(3 * r);
+      if (w2 != gw * gw) {
+        const double dw = w2 - gw * gw;
+        still_b_.noalias() += dw * (Er.transpose() * Pr);
+        still_q_.noalias() += dw * (Pr.transpose() * Pr);
+      }
+      if (w2 == 0.0) continue;
+      const Eigen::Vector3d d = posed.segment<3>(3 * r) - pr.neutral.segment<3>(3 * r);
+      still_c_.noalias() += w2 * (Er.transpose() * d);
+      still_p_.noalias() += w2 * (Pr.transpose() * d);
+      still_s_ += w2 * d.squaredNorm();
+    }
+    const int Rm = int(m->projection_moving.size());
+    posed_.resize(3 * Rm);
+    w3_squared_.resize(3 * Rm);
+    for (int i = 0; i < Rm; ++i) {
+      const int r = m->projection_moving[i];
+      posed_.segment<3>(3 * i) = posed.segment<3>(3 * r);
+      w3_squared_.segment<3>(3 * i).setConstant(w[r] * w[r]);
+    }
     set_num_residuals(kResiduals);
     mutable_parameter_block_sizes()->push_back(kNumPoseParameters);
   }
   bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
-    const Eigen::MatrixXd& E = m_->projection_rows.strain_basis;
+    const PuppetRows& mv = m_->projection_moving_rows;
+    const Eigen::MatrixXd& E = mv.strain_basis;
     const bool want = jacobians != nullptr && jacobians[0] != nullptr;
+    const Eigen::Map<const PoseParameters> theta(p[0]);
+    const PoseEvaluation pe = m_->puppet->EvaluatePose(theta, want);
+    const Eigen::VectorXd df = pe.features - IdentityPoseFeatures();
     Eigen::VectorXd y;
     Eigen::MatrixXd Jy;
-    UnposedPoseResidual(*m_->puppet, m_->projection_rows, Eigen::Map<const PoseParameters>(p[0]),
-                        posed_, &y, want ? &Jy : nullptr);
+    if (want) {
+      UnposedPoseResidualAt(pe, mv, posed_, &y, &Jy);
+    } else {
+      y = m_->puppet->UnposedStrainTarget(mv, theta, posed_);
+    }
     const Eigen::VectorXd w2y = w3_squared_.cwiseProduct(y);
-    const Eigen::VectorXd b = E.transpose() * w2y;
+    const Eigen::VectorXd qdf = still_q_ * df;
+    Eigen::VectorXd b = still_c_ - still_b_ * df;
+    b.noalias() += E.transpose() * w2y;
     const Eigen::VectorXd g = llt_.solve(b);
-    const double cost2 = std::max(0.0, y.dot(w2y) - b.dot(g));
+    const double yy = still_s_ - 2.0 * df.dot(still_p_) + df.dot(qdf) + y.dot(w2y);
+    const double cost2 = std::max(0.0, yy - b.dot(g));
     Eigen::Map<Eigen::Matrix<double, kResiduals, 1>> r(residuals);
     r.setZero();
     if (!want) {
       r[kNumPoseParameters] = std::sqrt(cost2);
       return true;
     }
+    const auto& Df = pe.d_features;
     const Eigen::MatrixXd w2J = w3_squared_.asDiagonal() * Jy;
-    const Eigen::MatrixXd C = E.transpose() * w2J;  // S x 7
-    const Eigen::Matrix<double, kNumPoseParameters, 1> grad =
-        Jy.transpose() * w2y - C.transpose() * g;
-    Eigen::Matrix<double, kNumPoseParameters, kNumPoseParameters> H = Jy.transpose() * w2J;
+    Eigen::MatrixXd C = -(still_b_ * Df);  // S x 7
+    C.noalias() += E.transpose() * w2J;
+    Eigen::Matrix<double, kNumPoseParameters, 1> grad = -(Df.transpose() * (still_p_ - qdf));
+    grad.noalias() += Jy.transpose() * w2y;
+    grad.noalias() -= C.transpose() * g;
+    Eigen::Matrix<double, kNumPoseParameters, kNumPoseParameters> H =
+        Df.transpose() * still_q_ * Df;
+    H.noalias() += Jy.transpose() * w2J;
     H.noalias() -= C.transpose() * llt_.solve(C);
     H = 0.5 * (H + H.transpose()).eval();
     WriteCompressedBlock(cost2, grad, H, residuals, jacobians[0]);
@@ -247,8 +355,10 @@ class ProjectedPoseCost : public ceres::CostFunction {
 
  private:
   const PoseStepModel* m_;
-  Eigen::VectorXd posed_;
-  Eigen::VectorXd w_, w3_squared_;  // per row; W² per coordinate
+  Eigen::VectorXd posed_, w3_squared_;  // the moving rows' observations and W² per coordinate
+  Eigen::VectorXd still_c_, still_p_;
+  Eigen::MatrixXd still_b_, still_q_;
+  double still_s_ = 0;
   Eigen::LLT<Eigen::MatrixXd> llt_;
 };
 

@@ -46,6 +46,15 @@ struct PoseStepModel {
   // and the Gram matrices EᵀE of the target rows and of all marker rows.
   PuppetRows projection_rows;
   Eigen::MatrixXd projection_target_gram, projection_marker_gram;
+  // The projection rows that only the head moves (no LBS weight on the jaw or the eyes; in head
+  // space A = I, b = 0) and the others. A still row's unposed residual x − T − P(R(θ) − R*) is
+  // linear in the 30 pose features, so the projected cost sums those rows once per frame into
+  // feature-sized products and evaluates only the moving rows per θ (on the demo layout 212 of
+  // the 340 markers are still). `still_ep` and `still_pp`: Σ E_rᵀP_r (S × 30) and Σ P_rᵀP_r
+  // (30 × 30) over the still target rows [0] and the still marker rows [1], unweighted.
+  std::vector<int> projection_still, projection_moving;
+  PuppetRows projection_moving_rows;
+  Eigen::MatrixXd still_ep[2], still_pp[2];
 };
 
 // Builds the model: `solve_ids` are the solve vertices (targets are given at these), `markers`

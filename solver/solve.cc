@@ -64,6 +64,8 @@ void StrainStepOptions::Check() const {
   RequireFiniteNonNegative(function_tolerance, "strain.function_tolerance");
   if (target_weight <= 0) SINEW_THROW_INPUT() << "solve options: strain.target_weight must be > 0";
   if (max_iterations < 0) SINEW_THROW_INPUT() << "solve options: strain.max_iterations must be >= 0";
+  if (hessian_interval < 1)
+    SINEW_THROW_INPUT() << "solve options: strain.hessian_interval must be >= 1";
 }
 
 void SolveOptions::Check() const {
@@ -72,10 +74,16 @@ void SolveOptions::Check() const {
   pose.Check();
   strain.Check();
   if (alternations < 0) SINEW_THROW_INPUT() << "solve options: alternations must be >= 0";
+  if (alternation_pose_iterations < 1)
+    SINEW_THROW_INPUT() << "solve options: alternation_pose_iterations must be >= 1, got "
+                        << alternation_pose_iterations;
   if (max_solve_vertices < 1) SINEW_THROW_INPUT() << "solve options: max_solve_vertices must be >= 1";
   if (pose_start_iterations < 1)
     SINEW_THROW_INPUT() << "solve options: pose_start_iterations must be >= 1, got "
                         << pose_start_iterations;
+  if (pose_start_vertices < 1)
+    SINEW_THROW_INPUT() << "solve options: pose_start_vertices must be >= 1, got "
+                        << pose_start_vertices;
   if (threads < 0) SINEW_THROW_INPUT() << "solve options: threads must be >= 0";
   for (const auto& [f, c] : jaw_keys)
     if (!c.allFinite()) SINEW_THROW_INPUT() << "solve options: jaw key at frame " << f << " is not finite";
@@ -286,12 +294,15 @@ std::string SolveSignature(const Puppet& puppet,
                    o.strain.smoothness_weight,
                    o.strain.ridge_weight,
                    double(o.strain.max_iterations),
+                   double(o.strain.hessian_interval),
                    o.strain.function_tolerance,
                    double(o.max_solve_vertices),
                    double(o.pose_start_from_targets),
                    double(o.pose_start_iterations),
+                   double(o.pose_start_vertices),
                    double(o.solve_strains),
                    double(o.alternations),
+                   double(o.alternation_pose_iterations),
                    double(o.alternation_all_vertices)})
     opt.Double(v);
   for (const auto& [f, c] : o.jaw_keys) {
@@ -307,27 +318,47 @@ std::string SolveSignature(const Puppet& puppet,
 namespace {
 
 // Adds the frame's markers to the strain step's data term, in the targets' units (ratio = marker
-// weight per marker / target weight per solve vertex): G += ratio Σ_k E_kᵀE_k, b += ratio Σ_k
-// E_kᵀy_k, yᵀy += ratio Σ_k ‖y_k‖² over the inlier markers, y_k the unposed observation.
-void AddMarkerStrainTerm(const Puppet& puppet, const PuppetRows& rows, const Eigen::MatrixXd& gram,
-                         const Eigen::MatrixXd& marker_gram, double ratio, const SolveMarkers& markers,
-                         const VisibilityMask& inliers, int f, StrainFrameData* frame) {
+// weight per marker / target weight per solve vertex): b += ratio Σ_k E_kᵀy_k, yᵀy += ratio
+// Σ_k ‖y_k‖² over the inlier markers, y_k the unposed observation. G += ratio Σ_k E_kᵀE_k is
+// MarkerStrainGram's (it does not depend on the pose, so it is built once per window).
+void AddMarkerStrainTerm(const Puppet& puppet,
+                         const PuppetRows& rows,
+                         double ratio,
+                         const SolveMarkers& markers,
+                         const VisibilityMask& inliers,
+                         int f,
+                         StrainFrameData* frame) {
   const int M = markers.num_markers();
   Eigen::VectorXd posed = Eigen::VectorXd::Zero(3 * M);
   for (int k = 0; k < M; ++k)
     if (inliers(f, k)) posed.segment<3>(3 * k) = markers.xyz.row(f).segment<3>(3 * k).transpose() - markers.embeddings[k].offset_mm;
   Eigen::VectorXd y;
   UnposedPoseResidual(puppet, rows, frame->theta, posed, &y, nullptr);
-  frame->gram = gram + ratio * marker_gram;
-  for (int k = 0; k < M; ++k) {
-    const auto Ek = rows.strain_basis.middleRows<3>(3 * k);
-    if (!inliers(f, k)) {
-      frame->gram.noalias() -= ratio * (Ek.transpose() * Ek);
-      y.segment<3>(3 * k).setZero();
-    }
-  }
+  for (int k = 0; k < M; ++k)
+    if (!inliers(f, k)) y.segment<3>(3 * k).setZero();
   frame->b.noalias() += ratio * (rows.strain_basis.transpose() * y);
   frame->yy += ratio * y.squaredNorm();
+}
+
+// G + ratio Σ_k E_kᵀE_k over the frame's inlier markers: the full marker Gram less the outliers'
+// and missing markers' rows, in one product.
+Eigen::MatrixXd MarkerStrainGram(const PuppetRows& rows,
+                                 const Eigen::MatrixXd& gram,
+                                 const Eigen::MatrixXd& marker_gram,
+                                 double ratio,
+                                 const VisibilityMask& inliers,
+                                 int f) {
+  const int M = int(inliers.cols());
+  Eigen::MatrixXd out = gram + ratio * marker_gram;
+  std::vector<int> out_rows;
+  for (int k = 0; k < M; ++k)
+    if (!inliers(f, k)) out_rows.push_back(k);
+  if (out_rows.empty()) return out;
+  Eigen::MatrixXd Em(3 * out_rows.size(), rows.strain_basis.cols());
+  for (size_t i = 0; i < out_rows.size(); ++i)
+    Em.middleRows<3>(3 * i) = rows.strain_basis.middleRows<3>(3 * out_rows[i]);
+  out.noalias() -= ratio * (Em.transpose() * Em);
+  return out;
 }
 
 }  // namespace
@@ -409,10 +440,11 @@ SolveResult Solve(const Puppet& puppet,
 
   // fit-mesh's pose step on the targets, for the pose step's start.
   FitMeshOptions fit_options;
-  // A start, refined by the projected step on the markers: 8 iterations per start and a stop at
-  // a cost decrease of 1e-6 mm² per vertex left the demo shot's error at 0.040 mm with half the
-  // iterations of fit-mesh's own (30, 1e-8).
+  // A start, refined by the projected step on the markers: a few iterations per start
+  // (SolveOptions::pose_start_iterations) and a stop at a cost decrease of 1e-6 mm² per vertex
+  // instead of fit-mesh's own 30 and 1e-8.
   fit_options.pose.max_iterations = options.pose_start_iterations;
+  fit_options.max_pose_vertices = options.pose_start_vertices;
   fit_options.strain_precision_mm = 1e-3;
   const FitMeshModel fit_model =
       options.pose_start_from_targets ? MakeFitMeshModel(puppet, fit_options) : FitMeshModel();
@@ -424,6 +456,9 @@ SolveResult Solve(const Puppet& puppet,
   const PuppetRows marker_strain_rows = MarkerProjectionRows(pose_model);
   const Eigen::MatrixXd marker_gram = marker_strain_rows.strain_basis.transpose() * marker_strain_rows.strain_basis;
   const double marker_ratio = S > 0 && M > 0 ? (options.strain.marker_weight / M) / sw.data : 0.0;
+  // The strain step's shared G, which gives each window its linear start: every marker seen.
+  const Eigen::MatrixXd window_gram =
+      marker_ratio > 0 ? Eigen::MatrixXd(gram + marker_ratio * marker_gram) : gram;
 
   // 2–3. Windows.
   const std::vector<Window> windows = SplitIntoWindows(F, options.window);
@@ -519,6 +554,8 @@ SolveResult Solve(const Puppet& puppet,
     ws.pose_cost = pose.cost;
     ws.pose_time_s += Seconds(tw);
     Eigen::MatrixXd gamma = Eigen::MatrixXd::Zero(n, S);
+    std::vector<Eigen::MatrixXd> frame_grams(
+        n);  // with markers: each frame's G (StrainFrameData::gram)
     const bool strains = options.solve_strains && S > 0;
     for (int round = 0; strains && round <= options.alternations; ++round) {
       if (round > 0) {
@@ -527,8 +564,10 @@ SolveResult Solve(const Puppet& puppet,
         for (int t = 0; t < n; ++t)
           offsets[t] = round_model.strain_basis * puppet.ProjectStrains(gamma.row(t).transpose(), pose.theta[t]);
         const std::vector<PoseParameters> initial = pose.theta;
+        PoseStepOptions round_options = options.pose;
+        round_options.max_iterations = options.alternation_pose_iterations;
         pose = SolvePoseWindow(round_model, window_targets, window_markers, window_visible,
-                               markers.fps, options.pose, &initial, &offsets, &keys, landmarks,
+                               markers.fps, round_options, &initial, &offsets, &keys, landmarks,
                                w.begin);
         ws.pose_iterations += pose.iterations;
         ws.pose_cost = pose.cost;
@@ -541,13 +580,18 @@ SolveResult Solve(const Puppet& puppet,
         const Eigen::VectorXd y = puppet.UnposedStrainTarget(solve_rows, pose.theta[t], targets.row(w.begin + t).transpose());
         frames[t].b = solve_rows.strain_basis.transpose() * y;
         frames[t].yy = y.squaredNorm();
-        if (marker_ratio > 0)
-          AddMarkerStrainTerm(puppet, marker_strain_rows, gram, marker_gram, marker_ratio, markers, inliers, w.begin + t,
-                              &frames[t]);
+        if (marker_ratio > 0) {
+          if (round == 0)
+            frame_grams[t] = MarkerStrainGram(marker_strain_rows, gram, marker_gram, marker_ratio,
+                                              inliers, w.begin + t);
+          frames[t].gram = frame_grams[t];
+          AddMarkerStrainTerm(puppet, marker_strain_rows, marker_ratio, markers, inliers,
+                              w.begin + t, &frames[t]);
+        }
       }
       // Round 0 starts from the linear solution, later rounds from the previous strains.
-      const StrainWindowResult sr =
-          SolveStrainWindow(puppet, gram, frames, sw, lower, upper, options.strain, round > 0 ? &gamma : nullptr);
+      const StrainWindowResult sr = SolveStrainWindow(puppet, window_gram, frames, sw, lower, upper,
+                                                      options.strain, round > 0 ? &gamma : nullptr);
       gamma = sr.gamma;
       ws.strain_iterations += sr.iterations;
       ws.strain_cost = sr.cost;

@@ -111,9 +111,15 @@ struct StrainStepOptions {
   double smoothness_weight = 0.05;
   // Ridge w‖γ‖², keeps the reduced system well posed where solve rows do not see a muscle.
   double ridge_weight = 1e-5;
-  // Block Gauss–Newton sweeps (each frame solved with its neighbours at the previous iterate).
-  // From the linear start, 6 sweeps reach 0.070 mm on the small demo shot and 25 sweeps 0.069 mm.
-  int max_iterations = 6;
+  // Block Gauss–Newton sweeps (each frame solved with its neighbours at the previous iterate;
+  // strains held at a bound they are pushed against leave the frame's system). Demo shot: 3
+  // sweeps per round 0.0385 mm, 6 sweeps 0.0383, 2 sweeps 0.0388.
+  int max_iterations = 3;
+  // A frame's Gauss–Newton matrix (autoencoder Jacobian, AᵀGA, factorisation: most of a sweep's
+  // cost) is rebuilt every this many sweeps; the sweeps between reuse its factor with the exact
+  // gradient, and rebuild it when that step does not lower the cost. 1: every sweep. Demo shot:
+  // 3 (one rebuilt and two reused per round) 0.0386 mm in 0.9× the time of 1.
+  int hessian_interval = 3;
   // Stop when the relative decrease of the window cost falls below this.
   double function_tolerance = 1e-7;
   void Check() const;
@@ -133,14 +139,19 @@ struct SolveOptions {
   // (PoseStepOptions::projected_start_iterations, then unused). The targets are a dense reading
   // of the whole face, so the jaw is seen through the chin and the cheeks as well as the markers.
   bool pose_start_from_targets = true;
-  // Gauss–Newton iterations of each of that fit's two starts.
-  int pose_start_iterations = 8;
+  // Gauss–Newton iterations of each of that fit's two starts, and its pose-sensitive vertices.
+  // Demo shot: 5 iterations on 150 vertices 0.0386 mm, 8 on 300 0.0385, in 0.6× the time.
+  int pose_start_iterations = 5;
+  int pose_start_vertices = 150;
   // Run the strain step (false: pose only, γ = 0).
   bool solve_strains = true;
   // Extra rounds of (pose step with the strains' displacement held fixed, then strain step).
   // The first pose step sees γ = 0, so expressions it cannot explain (a lip pulled sideways)
   // bias the jaw; the next round re-fits the pose to what the strains leave.
   int alternations = 1;
+  // Ceres iterations of the pose step in each alternation round (it starts from the previous
+  // round's pose). Demo shot: 10 gave the error of 30 (0.0385 mm) in half the time.
+  int alternation_pose_iterations = 10;
   // In the alternation rounds the pose fits every solve vertex (true) or only the pose-sensitive
   // ones (false): once the strains explain the expression, the whole face informs the jaw.
   bool alternation_all_vertices = false;

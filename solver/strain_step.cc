@@ -11,6 +11,15 @@ namespace sinew {
 
 namespace {
 
+// H(ids, ids).
+Eigen::MatrixXd Gather(const Eigen::MatrixXd& H, const std::vector<int>& ids) {
+  const int m = int(ids.size());
+  Eigen::MatrixXd out(m, m);
+  for (int j = 0; j < m; ++j)
+    for (int i = 0; i < m; ++i) out(i, j) = H(ids[i], ids[j]);
+  return out;
+}
+
 // 2(w_d AᵀGA + w_a (A − I)ᵀ(A − I)) with A = ∂AE'/∂γ block diagonal over the two partitions
 // (separate autoencoders: A(l, u) = 0 between lower and upper muscles), by partition blocks:
 // about 2.7× fewer multiply-adds than the dense products at two equal partitions. Dense when the
@@ -50,34 +59,135 @@ void BlockHessian(const Puppet& puppet, const Eigen::MatrixXd& G, const Eigen::M
   }
 }
 
+// A frame's damped Gauss–Newton matrix and its Cholesky factor on the free strains
+// (FreeStrains), kept for the sweeps that reuse it.
+struct NewtonSystem {
+  Eigen::MatrixXd damped;
+  std::vector<int> free;  // the strains `factor` is of
+  bool factored = false;
+  Eigen::LLT<Eigen::MatrixXd> factor;
+
+  // The step minimising the quadratic model with the bound-held strains fixed. With `refactor`
+  // false the factor of an earlier free set is reused: strains released from a bound since then
+  // stay held for this step, and strains newly held are fixed through the factor (a small Schur
+  // system, one solve per strain) while there are at most kMaxNewlyHeld of them.
+  Eigen::VectorXd Step(const Eigen::VectorXd& g0,
+                       const Eigen::VectorXd& grad,
+                       const Eigen::VectorXd& lower,
+                       const Eigen::VectorXd& upper,
+                       bool refactor) {
+    constexpr int kMaxNewlyHeld = 8;
+    const int S = int(g0.size());
+    std::vector<int> now = FreeStrains(g0, grad, lower, upper);
+    std::vector<int> held;  // positions in `free` of strains the factor has but that are held now
+    if (factored && !refactor) {
+      std::vector<char> is_free(S, 0);
+      for (int i : now) is_free[i] = 1;
+      for (size_t i = 0; i < free.size(); ++i)
+        if (!is_free[free[i]]) held.push_back(int(i));
+    }
+    if (!factored || refactor || int(held.size()) > kMaxNewlyHeld) {
+      free = std::move(now);
+      factor.compute(Gather(damped, free));
+      factored = true;
+      held.clear();
+    }
+    const int m = int(free.size());
+    Eigen::VectorXd rhs(m);
+    for (int i = 0; i < m; ++i) rhs[i] = -grad[free[i]];
+    Eigen::VectorXd x = factor.solve(rhs);
+    if (!held.empty()) {
+      // x − Z λ with Z = H⁻¹ E (E the held columns) and (Eᵀ Z) λ = Eᵀ x, so the held entries are 0.
+      const int h = int(held.size());
+      Eigen::MatrixXd E = Eigen::MatrixXd::Zero(m, h);
+      for (int k = 0; k < h; ++k) E(held[k], k) = 1.0;
+      const Eigen::MatrixXd Z = factor.solve(E);
+      Eigen::MatrixXd ZE(h, h);
+      Eigen::VectorXd xe(h);
+      for (int k = 0; k < h; ++k) {
+        xe[k] = x[held[k]];
+        for (int l = 0; l < h; ++l) ZE(k, l) = Z(held[k], l);
+      }
+      x -= Z * ZE.ldlt().solve(xe);
+      for (int k = 0; k < h; ++k) x[held[k]] = 0.0;
+    }
+    Eigen::VectorXd step = Eigen::VectorXd::Zero(S);
+    for (int i = 0; i < m; ++i) step[free[i]] = x[i];
+    return step;
+  }
+};
+
 }  // namespace
 
-double StrainFrameCost(const Puppet& puppet, const Eigen::MatrixXd& shared_gram, const StrainFrameData& frame,
-                       const StrainWeights& w, const Eigen::VectorXd& gamma,
-                       Eigen::VectorXd* gradient, Eigen::MatrixXd* hessian) {
+std::vector<int> FreeStrains(const Eigen::VectorXd& gamma,
+                             const Eigen::VectorXd& gradient,
+                             const Eigen::VectorXd& lower,
+                             const Eigen::VectorXd& upper) {
+  std::vector<int> free;
+  free.reserve(gamma.size());
+  for (int i = 0; i < int(gamma.size()); ++i)
+    if (!((gamma[i] <= lower[i] && gradient[i] > 0) || (gamma[i] >= upper[i] && gradient[i] < 0)))
+      free.push_back(i);
+  return free;
+}
+
+Eigen::VectorXd BoundedNewtonStep(const Eigen::MatrixXd& H,
+                                  const Eigen::VectorXd& gradient,
+                                  const Eigen::VectorXd& gamma,
+                                  const Eigen::VectorXd& lower,
+                                  const Eigen::VectorXd& upper) {
+  const std::vector<int> free = FreeStrains(gamma, gradient, lower, upper);
+  const int m = int(free.size());
+  Eigen::VectorXd rhs(m);
+  for (int i = 0; i < m; ++i) rhs[i] = -gradient[free[i]];
+  const Eigen::VectorXd x = Gather(H, free).llt().solve(rhs);
+  Eigen::VectorXd step = Eigen::VectorXd::Zero(gamma.size());
+  for (int i = 0; i < m; ++i) step[free[i]] = x[i];
+  return step;
+}
+
+double StrainFrameCost(const Puppet& puppet,
+                       const Eigen::MatrixXd& shared_gram,
+                       const StrainFrameData& frame,
+                       const StrainWeights& w,
+                       const Eigen::VectorXd& gamma,
+                       Eigen::VectorXd* gradient,
+                       Eigen::MatrixXd* hessian,
+                       Eigen::VectorXd* projected) {
   const Eigen::MatrixXd& gram = frame.gram.size() > 0 ? frame.gram : shared_gram;
-  const int S = int(gamma.size());
   Eigen::MatrixXd A;
-  const bool derivatives = gradient || hessian;
-  const Eigen::VectorXd g = puppet.ProjectStrains(gamma, frame.theta, derivatives ? &A : nullptr);
+  const Eigen::VectorXd g = puppet.ProjectStrains(gamma, frame.theta, hessian ? &A : nullptr);
   const Eigen::VectorXd Gg = gram * g;
   const Eigen::VectorXd dev = g - gamma;
   const double cost = w.data * (g.dot(Gg) - 2.0 * g.dot(frame.b) + frame.yy) + w.autoencoder * dev.squaredNorm() +
                       w.ridge * gamma.squaredNorm();
-  if (derivatives) {
+  if (hessian) {
     Eigen::MatrixXd AmI = A;
     AmI.diagonal().array() -= 1.0;
     if (gradient) {
       *gradient = 2.0 * (w.data * (A.transpose() * (Gg - frame.b)) + w.autoencoder * (AmI.transpose() * dev) +
                          w.ridge * gamma);
     }
-    if (hessian) {
-      BlockHessian(puppet, gram, A, AmI, w, hessian);
-      hessian->diagonal().array() += 2.0 * w.ridge;
-    }
+    BlockHessian(puppet, gram, A, AmI, w, hessian);
+    hessian->diagonal().array() += 2.0 * w.ridge;
+  } else if (gradient) {
+    *gradient = StrainFrameGradient(puppet, gram, frame, w, gamma, g);
   }
-  (void)S;
+  if (projected) *projected = g;
   return cost;
+}
+
+Eigen::VectorXd StrainFrameGradient(const Puppet& puppet,
+                                    const Eigen::MatrixXd& shared_gram,
+                                    const StrainFrameData& frame,
+                                    const StrainWeights& w,
+                                    const Eigen::VectorXd& gamma,
+                                    const Eigen::VectorXd& projected) {
+  const Eigen::MatrixXd& gram = frame.gram.size() > 0 ? frame.gram : shared_gram;
+  const Eigen::VectorXd dev = projected - gamma;
+  const Eigen::VectorXd v = w.data * (gram * projected - frame.b) + w.autoencoder * dev;
+  return 2.0 *
+         (puppet.ProjectStrainsVjp(gamma, frame.theta, v) - w.autoencoder * dev + w.ridge * gamma);
 }
 
 StrainWindowResult SolveStrainWindow(const Puppet& puppet, const Eigen::MatrixXd& gram,
@@ -96,25 +206,36 @@ StrainWindowResult SolveStrainWindow(const Puppet& puppet, const Eigen::MatrixXd
     H.diagonal().array() += w.ridge + 1e-12 * (1.0 + H.diagonal().cwiseAbs().maxCoeff());
     const Eigen::LLT<Eigen::MatrixXd> llt(H);
     for (int t = 0; t < n; ++t) {
-      Eigen::VectorXd g;
-      if (frames[t].gram.size() > 0) {
-        Eigen::MatrixXd Ht = w.data * frames[t].gram;
-        Ht.diagonal().array() += w.ridge + 1e-12 * (1.0 + Ht.diagonal().cwiseAbs().maxCoeff());
-        g = Ht.llt().solve(w.data * frames[t].b);
-      } else {
-        g = llt.solve(w.data * frames[t].b);
-      }
+      const Eigen::VectorXd g = llt.solve(w.data * frames[t].b);
       result.gamma.row(t) = g.cwiseMax(lower).cwiseMin(upper).transpose();
     }
   }
   std::vector<double> damping(n, 1e-3);
   std::vector<double> local(n);
-  for (int t = 0; t < n; ++t) local[t] = StrainFrameCost(puppet, gram, frames[t], w, result.gamma.row(t).transpose());
+  std::vector<Eigen::VectorXd> projected(n);  // AE'(γ_t, θ_t) at the current iterate
+  for (int t = 0; t < n; ++t)
+    local[t] = StrainFrameCost(puppet, gram, frames[t], w, result.gamma.row(t).transpose(), nullptr,
+                               nullptr, &projected[t]);
+  // Each frame's last damped Gauss–Newton matrix and its factor on the free strains, reused by
+  // the sweeps between Hessian refreshes (options.hessian_interval).
+  std::vector<NewtonSystem> systems(n);
   auto smooth_cost = [&](int t, const Eigen::VectorXd& g) {
     double c = 0;
     if (t > 0) c += w.smoothness * (g - result.gamma.row(t - 1).transpose()).squaredNorm();
     if (t + 1 < n) c += w.smoothness * (g - result.gamma.row(t + 1).transpose()).squaredNorm();
     return c;
+  };
+  auto smooth_gradient = [&](int t, const Eigen::VectorXd& g, Eigen::VectorXd* grad) {
+    int neighbours = 0;
+    if (t > 0) {
+      *grad += 2.0 * w.smoothness * (g - result.gamma.row(t - 1).transpose());
+      ++neighbours;
+    }
+    if (t + 1 < n) {
+      *grad += 2.0 * w.smoothness * (g - result.gamma.row(t + 1).transpose());
+      ++neighbours;
+    }
+    return neighbours;
   };
   auto total = [&] {
     double c = 0;
@@ -122,30 +243,43 @@ StrainWindowResult SolveStrainWindow(const Puppet& puppet, const Eigen::MatrixXd
     for (int t = 1; t < n; ++t) c += w.smoothness * (result.gamma.row(t) - result.gamma.row(t - 1)).squaredNorm();
     return c;
   };
+  // Tries γ = clamp(g0 + step); keeps it when the frame's cost (with its neighbours') falls.
+  auto try_step = [&](int t, const Eigen::VectorXd& g0, const Eigen::VectorXd& step,
+                      double before) {
+    const Eigen::VectorXd g1 = (g0 + step).cwiseMax(lower).cwiseMin(upper);
+    if (!g1.allFinite()) return false;
+    Eigen::VectorXd p1;
+    const double l1 = StrainFrameCost(puppet, gram, frames[t], w, g1, nullptr, nullptr, &p1);
+    if (!(l1 + smooth_cost(t, g1) < before)) return false;
+    result.gamma.row(t) = g1.transpose();
+    local[t] = l1;
+    projected[t] = std::move(p1);
+    return true;
+  };
+  const int interval = std::max(1, options.hessian_interval);
   double cost = total();
   for (int it = 0; it < options.max_iterations; ++it) {
     for (int parity = 0; parity < 2; ++parity) {
       for (int t = parity; t < n; t += 2) {
         const Eigen::VectorXd g0 = result.gamma.row(t).transpose();
+        const double before = local[t] + smooth_cost(t, g0);
+        NewtonSystem& sys = systems[t];
+        if (it % interval != 0 && sys.damped.size() > 0) {
+          // The exact gradient (one backward pass through the autoencoders) against the frame's
+          // last Gauss–Newton matrix; a fresh one below when that step does not descend.
+          Eigen::VectorXd grad = StrainFrameGradient(puppet, gram, frames[t], w, g0, projected[t]);
+          smooth_gradient(t, g0, &grad);
+          if (try_step(t, g0, sys.Step(g0, grad, lower, upper, false), before)) continue;
+        }
         Eigen::VectorXd grad;
         Eigen::MatrixXd H;
         StrainFrameCost(puppet, gram, frames[t], w, g0, &grad, &H);
-        int neighbours = 0;
-        if (t > 0) { grad += 2.0 * w.smoothness * (g0 - result.gamma.row(t - 1).transpose()); ++neighbours; }
-        if (t + 1 < n) { grad += 2.0 * w.smoothness * (g0 - result.gamma.row(t + 1).transpose()); ++neighbours; }
+        const int neighbours = smooth_gradient(t, g0, &grad);
         H.diagonal().array() += 2.0 * w.smoothness * neighbours;
-        const double before = local[t] + smooth_cost(t, g0);
         for (int tries = 0; tries < 6; ++tries) {
-          Eigen::MatrixXd Hd = H;
-          Hd.diagonal() += damping[t] * (H.diagonal().array().abs() + 1e-9).matrix();
-          const Eigen::VectorXd step = Hd.llt().solve(-grad);
-          Eigen::VectorXd g1 = (g0 + step).cwiseMax(lower).cwiseMin(upper);
-          if (!g1.allFinite()) { damping[t] *= 10; continue; }
-          const double l1 = StrainFrameCost(puppet, gram, frames[t], w, g1);
-          const double after = l1 + smooth_cost(t, g1);
-          if (after < before) {
-            result.gamma.row(t) = g1.transpose();
-            local[t] = l1;
+          sys.damped = H;
+          sys.damped.diagonal() += damping[t] * (H.diagonal().array().abs() + 1e-9).matrix();
+          if (try_step(t, g0, sys.Step(g0, grad, lower, upper, true), before)) {
             damping[t] = std::max(1e-6, damping[t] / 3.0);
             break;
           }

@@ -8,9 +8,11 @@
 // G = EᵀE over the n solve rows (StrainGram), b_t = Eᵀ y_t with y_t the inverse-skinned target
 // minus T + B_P(θ_t) (Puppet::UnposedStrainTarget). AE' and its Jacobian are the rig's own
 // (Puppet::ProjectStrains). Minimised by red-black block Gauss–Newton: even frames, then odd
-// frames, each a damped GN step on its own block with its neighbours fixed, projected onto the
-// bounds and kept only if it lowers the block's cost, so F decreases monotonically. The order of
-// operations is fixed, so the result does not depend on threads.
+// frames, each a damped GN step on its own block with its neighbours fixed, with the strains
+// that a bound holds left out of the step (FreeStrains), projected onto the bounds and kept only
+// if it lowers the block's cost, so F decreases monotonically. Between Hessian rebuilds
+// (StrainStepOptions::hessian_interval) a sweep reuses the frame's factored matrix with the
+// exact gradient. The order of operations is fixed, so the result does not depend on threads.
 
 #include <Eigen/Core>
 #include <vector>
@@ -35,11 +37,43 @@ struct StrainWeights {
   double autoencoder = 1, ridge = 0, smoothness = 0;
 };
 
-// f_t at γ (without the smoothness term); gradient and Gauss–Newton Hessian on request. `gram`
-// is the shared G, replaced by frame.gram when that is set.
-double StrainFrameCost(const Puppet& puppet, const Eigen::MatrixXd& gram, const StrainFrameData& frame,
-                       const StrainWeights& w, const Eigen::VectorXd& gamma,
-                       Eigen::VectorXd* gradient = nullptr, Eigen::MatrixXd* hessian = nullptr);
+// f_t at γ (without the smoothness term); gradient and Gauss–Newton Hessian on request, and
+// AE'(γ, θ_t) (`projected`). `gram` is the shared G, replaced by frame.gram when that is set.
+// The gradient without the Hessian comes from StrainFrameGradient (no S × S Jacobian).
+double StrainFrameCost(const Puppet& puppet,
+                       const Eigen::MatrixXd& gram,
+                       const StrainFrameData& frame,
+                       const StrainWeights& w,
+                       const Eigen::VectorXd& gamma,
+                       Eigen::VectorXd* gradient = nullptr,
+                       Eigen::MatrixXd* hessian = nullptr,
+                       Eigen::VectorXd* projected = nullptr);
+
+// ∇f_t at γ given g = AE'(γ, θ_t): 2(Aᵀv − w_a(g − γ) + w_r γ), v = w_d(Gg − b) + w_a(g − γ),
+// with Aᵀv by one backward pass through the autoencoders (Puppet::ProjectStrainsVjp).
+Eigen::VectorXd StrainFrameGradient(const Puppet& puppet,
+                                    const Eigen::MatrixXd& gram,
+                                    const StrainFrameData& frame,
+                                    const StrainWeights& w,
+                                    const Eigen::VectorXd& gamma,
+                                    const Eigen::VectorXd& projected);
+
+// The strains a bound-constrained Newton step may move: all but those at a bound that the
+// gradient pushes outwards (projected Newton). Clamping a full step instead spoils the others'
+// step: on the demo shot a tenth of the strains sit at a bound, and clamped full steps raised the
+// cost in a third of the frames.
+std::vector<int> FreeStrains(const Eigen::VectorXd& gamma,
+                             const Eigen::VectorXd& gradient,
+                             const Eigen::VectorXd& lower,
+                             const Eigen::VectorXd& upper);
+
+// The step minimising gᵀs + ½sᵀHs with the strains FreeStrains leaves out held (s_i = 0), by a
+// Cholesky factor of H on the free strains; the caller projects γ + s onto the bounds.
+Eigen::VectorXd BoundedNewtonStep(const Eigen::MatrixXd& H,
+                                  const Eigen::VectorXd& gradient,
+                                  const Eigen::VectorXd& gamma,
+                                  const Eigen::VectorXd& lower,
+                                  const Eigen::VectorXd& upper);
 
 struct StrainWindowResult {
   Eigen::MatrixXd gamma;  // n × S
@@ -49,7 +83,8 @@ struct StrainWindowResult {
 
 // Starts from `initial` (n × S) when given, else from the linear solution of each frame,
 // γ_t = clamp((w_d G + w_r I)⁻¹ w_d b_t) (AE'(γ) ≈ γ on the manifold; one factorisation of the
-// shared G for the whole window), which leaves Gauss–Newton only the AE's curvature to fix.
+// shared G for the whole window, also for frames with a G of their own, which differs from it
+// only by a few missing markers), which leaves Gauss–Newton only the AE's curvature to fix.
 StrainWindowResult SolveStrainWindow(const Puppet& puppet, const Eigen::MatrixXd& gram,
                                      const std::vector<StrainFrameData>& frames, const StrainWeights& w,
                                      const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,

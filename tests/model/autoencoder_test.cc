@@ -203,6 +203,17 @@ TEST(StrainAutoencoder, JacobiansMatchFiniteDifferences) {
             0.0);
 }
 
+TEST(StrainAutoencoder, VectorJacobianProductIsTheTransposedJacobian) {
+  const StrainAutoencoder ae = RandomNetwork(9, 3, 7);
+  Random random(21);
+  for (int trial = 0; trial < 5; ++trial) {
+    const Eigen::VectorXd g = RandomVector(9, 0.1, &random), c = RandomVector(3, 1, &random);
+    const Eigen::VectorXd v = RandomVector(9, 1, &random);
+    const Eigen::VectorXd expected = ae.JacobianGamma(g, c).transpose() * v;
+    EXPECT_LT((ae.VectorJacobianGamma(g, c, v) - expected).norm(), 1e-12 * (1 + expected.norm()));
+  }
+}
+
 TEST(StrainAutoencoder, TrainingLossGradientMatchesFiniteDifferences) {
   AutoencoderLayout layout;
   layout.encoder_hidden = {5, 4};

@@ -120,6 +120,20 @@ TEST(Puppet, ProjectStrainsJacobiansMatchFiniteDifferences) {
   }
 }
 
+TEST(Puppet, ProjectStrainsVjpIsTheTransposedJacobian) {
+  const Puppet p = MakeTestPuppet();
+  Random rng(23);
+  for (int trial = 0; trial < 3; ++trial) {
+    const PoseParameters th = RandomTheta(&rng);
+    const Eigen::VectorXd g = RandomGamma(p.num_strains(), &rng);
+    const Eigen::VectorXd v = RandomGamma(p.num_strains(), &rng);
+    Eigen::MatrixXd Jg;
+    p.ProjectStrains(g, th, &Jg);
+    const Eigen::VectorXd expected = Jg.transpose() * v;
+    EXPECT_LT((p.ProjectStrainsVjp(g, th, v) - expected).norm(), 1e-12 * (1 + expected.norm()));
+  }
+}
+
 TEST(Puppet, FullMeshMatchesSubsetAndJacobianRows) {
   const Puppet p = MakeTestPuppet();
   Random rng(9);

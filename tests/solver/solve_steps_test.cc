@@ -283,13 +283,19 @@ TEST(PoseStep, UnposedResidualIsTheStrainDisplacement) {
 }
 
 TEST(PoseStep, ProjectedCostIsTheEliminatedLeastSquares) {
-  const Puppet p = MakeTestPuppet();
+  Puppet p = MakeTestPuppet();
+  // A third of the vertices moved by the head alone, so that both kinds of projection rows occur.
+  for (int v = 0; v < p.num_vertices(); v += 3) p.lbs_weights.row(v) << 1, 0, 0, 0;
   Random rng(12);
   std::vector<int> solve_ids;
   for (int v = 0; v < p.num_vertices(); v += 2) solve_ids.push_back(v);
   const PoseStepModel model = MakePoseStepModel(p, solve_ids, MarkersAtVertices(p), 0.05);
   const int R = model.projection_rows.size(), S = p.num_strains();
   ASSERT_EQ(R, int(model.target_rows.size() + model.markers.size()));
+  // Both kinds of rows: summed once per frame (head only) and evaluated per θ.
+  EXPECT_GT(model.projection_still.size(), 0u);
+  EXPECT_GT(model.projection_moving.size(), 0u);
+  EXPECT_EQ(model.projection_still.size() + model.projection_moving.size(), size_t(R));
   const Eigen::VectorXd posed = Eigen::VectorXd::Random(3 * R) * 20.0 + model.projection_rows.neutral;
   Eigen::VectorXd w(R);
   for (int k = 0; k < R; ++k) w[k] = k % 4 == 0 ? 0.0 : 0.3 + 0.1 * (k % 3);  // some rows missing
@@ -432,6 +438,14 @@ TEST(StrainStep, GradientMatchesFiniteDifferences) {
     const double fd = (StrainFrameCost(p, G, frame, w, gp) - StrainFrameCost(p, G, frame, w, gm)) / (2 * h);
     EXPECT_NEAR(fd, grad[i], 1e-5 * (1 + std::abs(fd))) << i;
   }
+  // Without the Hessian the gradient comes from one backward pass (no Jacobian): the same.
+  Eigen::VectorXd grad_only, projected;
+  EXPECT_NEAR(StrainFrameCost(p, G, frame, w, gamma, &grad_only, nullptr, &projected), c,
+              1e-12 * (1 + c));
+  EXPECT_LT((projected - g).norm(), 1e-12 * (1 + g.norm()));
+  EXPECT_LT((grad_only - grad).norm(), 1e-10 * (1 + grad.norm()));
+  EXPECT_LT((StrainFrameGradient(p, G, frame, w, gamma, g) - grad).norm(),
+            1e-10 * (1 + grad.norm()));
   EXPECT_EQ(H.rows(), S);
   EXPECT_LT((H - H.transpose()).norm(), 1e-9 * H.norm());
   // The partition-block Hessian equals the dense Gauss–Newton Hessian (the test puppet's regions
@@ -506,6 +520,77 @@ TEST(StrainStep, FramesUseTheirOwnGram) {
   EXPECT_LT(r.cost, 1e-6);
 }
 
+TEST(StrainStep, BoundedNewtonStepHoldsStrainsPushedAgainstABound) {
+  // min ½sᵀHs + gᵀs over s with γ + s in the box: a strain at its lower bound with a positive
+  // gradient stays (s = 0) and the others take the Newton step of the reduced system; at its
+  // lower bound with a negative gradient, or inside, a strain is free.
+  Random rng(4);
+  const int S = 6;
+  const Eigen::MatrixXd R = Eigen::MatrixXd::Random(S, S);
+  const Eigen::MatrixXd H = R.transpose() * R + Eigen::MatrixXd::Identity(S, S);
+  const Eigen::VectorXd lower = Eigen::VectorXd::Constant(S, -1),
+                        upper = Eigen::VectorXd::Constant(S, 1);
+  Eigen::VectorXd gamma = Eigen::VectorXd::Zero(S), grad = Eigen::VectorXd::Random(S);
+  gamma[1] = -1;  // at the lower bound, pushed outwards
+  grad[1] = 0.5;
+  gamma[3] = 1;  // at the upper bound, pulled inwards
+  grad[3] = 0.5;
+  gamma[4] = 1;  // at the upper bound, pushed outwards
+  grad[4] = -0.5;
+  const std::vector<int> free = FreeStrains(gamma, grad, lower, upper);
+  EXPECT_EQ(free, std::vector<int>({0, 2, 3, 5}));
+  const Eigen::VectorXd step = BoundedNewtonStep(H, grad, gamma, lower, upper);
+  EXPECT_EQ(step[1], 0.0);
+  EXPECT_EQ(step[4], 0.0);
+  Eigen::MatrixXd Hf(4, 4);
+  Eigen::VectorXd gf(4);
+  for (int i = 0; i < 4; ++i) {
+    gf[i] = grad[free[i]];
+    for (int j = 0; j < 4; ++j) Hf(i, j) = H(free[i], free[j]);
+  }
+  const Eigen::VectorXd expected = Hf.llt().solve(-gf);
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(step[free[i]], expected[i], 1e-12) << free[i];
+}
+
+TEST(StrainStep, ReusedHessiansReachTheSameMinimum) {
+  // Sweeps that reuse a frame's factored Gauss–Newton matrix (hessian_interval > 1) descend with
+  // the exact gradient: run to convergence they reach the cost of a fresh matrix every sweep,
+  // with the autoencoders' curvature and active bounds.
+  const Puppet p = MakeTestPuppet();
+  Random rng(13);
+  const int S = p.num_strains(), n = 6;
+  std::vector<int> ids;
+  for (int v = 0; v < p.num_vertices(); ++v) ids.push_back(v);
+  const PuppetRows rows = p.Rows(ids);
+  const Eigen::MatrixXd G = StrainGram(rows);
+  std::vector<StrainFrameData> frames(n);
+  for (int t = 0; t < n; ++t) {
+    frames[t].theta = RandomTheta(&rng);
+    const Eigen::VectorXd y = rows.strain_basis * (1.5 * RandomGamma(S, &rng));
+    frames[t].b = rows.strain_basis.transpose() * y;
+    frames[t].yy = y.squaredNorm();
+  }
+  StrainWeights w;
+  w.data = 0.1;
+  w.autoencoder = 0.5;
+  w.ridge = 1e-4;
+  w.smoothness = 0.05;
+  StrainStepOptions fresh, reused;
+  fresh.max_iterations = reused.max_iterations = 200;
+  fresh.function_tolerance = reused.function_tolerance = 1e-12;
+  fresh.hessian_interval = 1;
+  reused.hessian_interval = 3;
+  const Eigen::VectorXd lower = p.training_ranges.strain_min, upper = p.training_ranges.strain_max;
+  const StrainWindowResult a = SolveStrainWindow(p, G, frames, w, lower, upper, fresh);
+  const StrainWindowResult b = SolveStrainWindow(p, G, frames, w, lower, upper, reused);
+  int at_bound = 0;
+  for (int t = 0; t < n; ++t)
+    for (int i = 0; i < S; ++i) at_bound += a.gamma(t, i) <= lower[i] || a.gamma(t, i) >= upper[i];
+  EXPECT_GT(at_bound, 0);  // the bounds are active
+  EXPECT_NEAR(a.cost, b.cost, 1e-6 * (1 + a.cost));
+  EXPECT_LT((a.gamma - b.gamma).cwiseAbs().maxCoeff(), 1e-3);
+}
+
 TEST(SolveOptions, CheckRejectsBadValues) {
   SolveOptions o;
   o.Check();
@@ -520,6 +605,15 @@ TEST(SolveOptions, CheckRejectsBadValues) {
   o = SolveOptions();
   o.strain.marker_weight = std::nan("");
   EXPECT_INPUT_ERROR(o.Check(), "strain.marker_weight");
+  o = SolveOptions();
+  o.strain.hessian_interval = 0;
+  EXPECT_INPUT_ERROR(o.Check(), "strain.hessian_interval");
+  o = SolveOptions();
+  o.alternation_pose_iterations = 0;
+  EXPECT_INPUT_ERROR(o.Check(), "alternation_pose_iterations");
+  o = SolveOptions();
+  o.pose_start_vertices = 0;
+  EXPECT_INPUT_ERROR(o.Check(), "pose_start_vertices");
   o = SolveOptions();
   o.window.overlap = 200;
   EXPECT_THROW(o.Check(), InputError);
