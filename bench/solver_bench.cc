@@ -584,16 +584,20 @@ int RunSpeed(const Args& a) {
                 "| stage | seconds | frames/s |\n|---|---|---|\n"
                 "| puppet load | %.2f | – |\n"
                 "| pseudo-inverse targets | %.2f | %.0f |\n"
+                "| pose start (wall, all frames, %d threads) | %.2f | %.0f |\n"
                 "| pose step (thread-s over %zu windows) | %.2f | %.0f per thread |\n"
                 "| strain step (thread-s) | %.2f | %.0f per thread |\n"
                 "| windows (wall, %d threads) | %.2f | %.0f |\n"
                 "| **whole solve** (wall) | **%.2f** | **%.1f** |\n\n"
-                "%d vertices, %d strains, %d markers, %d frames; %d solve vertices, %d pose vertices; mean vertex "
+                "%d vertices, %d strains, %d markers, %d frames; %d solve vertices, %d pose "
+                "vertices; mean vertex "
                 "error %.3f mm (max %.2f); peak resident memory %.2f GB.\n",
-                load_s, sr.summary.pseudo_inverse_s, fps(sr.summary.pseudo_inverse_s), sr.summary.windows.size(), pose_s,
-                fps(pose_s), strain_s, fps(strain_s), threads, sr.summary.windows_s, fps(sr.summary.windows_s), solve_s,
-                fps(solve_s), puppet.num_vertices(), puppet.num_strains(), M, F, sr.summary.solve_vertices,
-                sr.summary.pose_vertices, err.mean_mm(), err.max_mm, peak_gb);
+                load_s, sr.summary.pseudo_inverse_s, fps(sr.summary.pseudo_inverse_s), threads,
+                sr.summary.pose_start_s, fps(sr.summary.pose_start_s), sr.summary.windows.size(),
+                pose_s, fps(pose_s), strain_s, fps(strain_s), threads, sr.summary.windows_s,
+                fps(sr.summary.windows_s), solve_s, fps(solve_s), puppet.num_vertices(),
+                puppet.num_strains(), M, F, sr.summary.solve_vertices, sr.summary.pose_vertices,
+                err.mean_mm(), err.max_mm, peak_gb);
   std::printf("%s", md);
   Json doc = MakeJsonDocument("sinew.solver_bench_speed", 1);
   doc["vertices"] = puppet.num_vertices();
@@ -601,9 +605,13 @@ int RunSpeed(const Args& a) {
   doc["markers"] = M;
   doc["frames"] = F;
   doc["threads"] = threads;
-  doc["seconds"] = {{"puppet_load", load_s},         {"pseudo_inverse", sr.summary.pseudo_inverse_s},
-                    {"pose_step_thread", pose_s},    {"strain_step_thread", strain_s},
-                    {"windows", sr.summary.windows_s}, {"solve", solve_s}};
+  doc["seconds"] = {{"puppet_load", load_s},
+                    {"pseudo_inverse", sr.summary.pseudo_inverse_s},
+                    {"pose_start", sr.summary.pose_start_s},
+                    {"pose_step_thread", pose_s},
+                    {"strain_step_thread", strain_s},
+                    {"windows", sr.summary.windows_s},
+                    {"solve", solve_s}};
   doc["fps"] = fps(solve_s);
   doc["mean_vertex_error_mm"] = err.mean_mm();
   doc["max_vertex_error_mm"] = err.max_mm;

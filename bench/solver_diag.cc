@@ -234,8 +234,12 @@ int Main(int argc, char** argv) {
     pose_it += w.pose_iterations;
     strain_it += w.strain_iterations;
   }
-  std::printf("solve %.2f s (%.1f fps): pseudo-inverse %.2f s, pose %.2f s (%d iterations), strain %.2f s (%d)\n", secs,
-              F / secs, r.summary.pseudo_inverse_s, pose_s, pose_it, strain_s, strain_it);
+  std::printf(
+      "solve %.2f s (%.1f fps): pseudo-inverse %.2f s, pose start %.2f s wall (%ld iterations), "
+      "pose %.2f s (%d "
+      "iterations), strain %.2f s (%d)\n",
+      secs, F / secs, r.summary.pseudo_inverse_s, r.summary.pose_start_s,
+      r.summary.pose_start_iterations, pose_s, pose_it, strain_s, strain_it);
   return 0;
 }
 

@@ -294,6 +294,8 @@ FitMeshOptions::FitMeshOptions() {
   strain.max_iterations = 8;
   // A fresh Gauss–Newton matrix every iteration, as the block solver (which assembles it cheaply).
   strain.hessian_interval = 1;
+  // In double precision, as the block solver's own assembly.
+  strain.single_precision_hessian = false;
 }
 
 void FitMeshOptions::Check() const {

@@ -194,7 +194,11 @@ Json SolveSummary::ToJson() const {
   for (double r : target_marker_residual_mm)
     if (r >= 0) { ts += r; ++tn; }
   j["mean_target_marker_residual_mm"] = tn ? ts / tn : -1.0;
-  j["timing_s"] = {{"pseudo_inverse", pseudo_inverse_s}, {"windows", windows_s}, {"total", total_s}};
+  j["timing_s"] = {{"pseudo_inverse", pseudo_inverse_s},
+                   {"pose_start", pose_start_s},
+                   {"windows", windows_s},
+                   {"total", total_s}};
+  j["pose_start_iterations"] = pose_start_iterations;
   Json fr = Json::array();
   for (int f = 0; f < int(marker_residual_mm.size()); ++f) {
     fr.push_back({{"frame", f}, {"marker_residual_mm", marker_residual_mm[f]},
@@ -295,6 +299,7 @@ std::string SolveSignature(const Puppet& puppet,
                    o.strain.ridge_weight,
                    double(o.strain.max_iterations),
                    double(o.strain.hessian_interval),
+                   double(o.strain.single_precision_hessian),
                    o.strain.function_tolerance,
                    double(o.max_solve_vertices),
                    double(o.pose_start_from_targets),
@@ -507,6 +512,30 @@ SolveResult Solve(const Puppet& puppet,
     result.complete = false;
   }
   result.solved_windows = to_solve;
+
+  // The pose starts of every frame the solved windows cover, fitted to its target.
+  std::vector<PoseParameters> pose_start;
+  if (options.pose_start_from_targets && fit_model.pose_ids.size() > 0) {
+    t0 = std::chrono::steady_clock::now();
+    std::vector<char> needed(F, 0);
+    for (int wi : to_solve)
+      for (int f = windows[wi].begin; f < windows[wi].end; ++f) needed[f] = 1;
+    std::vector<int> frames;
+    for (int f = 0; f < F; ++f)
+      if (needed[f]) frames.push_back(f);
+    pose_start.resize(F);
+    std::vector<int> iterations(F, 0);
+    const PoseParameters rest = MakePoseParameters(
+        puppet.rest_jaw_controls, Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero());
+    ParallelFor(0, int(frames.size()), options.threads, [&](int i) {
+      const int f = frames[i];
+      pose_start[f] = ProjectedPoseFit(fit_model, Eigen::VectorXd(pose_targets.row(f).transpose()),
+                                       fit_options, rest, true, &iterations[f]);
+    });
+    for (int f : frames) summary.pose_start_iterations += iterations[f];
+    summary.pose_start_s = Seconds(t0);
+  }
+
   Progress progress("solve", long(to_solve.size()), "windows");
   t0 = std::chrono::steady_clock::now();
   ParallelFor(0, int(to_solve.size()), options.threads, [&](int job) {
@@ -526,17 +555,8 @@ SolveResult Solve(const Puppet& puppet,
     // cheap pose at γ = 0 (projected_start_iterations iterations of the plain step), which it
     // then corrects.
     std::vector<PoseParameters> start;
-    if (options.pose_start_from_targets && fit_model.pose_ids.size() > 0) {
-      start.resize(n);
-      for (int t = 0; t < n; ++t) {
-        int iterations = 0;
-        start[t] = ProjectedPoseFit(
-            fit_model, Eigen::VectorXd(pose_targets.row(w.begin + t).transpose()), fit_options,
-            MakePoseParameters(puppet.rest_jaw_controls, Eigen::Vector2d::Zero(),
-                               Eigen::Vector2d::Zero()),
-            true, &iterations);
-        ws.pose_iterations += iterations;
-      }
+    if (!pose_start.empty()) {
+      start.assign(pose_start.begin() + w.begin, pose_start.begin() + w.end);
     } else if (options.pose.project_strains && options.pose.projected_start_iterations > 0) {
       PoseStepOptions plain = options.pose;
       plain.project_strains = false;
@@ -561,8 +581,9 @@ SolveResult Solve(const Puppet& puppet,
       if (round > 0) {
         tw = std::chrono::steady_clock::now();
         std::vector<Eigen::VectorXd> offsets(n);
-        for (int t = 0; t < n; ++t)
+        ParallelFor(0, n, options.threads, [&](int t) {
           offsets[t] = round_model.strain_basis * puppet.ProjectStrains(gamma.row(t).transpose(), pose.theta[t]);
+        });
         const std::vector<PoseParameters> initial = pose.theta;
         PoseStepOptions round_options = options.pose;
         round_options.max_iterations = options.alternation_pose_iterations;
@@ -575,7 +596,7 @@ SolveResult Solve(const Puppet& puppet,
       }
       tw = std::chrono::steady_clock::now();
       std::vector<StrainFrameData> frames(n);
-      for (int t = 0; t < n; ++t) {
+      ParallelFor(0, n, options.threads, [&](int t) {
         frames[t].theta = pose.theta[t];
         const Eigen::VectorXd y = puppet.UnposedStrainTarget(solve_rows, pose.theta[t], targets.row(w.begin + t).transpose());
         frames[t].b = solve_rows.strain_basis.transpose() * y;
@@ -588,10 +609,11 @@ SolveResult Solve(const Puppet& puppet,
           AddMarkerStrainTerm(puppet, marker_strain_rows, marker_ratio, markers, inliers,
                               w.begin + t, &frames[t]);
         }
-      }
+      });
       // Round 0 starts from the linear solution, later rounds from the previous strains.
-      const StrainWindowResult sr = SolveStrainWindow(puppet, window_gram, frames, sw, lower, upper,
-                                                      options.strain, round > 0 ? &gamma : nullptr);
+      const StrainWindowResult sr =
+          SolveStrainWindow(puppet, window_gram, frames, sw, lower, upper, options.strain,
+                            round > 0 ? &gamma : nullptr, options.threads);
       gamma = sr.gamma;
       ws.strain_iterations += sr.iterations;
       ws.strain_cost = sr.cost;

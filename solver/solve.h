@@ -9,7 +9,10 @@
 //      strains eliminated on the markers, pupil and teeth 2D terms, temporal acceleration.
 //   3. Strain step (§5.7, solver/strain_step.h) per window: θ_t fixed; γ_t by block Gauss–Newton
 //      on the reduced unposed normal equations (G = EᵀE, b_t = Eᵀy_t), AE prior, bounds, smoothing.
-//   4. Windows are solved in parallel and cross-faded (solver/windows.h).
+//   4. Windows are solved in parallel and cross-faded (solver/windows.h); within a window the
+//      strain step's sweeps and the per-frame set-up also run on all threads, so that the last
+//      windows do not leave a thread idle. The pose starts of step 2 are fitted for all frames
+//      at once, before the windows.
 //
 // The solve is a pure function of its inputs: no result depends on `threads`.
 
@@ -116,10 +119,15 @@ struct StrainStepOptions {
   // sweeps per round 0.0385 mm, 6 sweeps 0.0383, 2 sweeps 0.0388.
   int max_iterations = 3;
   // A frame's Gauss–Newton matrix (autoencoder Jacobian, AᵀGA, factorisation: most of a sweep's
-  // cost) is rebuilt every this many sweeps; the sweeps between reuse its factor with the exact
-  // gradient, and rebuild it when that step does not lower the cost. 1: every sweep. Demo shot:
-  // 3 (one rebuilt and two reused per round) 0.0386 mm in 0.9× the time of 1.
+  // cost) is rebuilt every this many sweeps in rounds that start from earlier strains (the
+  // alternation); the sweeps between reuse its factor with the exact gradient, and rebuild it
+  // when that step does not lower the cost. 1: every sweep. Demo shot: 3 (one rebuilt and two
+  // reused per round) 0.0386 mm in 0.9× the time of 1.
   int hessian_interval = 3;
+  // The Gauss–Newton matrix's products (AᵀGA by partition blocks) in single precision: twice the
+  // SIMD width, a relative error near 1e-7 in a model whose steps are accepted only when the
+  // exact (double) cost falls. Demo shot: 0.0387 mm either way, the strain step 13% faster.
+  bool single_precision_hessian = true;
   // Stop when the relative decrease of the window cost falls below this.
   double function_tolerance = 1e-7;
   void Check() const;
@@ -140,9 +148,9 @@ struct SolveOptions {
   // of the whole face, so the jaw is seen through the chin and the cheeks as well as the markers.
   bool pose_start_from_targets = true;
   // Gauss–Newton iterations of each of that fit's two starts, and its pose-sensitive vertices.
-  // Demo shot: 5 iterations on 150 vertices 0.0386 mm, 8 on 300 0.0385, in 0.6× the time.
-  int pose_start_iterations = 5;
-  int pose_start_vertices = 150;
+  // Demo shot: 4 iterations on 100 vertices 0.0387 mm, 8 on 300 0.0385, in 0.4× the time.
+  int pose_start_iterations = 4;
+  int pose_start_vertices = 100;
   // Run the strain step (false: pose only, γ = 0).
   bool solve_strains = true;
   // Extra rounds of (pose step with the strains' displacement held fixed, then strain step).
@@ -218,6 +226,10 @@ struct SolveSummary {
   std::vector<double> marker_residual_mm;
   std::vector<double> target_marker_residual_mm;  // the same for the pseudo-inverse targets
   std::vector<WindowSolveSummary> windows;
+  // The pose step's start (SolveOptions::pose_start_from_targets), fitted for every frame of the
+  // solved windows before them, in parallel over frames: wall seconds and Gauss–Newton iterations.
+  double pose_start_s = 0;
+  long pose_start_iterations = 0;
   double pseudo_inverse_s = 0, windows_s = 0, total_s = 0;
   double mean_marker_residual_mm() const;
   Json ToJson() const;  // solve_report.json body (format added by the caller)

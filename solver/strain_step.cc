@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "core/error.h"
+#include "core/parallel.h"
 #include "solver/solve.h"
 
 namespace sinew {
@@ -22,10 +23,16 @@ Eigen::MatrixXd Gather(const Eigen::MatrixXd& H, const std::vector<int>& ids) {
 
 // 2(w_d AᵀGA + w_a (A − I)ᵀ(A − I)) with A = ∂AE'/∂γ block diagonal over the two partitions
 // (separate autoencoders: A(l, u) = 0 between lower and upper muscles), by partition blocks:
-// about 2.7× fewer multiply-adds than the dense products at two equal partitions. Dense when the
-// partitions do not cover every muscle.
-void BlockHessian(const Puppet& puppet, const Eigen::MatrixXd& G, const Eigen::MatrixXd& A, const Eigen::MatrixXd& AmI,
-                  const StrainWeights& w, Eigen::MatrixXd* H) {
+// about 2.7× fewer multiply-adds than the dense products at two equal partitions, in Scalar
+// (float: twice the SIMD width). Dense when the partitions do not cover every muscle.
+template <typename Scalar>
+void BlockHessianIn(const Puppet& puppet,
+                    const Eigen::MatrixXd& G,
+                    const Eigen::MatrixXd& A,
+                    const Eigen::MatrixXd& AmI,
+                    const StrainWeights& w,
+                    Eigen::MatrixXd* H) {
+  using Mat = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>;
   const int S = int(A.rows());
   const std::vector<int> lo = puppet.PartitionIndices(MuscleRegion::kLower);
   const std::vector<int> up = puppet.PartitionIndices(MuscleRegion::kUpper);
@@ -35,27 +42,41 @@ void BlockHessian(const Puppet& puppet, const Eigen::MatrixXd& G, const Eigen::M
   }
   const int nl = int(lo.size()), nu = int(up.size());
   auto gather = [](const Eigen::MatrixXd& X, const std::vector<int>& r, const std::vector<int>& c) {
-    Eigen::MatrixXd out(r.size(), c.size());
+    Mat out(r.size(), c.size());
     for (size_t j = 0; j < c.size(); ++j)
-      for (size_t i = 0; i < r.size(); ++i) out(i, j) = X(r[i], c[j]);
+      for (size_t i = 0; i < r.size(); ++i) out(i, j) = Scalar(X(r[i], c[j]));
     return out;
   };
-  const Eigen::MatrixXd Al = gather(A, lo, lo), Au = gather(A, up, up);
-  const Eigen::MatrixXd Bl = gather(AmI, lo, lo), Bu = gather(AmI, up, up);
-  const Eigen::MatrixXd Gll = gather(G, lo, lo), Glu = gather(G, lo, up), Guu = gather(G, up, up);
-  Eigen::MatrixXd Hll = w.data * (Al.transpose() * (Gll * Al));
-  Hll.noalias() += w.autoencoder * (Bl.transpose() * Bl);
-  Eigen::MatrixXd Huu = w.data * (Au.transpose() * (Guu * Au));
-  Huu.noalias() += w.autoencoder * (Bu.transpose() * Bu);
-  const Eigen::MatrixXd Hlu = w.data * (Al.transpose() * (Glu * Au));
+  const Mat Al = gather(A, lo, lo), Au = gather(A, up, up);
+  const Mat Bl = gather(AmI, lo, lo), Bu = gather(AmI, up, up);
+  const Mat Gll = gather(G, lo, lo), Glu = gather(G, lo, up), Guu = gather(G, up, up);
+  const Scalar wd = Scalar(w.data), wa = Scalar(w.autoencoder);
+  Mat Hll = wd * (Al.transpose() * (Gll * Al));
+  Hll.noalias() += wa * (Bl.transpose() * Bl);
+  Mat Huu = wd * (Au.transpose() * (Guu * Au));
+  Huu.noalias() += wa * (Bu.transpose() * Bu);
+  const Mat Hlu = wd * (Al.transpose() * (Glu * Au));
   H->resize(S, S);
+  // Symmetric by construction: the diagonal blocks' lower triangles are mirrored.
   for (int j = 0; j < nl; ++j) {
-    for (int i = 0; i < nl; ++i) (*H)(lo[i], lo[j]) = 2.0 * Hll(i, j);
-    for (int i = 0; i < nu; ++i) (*H)(up[i], lo[j]) = 2.0 * Hlu(j, i);
+    for (int i = j; i < nl; ++i) (*H)(lo[i], lo[j]) = (*H)(lo[j], lo[i]) = 2.0 * double(Hll(i, j));
+    for (int i = 0; i < nu; ++i) (*H)(up[i], lo[j]) = (*H)(lo[j], up[i]) = 2.0 * double(Hlu(j, i));
   }
-  for (int j = 0; j < nu; ++j) {
-    for (int i = 0; i < nu; ++i) (*H)(up[i], up[j]) = 2.0 * Huu(i, j);
-    for (int i = 0; i < nl; ++i) (*H)(lo[i], up[j]) = 2.0 * Hlu(i, j);
+  for (int j = 0; j < nu; ++j)
+    for (int i = j; i < nu; ++i) (*H)(up[i], up[j]) = (*H)(up[j], up[i]) = 2.0 * double(Huu(i, j));
+}
+
+void BlockHessian(const Puppet& puppet,
+                  const Eigen::MatrixXd& G,
+                  const Eigen::MatrixXd& A,
+                  const Eigen::MatrixXd& AmI,
+                  const StrainWeights& w,
+                  bool single_precision,
+                  Eigen::MatrixXd* H) {
+  if (single_precision) {
+    BlockHessianIn<float>(puppet, G, A, AmI, w, H);
+  } else {
+    BlockHessianIn<double>(puppet, G, A, AmI, w, H);
   }
 }
 
@@ -153,7 +174,8 @@ double StrainFrameCost(const Puppet& puppet,
                        const Eigen::VectorXd& gamma,
                        Eigen::VectorXd* gradient,
                        Eigen::MatrixXd* hessian,
-                       Eigen::VectorXd* projected) {
+                       Eigen::VectorXd* projected,
+                       bool single_precision_hessian) {
   const Eigen::MatrixXd& gram = frame.gram.size() > 0 ? frame.gram : shared_gram;
   Eigen::MatrixXd A;
   const Eigen::VectorXd g = puppet.ProjectStrains(gamma, frame.theta, hessian ? &A : nullptr);
@@ -168,7 +190,7 @@ double StrainFrameCost(const Puppet& puppet,
       *gradient = 2.0 * (w.data * (A.transpose() * (Gg - frame.b)) + w.autoencoder * (AmI.transpose() * dev) +
                          w.ridge * gamma);
     }
-    BlockHessian(puppet, gram, A, AmI, w, hessian);
+    BlockHessian(puppet, gram, A, AmI, w, single_precision_hessian, hessian);
     hessian->diagonal().array() += 2.0 * w.ridge;
   } else if (gradient) {
     *gradient = StrainFrameGradient(puppet, gram, frame, w, gamma, g);
@@ -190,10 +212,15 @@ Eigen::VectorXd StrainFrameGradient(const Puppet& puppet,
          (puppet.ProjectStrainsVjp(gamma, frame.theta, v) - w.autoencoder * dev + w.ridge * gamma);
 }
 
-StrainWindowResult SolveStrainWindow(const Puppet& puppet, const Eigen::MatrixXd& gram,
-                                     const std::vector<StrainFrameData>& frames, const StrainWeights& w,
-                                     const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,
-                                     const StrainStepOptions& options, const Eigen::MatrixXd* initial) {
+StrainWindowResult SolveStrainWindow(const Puppet& puppet,
+                                     const Eigen::MatrixXd& gram,
+                                     const std::vector<StrainFrameData>& frames,
+                                     const StrainWeights& w,
+                                     const Eigen::VectorXd& lower,
+                                     const Eigen::VectorXd& upper,
+                                     const StrainStepOptions& options,
+                                     const Eigen::MatrixXd* initial,
+                                     int threads) {
   const int n = int(frames.size());
   const int S = puppet.num_strains();
   StrainWindowResult result;
@@ -257,23 +284,31 @@ StrainWindowResult SolveStrainWindow(const Puppet& puppet, const Eigen::MatrixXd
     return true;
   };
   const int interval = std::max(1, options.hessian_interval);
+  // Reuse is tried in windows started from earlier strains, and for a frame only until it first
+  // fails to descend: from the linear start the first sweeps move far along the autoencoders'
+  // curvature and a reused matrix almost never descends (demo shot: 16 of 480 tries).
+  std::vector<char> reuse(n, initial != nullptr ? 1 : 0);
   double cost = total();
   for (int it = 0; it < options.max_iterations; ++it) {
     for (int parity = 0; parity < 2; ++parity) {
-      for (int t = parity; t < n; t += 2) {
+      // Frames of one colour read only their neighbours, of the other colour.
+      ParallelFor(0, (n - parity + 1) / 2, threads, [&](int i) {
+        const int t = parity + 2 * i;
         const Eigen::VectorXd g0 = result.gamma.row(t).transpose();
         const double before = local[t] + smooth_cost(t, g0);
         NewtonSystem& sys = systems[t];
-        if (it % interval != 0 && sys.damped.size() > 0) {
+        if (it % interval != 0 && reuse[t] && sys.damped.size() > 0) {
           // The exact gradient (one backward pass through the autoencoders) against the frame's
           // last Gauss–Newton matrix; a fresh one below when that step does not descend.
           Eigen::VectorXd grad = StrainFrameGradient(puppet, gram, frames[t], w, g0, projected[t]);
           smooth_gradient(t, g0, &grad);
-          if (try_step(t, g0, sys.Step(g0, grad, lower, upper, false), before)) continue;
+          if (try_step(t, g0, sys.Step(g0, grad, lower, upper, false), before)) return;
+          reuse[t] = 0;
         }
         Eigen::VectorXd grad;
         Eigen::MatrixXd H;
-        StrainFrameCost(puppet, gram, frames[t], w, g0, &grad, &H);
+        StrainFrameCost(puppet, gram, frames[t], w, g0, &grad, &H, nullptr,
+                        options.single_precision_hessian);
         const int neighbours = smooth_gradient(t, g0, &grad);
         H.diagonal().array() += 2.0 * w.smoothness * neighbours;
         for (int tries = 0; tries < 6; ++tries) {
@@ -285,7 +320,7 @@ StrainWindowResult SolveStrainWindow(const Puppet& puppet, const Eigen::MatrixXd
           }
           damping[t] *= 10.0;
         }
-      }
+      });
     }
     const double next = total();
     result.iterations = it + 1;

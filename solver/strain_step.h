@@ -12,7 +12,8 @@
 // that a bound holds left out of the step (FreeStrains), projected onto the bounds and kept only
 // if it lowers the block's cost, so F decreases monotonically. Between Hessian rebuilds
 // (StrainStepOptions::hessian_interval) a sweep reuses the frame's factored matrix with the
-// exact gradient. The order of operations is fixed, so the result does not depend on threads.
+// exact gradient. The frames of one colour are independent and run on `threads` threads (0: all
+// cores); the order of operations within a frame is fixed, so the result does not depend on them.
 
 #include <Eigen/Core>
 #include <vector>
@@ -37,9 +38,10 @@ struct StrainWeights {
   double autoencoder = 1, ridge = 0, smoothness = 0;
 };
 
-// f_t at γ (without the smoothness term); gradient and Gauss–Newton Hessian on request, and
-// AE'(γ, θ_t) (`projected`). `gram` is the shared G, replaced by frame.gram when that is set.
-// The gradient without the Hessian comes from StrainFrameGradient (no S × S Jacobian).
+// f_t at γ (without the smoothness term); gradient and Gauss–Newton Hessian on request (its
+// products in float with `single_precision_hessian`), and AE'(γ, θ_t) (`projected`). `gram` is the
+// shared G, replaced by frame.gram when that is set. The gradient without the Hessian comes from
+// StrainFrameGradient (no S × S Jacobian).
 double StrainFrameCost(const Puppet& puppet,
                        const Eigen::MatrixXd& gram,
                        const StrainFrameData& frame,
@@ -47,7 +49,8 @@ double StrainFrameCost(const Puppet& puppet,
                        const Eigen::VectorXd& gamma,
                        Eigen::VectorXd* gradient = nullptr,
                        Eigen::MatrixXd* hessian = nullptr,
-                       Eigen::VectorXd* projected = nullptr);
+                       Eigen::VectorXd* projected = nullptr,
+                       bool single_precision_hessian = false);
 
 // ∇f_t at γ given g = AE'(γ, θ_t): 2(Aᵀv − w_a(g − γ) + w_r γ), v = w_d(Gg − b) + w_a(g − γ),
 // with Aᵀv by one backward pass through the autoencoders (Puppet::ProjectStrainsVjp).
@@ -85,10 +88,14 @@ struct StrainWindowResult {
 // γ_t = clamp((w_d G + w_r I)⁻¹ w_d b_t) (AE'(γ) ≈ γ on the manifold; one factorisation of the
 // shared G for the whole window, also for frames with a G of their own, which differs from it
 // only by a few missing markers), which leaves Gauss–Newton only the AE's curvature to fix.
-StrainWindowResult SolveStrainWindow(const Puppet& puppet, const Eigen::MatrixXd& gram,
-                                     const std::vector<StrainFrameData>& frames, const StrainWeights& w,
-                                     const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,
+StrainWindowResult SolveStrainWindow(const Puppet& puppet,
+                                     const Eigen::MatrixXd& gram,
+                                     const std::vector<StrainFrameData>& frames,
+                                     const StrainWeights& w,
+                                     const Eigen::VectorXd& lower,
+                                     const Eigen::VectorXd& upper,
                                      const StrainStepOptions& options,
-                                     const Eigen::MatrixXd* initial = nullptr);
+                                     const Eigen::MatrixXd* initial = nullptr,
+                                     int threads = 1);
 
 }  // namespace sinew

@@ -456,6 +456,12 @@ TEST(StrainStep, GradientMatchesFiniteDifferences) {
   Eigen::MatrixXd dense = 2.0 * (w.data * (A.transpose() * G * A) + w.autoencoder * (AmI.transpose() * AmI));
   dense.diagonal().array() += 2.0 * w.ridge;
   EXPECT_LT((H - dense).norm(), 1e-10 * (1 + dense.norm()));
+  // In single precision: the same matrix to float rounding, exactly symmetric.
+  Eigen::MatrixXd Hs;
+  StrainFrameCost(p, G, frame, w, gamma, nullptr, &Hs, nullptr, true);
+  EXPECT_EQ((Hs - Hs.transpose()).norm(), 0.0);
+  EXPECT_LT((Hs - dense).norm(), 1e-5 * dense.norm());
+  EXPECT_GT((Hs - dense).norm(), 0.0);
 }
 
 TEST(StrainStep, WindowRecoversStrainsOfTheLinearModel) {
@@ -581,8 +587,12 @@ TEST(StrainStep, ReusedHessiansReachTheSameMinimum) {
   fresh.hessian_interval = 1;
   reused.hessian_interval = 3;
   const Eigen::VectorXd lower = p.training_ranges.strain_min, upper = p.training_ranges.strain_max;
-  const StrainWindowResult a = SolveStrainWindow(p, G, frames, w, lower, upper, fresh);
-  const StrainWindowResult b = SolveStrainWindow(p, G, frames, w, lower, upper, reused);
+  // Reuse is for windows started from earlier strains (the alternation's later rounds).
+  StrainStepOptions first;
+  first.max_iterations = 2;
+  const Eigen::MatrixXd start = SolveStrainWindow(p, G, frames, w, lower, upper, first).gamma;
+  const StrainWindowResult a = SolveStrainWindow(p, G, frames, w, lower, upper, fresh, &start);
+  const StrainWindowResult b = SolveStrainWindow(p, G, frames, w, lower, upper, reused, &start);
   int at_bound = 0;
   for (int t = 0; t < n; ++t)
     for (int i = 0; i < S; ++i) at_bound += a.gamma(t, i) <= lower[i] || a.gamma(t, i) >= upper[i];
