@@ -5,7 +5,8 @@
 //
 // name=value overrides a solve option: eye_prior, jaw_acc, eye_acc, pose_target, pose_marker,
 // ae, smooth, ridge, vertices, alt, jaw_prior, psw, siters, shess (strain Hessian interval), tsit
-// (pose start iterations), tverts (its vertices), aiters (alternation pose iterations), stol,
+// (pose start iterations), tverts (its vertices), aiters (alternation pose iterations),
+// s0iters (the first strain step's sweeps), stol,
 // piters, ptol, pupil, huber, alt_all, project (the projected first pose step, 0/1), pridge (its
 // ridge), smarker (strain-step marker weight), tstart (the pose step started from fit-mesh's pose
 // on the targets, 0/1), threads, quick (1: only the targets, the solve and its pose errors; for
@@ -98,6 +99,8 @@ int Main(int argc, char** argv) {
       options.pose_start_iterations = int(v);
     else if (k == "tverts")
       options.pose_start_vertices = int(v);
+    else if (k == "s0iters")
+      options.first_strain_iterations = int(v);
     else if (k == "aiters")
       options.alternation_pose_iterations = int(v);
     else if (k == "stol") options.strain.function_tolerance = v;

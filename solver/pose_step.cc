@@ -889,6 +889,10 @@ PoseWindowResult SolvePoseWindow(const PoseStepModel& model,
   so.gradient_tolerance = 1e-12;
   so.parameter_tolerance = 1e-10;
   so.logging_type = ceres::SILENT;
+  // A step that leaves the jaw or eye bounds is followed by a line search along its projection;
+  // Ceres's default cubic interpolation evaluates every Jacobian of the window at each trial,
+  // quadratic only the cost (demo shot: pose step 2.32 -> 1.95 s, 0.0387 -> 0.0386 mm).
+  so.line_search_interpolation_type = ceres::QUADRATIC;
   so.minimizer_progress_to_stdout = false;
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);

@@ -212,6 +212,8 @@ void PseudoInverse::Init(const Eigen::SparseMatrix<double>& selection,
   marker_mean_ = selection * prior_.mean + offsets_mm;
   const double s2 = options_.noise_mm * options_.noise_mm;
   prior_precision_ = s2 * prior_.variances.cwiseInverse();
+  full_normal_ = Eigen::MatrixXd::Zero(marker_basis_.cols(), marker_basis_.cols());
+  full_normal_.selfadjointView<Eigen::Lower>().rankUpdate(marker_basis_.transpose());
   cache_ = std::make_unique<Cache>(options_.max_cache_entries);
 }
 
@@ -230,10 +232,24 @@ std::shared_ptr<const PseudoInverse::Factor> PseudoInverse::GetFactor(
     for (int d = 0; d < 3; ++d) f->rows.push_back(3 * k + d);
   }
   const int r = num_components();
-  Eigen::MatrixXd a_o(f->rows.size(), r);
-  for (size_t i = 0; i < f->rows.size(); ++i) a_o.row(i) = marker_basis_.row(f->rows[i]);
-  Eigen::MatrixXd normal = Eigen::MatrixXd::Zero(r, r);
-  normal.selfadjointView<Eigen::Lower>().rankUpdate(a_o.transpose());
+  const int missing = 3 * num_markers_ - int(f->rows.size());
+  Eigen::MatrixXd normal;
+  if (missing < int(f->rows.size())) {
+    // The full normal matrix less the missing rows.
+    Eigen::MatrixXd a_m(missing, r);
+    int i = 0;
+    for (int k = 0; k < num_markers_; ++k) {
+      if (visible[k]) continue;
+      for (int d = 0; d < 3; ++d) a_m.row(i++) = marker_basis_.row(3 * k + d);
+    }
+    normal = full_normal_;
+    if (missing > 0) normal.selfadjointView<Eigen::Lower>().rankUpdate(a_m.transpose(), -1.0);
+  } else {
+    Eigen::MatrixXd a_o(f->rows.size(), r);
+    for (size_t i = 0; i < f->rows.size(); ++i) a_o.row(i) = marker_basis_.row(f->rows[i]);
+    normal = Eigen::MatrixXd::Zero(r, r);
+    normal.selfadjointView<Eigen::Lower>().rankUpdate(a_o.transpose());
+  }
   normal.diagonal() += prior_precision_;
   normal = normal.selfadjointView<Eigen::Lower>();
   f->llt.compute(normal);

@@ -148,6 +148,9 @@ class PseudoInverse {
   Eigen::MatrixXd marker_basis_;   // S U, 3M × r.
   Eigen::VectorXd marker_mean_;    // S X̄ + o, 3M.
   Eigen::VectorXd prior_precision_;  // σ_n² / Λ, r.
+  // AᵀA over every marker row (lower triangle): a pattern with few markers missing is this less
+  // the missing rows' products (a few rank updates instead of one over all 3M rows).
+  Eigen::MatrixXd full_normal_;
   std::unique_ptr<Cache> cache_;
 };
 

@@ -160,6 +160,10 @@ struct SolveOptions {
   // Ceres iterations of the pose step in each alternation round (it starts from the previous
   // round's pose). Demo shot: 10 gave the error of 30 (0.0385 mm) in half the time.
   int alternation_pose_iterations = 10;
+  // Sweeps of the first strain step when alternation rounds follow (it gives their pose step the
+  // strains' displacement and their strain step its start; the last round runs
+  // strain.max_iterations). Demo shot: 2 gave 0.0388 mm, 3 0.0387, 1 0.0413.
+  int first_strain_iterations = 2;
   // In the alternation rounds the pose fits every solve vertex (true) or only the pose-sensitive
   // ones (false): once the strains explain the expression, the whole face informs the jaw.
   bool alternation_all_vertices = false;

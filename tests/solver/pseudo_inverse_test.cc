@@ -114,23 +114,27 @@ TEST(PseudoInverse, MatchesClosedFormMap) {
   Random rng(6);
   Eigen::VectorXd m = ModelMarkers(s, SampleCoefficients(s.prior, &rng));
   for (int i = 0; i < m.size(); ++i) m[i] += rng.Normal(0, 2.0);
-  const std::vector<bool> vis = {true, true, false, true, false};
   const Eigen::MatrixXd sel = Eigen::MatrixXd(MarkerSelectionMatrix(s.markers, 60));
-  std::vector<int> rows;
-  for (int k = 0; k < 5; ++k) {
-    if (vis[k]) for (int d = 0; d < 3; ++d) rows.push_back(3 * k + d);
+  // Few markers missing (the full normal matrix less theirs) and most missing (built directly).
+  for (const std::vector<bool>& vis : {std::vector<bool>{true, true, false, true, false},
+                                       std::vector<bool>{false, true, false, false, false}}) {
+    std::vector<int> rows;
+    for (int k = 0; k < 5; ++k) {
+      if (vis[k])
+        for (int d = 0; d < 3; ++d) rows.push_back(3 * k + d);
+    }
+    Eigen::MatrixXd u_o(rows.size(), 10);
+    Eigen::VectorXd r_o(rows.size());
+    for (size_t i = 0; i < rows.size(); ++i) {
+      u_o.row(i) = sel.row(rows[i]) * s.prior.basis;
+      r_o[i] = m[rows[i]] - sel.row(rows[i]).dot(s.prior.mean) -
+               s.markers[rows[i] / 3].offset_mm[rows[i] % 3];
+    }
+    Eigen::MatrixXd normal = u_o.transpose() * u_o;
+    normal.diagonal() += (4.0 * s.prior.variances.cwiseInverse());
+    const Eigen::VectorXd expected = normal.ldlt().solve(u_o.transpose() * r_o);
+    EXPECT_LT((pinv.SolveFrame(m, vis) - expected).norm(), 1e-9 * (1 + expected.norm()));
   }
-  Eigen::MatrixXd u_o(rows.size(), 10);
-  Eigen::VectorXd r_o(rows.size());
-  for (size_t i = 0; i < rows.size(); ++i) {
-    u_o.row(i) = sel.row(rows[i]) * s.prior.basis;
-    r_o[i] = m[rows[i]] - sel.row(rows[i]).dot(s.prior.mean) -
-             s.markers[rows[i] / 3].offset_mm[rows[i] % 3];
-  }
-  Eigen::MatrixXd normal = u_o.transpose() * u_o;
-  normal.diagonal() += (4.0 * s.prior.variances.cwiseInverse());
-  const Eigen::VectorXd expected = normal.ldlt().solve(u_o.transpose() * r_o);
-  EXPECT_LT((pinv.SolveFrame(m, vis) - expected).norm(), 1e-9 * (1 + expected.norm()));
 }
 
 TEST(PseudoInverse, ReducesMarkerNoise) {
