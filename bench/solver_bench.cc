@@ -586,7 +586,7 @@ int RunSpeed(const Args& a) {
                 "| pseudo-inverse targets | %.2f | %.0f |\n"
                 "| pose start (wall, all frames, %d threads) | %.2f | %.0f |\n"
                 "| pose step (thread-s over %zu windows) | %.2f | %.0f per thread |\n"
-                "| strain step (thread-s) | %.2f | %.0f per thread |\n"
+                "| strain step (s, summed over windows) | %.2f | %.0f per thread |\n"
                 "| windows (wall, %d threads) | %.2f | %.0f |\n"
                 "| **whole solve** (wall) | **%.2f** | **%.1f** |\n\n"
                 "%d vertices, %d strains, %d markers, %d frames; %d solve vertices, %d pose "
