@@ -6,7 +6,7 @@
 // name=value overrides a solve option: eye_prior, jaw_acc, eye_acc, pose_target, pose_marker,
 // ae, smooth, ridge, vertices, alt, jaw_prior, psw, siters, shess (strain Hessian interval), tsit
 // (pose start iterations), tverts (its vertices), aiters (alternation pose iterations),
-// s0iters (the first strain step's sweeps), stol,
+// stol,
 // piters, ptol, pupil, huber, alt_all, project (the projected first pose step, 0/1), pridge (its
 // ridge), smarker (strain-step marker weight), tstart (the pose step started from fit-mesh's pose
 // on the targets, 0/1), threads, quick (1: only the targets, the solve and its pose errors; for
@@ -99,8 +99,6 @@ int Main(int argc, char** argv) {
       options.pose_start_iterations = int(v);
     else if (k == "tverts")
       options.pose_start_vertices = int(v);
-    else if (k == "s0iters")
-      options.first_strain_iterations = int(v);
     else if (k == "aiters")
       options.alternation_pose_iterations = int(v);
     else if (k == "stol") options.strain.function_tolerance = v;
@@ -184,6 +182,21 @@ int Main(int argc, char** argv) {
   Print("solve", MeshError(puppet, truth, F, [&](int f) {
           return puppet.EvaluateMesh(r.theta[f], r.gamma.row(f).transpose());
         }));
+  {
+    // Jitter: mean vertex acceleration ‖x_{t−1} − 2x_t + x_{t+1}‖ over the face mask (mm/frame²).
+    Stats solve_jitter, truth_jitter;
+    std::vector<Eigen::MatrixX3d> m(F);
+    for (int f = 0; f < F; ++f) m[f] = puppet.EvaluateMesh(r.theta[f], r.gamma.row(f).transpose());
+    for (int f = 1; f + 1 < F; ++f) {
+      const Eigen::MatrixX3d a = truth.Frame(f - 1), b = truth.Frame(f), c = truth.Frame(f + 1);
+      for (int v : puppet.face_mask) {
+        solve_jitter.Add((m[f - 1].row(v) - 2 * m[f].row(v) + m[f + 1].row(v)).norm());
+        truth_jitter.Add((a.row(v) - 2 * b.row(v) + c.row(v)).norm());
+      }
+    }
+    std::printf("jitter                       solve %.4f  truth %.4f mm/frame²\n",
+                solve_jitter.mean(), truth_jitter.mean());
+  }
   Print("solved θ, γ = 0", MeshError(puppet, truth, F, [&](int f) {
           return puppet.EvaluateMesh(r.theta[f], Eigen::VectorXd::Zero(S));
         }));

@@ -292,6 +292,8 @@ FitMeshOptions::FitMeshOptions() {
   // One frame: no temporal terms.
   strain.smoothness_weight = 0.0;
   strain.max_iterations = 8;
+  // One exactly reachable target: its own stops (strain_precision_mm), not the shot's tolerance.
+  strain.function_tolerance = 1e-7;
   // A fresh Gauss–Newton matrix every iteration, as the block solver (which assembles it cheaply).
   strain.hessian_interval = 1;
   // In double precision, as the block solver's own assembly.

@@ -74,9 +74,6 @@ void SolveOptions::Check() const {
   pose.Check();
   strain.Check();
   if (alternations < 0) SINEW_THROW_INPUT() << "solve options: alternations must be >= 0";
-  if (first_strain_iterations < 1)
-    SINEW_THROW_INPUT() << "solve options: first_strain_iterations must be >= 1, got "
-                        << first_strain_iterations;
   if (alternation_pose_iterations < 1)
     SINEW_THROW_INPUT() << "solve options: alternation_pose_iterations must be >= 1, got "
                         << alternation_pose_iterations;
@@ -311,7 +308,6 @@ std::string SolveSignature(const Puppet& puppet,
                    double(o.solve_strains),
                    double(o.alternations),
                    double(o.alternation_pose_iterations),
-                   double(o.first_strain_iterations),
                    double(o.alternation_all_vertices)})
     opt.Double(v);
   for (const auto& [f, c] : o.jaw_keys) {
@@ -615,12 +611,8 @@ SolveResult Solve(const Puppet& puppet,
         }
       });
       // Round 0 starts from the linear solution, later rounds from the previous strains.
-      StrainStepOptions strain_options = options.strain;
-      if (round == 0 && options.alternations > 0)
-        strain_options.max_iterations =
-            std::min(strain_options.max_iterations, options.first_strain_iterations);
       const StrainWindowResult sr =
-          SolveStrainWindow(puppet, window_gram, frames, sw, lower, upper, strain_options,
+          SolveStrainWindow(puppet, window_gram, frames, sw, lower, upper, options.strain,
                             round > 0 ? &gamma : nullptr, options.threads);
       gamma = sr.gamma;
       ws.strain_iterations += sr.iterations;

@@ -114,10 +114,15 @@ struct StrainStepOptions {
   double smoothness_weight = 0.05;
   // Ridge w‖γ‖², keeps the reduced system well posed where solve rows do not see a muscle.
   double ridge_weight = 1e-5;
-  // Block Gauss–Newton sweeps (each frame solved with its neighbours at the previous iterate;
-  // strains held at a bound they are pushed against leave the frame's system). Demo shot: 3
-  // sweeps per round 0.0385 mm, 6 sweeps 0.0383, 2 sweeps 0.0388.
-  int max_iterations = 3;
+  // Block Gauss–Newton sweeps at most (each frame solved with its neighbours at the previous
+  // iterate; strains held at a bound they are pushed against leave the frame's system), and the
+  // stop: a sweep that lowers the window cost by less than function_tolerance of it ends the
+  // step. How many sweeps a window needs depends on the puppet: the demo shot's windows stop
+  // after 4 and 2 (first and alternation round; 0.0386 mm), the end-to-end test's small puppet,
+  // with a third of its strains at a bound, runs all 6 (0.166 mm, jitter 0.034 mm/frame²; with
+  // 3 fixed sweeps 0.198 mm and 0.087). 0.02 instead of 0.03: the same on both, the paper-scale
+  // solve 92 instead of 99 fps; 0.05: demo shot 0.0401 mm.
+  int max_iterations = 6;
   // A frame's Gauss–Newton matrix (autoencoder Jacobian, AᵀGA, factorisation: most of a sweep's
   // cost) is rebuilt every this many sweeps in rounds that start from earlier strains (the
   // alternation); the sweeps between reuse its factor with the exact gradient, and rebuild it
@@ -128,8 +133,7 @@ struct StrainStepOptions {
   // SIMD width, a relative error near 1e-7 in a model whose steps are accepted only when the
   // exact (double) cost falls. Demo shot: 0.0387 mm either way, the strain step 13% faster.
   bool single_precision_hessian = true;
-  // Stop when the relative decrease of the window cost falls below this.
-  double function_tolerance = 1e-7;
+  double function_tolerance = 0.03;
   void Check() const;
 };
 
@@ -160,10 +164,6 @@ struct SolveOptions {
   // Ceres iterations of the pose step in each alternation round (it starts from the previous
   // round's pose). Demo shot: 10 gave the error of 30 (0.0385 mm) in half the time.
   int alternation_pose_iterations = 10;
-  // Sweeps of the first strain step when alternation rounds follow (it gives their pose step the
-  // strains' displacement and their strain step its start; the last round runs
-  // strain.max_iterations). Demo shot: 2 gave 0.0388 mm, 3 0.0387, 1 0.0413.
-  int first_strain_iterations = 2;
   // In the alternation rounds the pose fits every solve vertex (true) or only the pose-sensitive
   // ones (false): once the strains explain the expression, the whole face informs the jaw.
   bool alternation_all_vertices = false;

@@ -622,9 +622,6 @@ TEST(SolveOptions, CheckRejectsBadValues) {
   o.alternation_pose_iterations = 0;
   EXPECT_INPUT_ERROR(o.Check(), "alternation_pose_iterations");
   o = SolveOptions();
-  o.first_strain_iterations = 0;
-  EXPECT_INPUT_ERROR(o.Check(), "first_strain_iterations");
-  o = SolveOptions();
   o.pose_start_vertices = 0;
   EXPECT_INPUT_ERROR(o.Check(), "pose_start_vertices");
   o = SolveOptions();
