@@ -31,6 +31,7 @@
 #include "core/npy.h"
 #include "model/dataset.h"
 #include "model/puppet.h"
+#include "solver/evaluation.h"
 #include "solver/pose_step.h"
 #include "solver/solve.h"
 #include "solver/strain_step.h"
@@ -179,24 +180,16 @@ int Main(int argc, char** argv) {
   const auto t0 = std::chrono::steady_clock::now();
   const SolveResult r = Solve(puppet, markers, options);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  Print("solve", MeshError(puppet, truth, F, [&](int f) {
-          return puppet.EvaluateMesh(r.theta[f], r.gamma.row(f).transpose());
-        }));
-  {
-    // Jitter: mean vertex acceleration ‖x_{t−1} − 2x_t + x_{t+1}‖ over the face mask (mm/frame²).
-    Stats solve_jitter, truth_jitter;
-    std::vector<Eigen::MatrixX3d> m(F);
-    for (int f = 0; f < F; ++f) m[f] = puppet.EvaluateMesh(r.theta[f], r.gamma.row(f).transpose());
-    for (int f = 1; f + 1 < F; ++f) {
-      const Eigen::MatrixX3d a = truth.Frame(f - 1), b = truth.Frame(f), c = truth.Frame(f + 1);
-      for (int v : puppet.face_mask) {
-        solve_jitter.Add((m[f - 1].row(v) - 2 * m[f].row(v) + m[f + 1].row(v)).norm());
-        truth_jitter.Add((a.row(v) - 2 * b.row(v) + c.row(v)).norm());
-      }
-    }
-    std::printf("jitter                       solve %.4f  truth %.4f mm/frame²\n",
-                solve_jitter.mean(), truth_jitter.mean());
+  std::vector<Eigen::MatrixX3d> solved(F), truth_meshes(F);
+  for (int f = 0; f < F; ++f) {
+    solved[f] = puppet.EvaluateMesh(r.theta[f], r.gamma.row(f).transpose());
+    truth_meshes[f] = truth.Frame(f);
   }
+  Print("solve", MeshError(puppet, truth, F, [&](int f) { return solved[f]; }));
+  // Jitter as `sinew eval` reports it (mean vertex acceleration on the face mask).
+  std::printf("jitter                       solve %.4f  truth %.4f mm/frame²\n",
+              MeanVertexAcceleration(solved, puppet.face_mask),
+              MeanVertexAcceleration(truth_meshes, puppet.face_mask));
   Print("solved θ, γ = 0", MeshError(puppet, truth, F, [&](int f) {
           return puppet.EvaluateMesh(r.theta[f], Eigen::VectorXd::Zero(S));
         }));
