@@ -383,6 +383,36 @@ Eigen::MatrixXd StrainAutoencoder::JacobianGamma(const Eigen::VectorXd& gamma,
          gamma_scale_.cwiseInverse().asDiagonal();
 }
 
+void StrainAutoencoder::JacobianGammaFactors(const Eigen::VectorXd& gamma,
+                                             const Eigen::VectorXd& cond,
+                                             Eigen::MatrixXf* left,
+                                             Eigen::MatrixXf* right) const {
+  CheckInputs(gamma, cond);
+  Eigen::MatrixXd input(input_size_ + conditioning_size_, 1);
+  input << gamma.cwiseQuotient(gamma_scale_), NormalizeConds(cond.transpose());
+  std::vector<Eigen::MatrixXd> p;
+  ForwardPass<double>(layers_, input, &p);
+  // As InputJacobian, on the γ columns only and without the final product, with the
+  // normalisation folded in: ∂AE'/∂γ = diag(s) J_x diag(1/s).
+  int split = 1;
+  for (int k = 2; k < kNumLayers; ++k)
+    if (p[k].rows() < p[split].rows()) split = k;
+  auto derivative = [&](int k) {
+    return Eigen::VectorXf(ActivationDerivative(LayerActivation(k - 1), p[k]).col(0).cast<float>());
+  };
+  Eigen::MatrixXf r =
+      (layers_[0].weight.leftCols(input_size_) * gamma_scale_.cwiseInverse().asDiagonal())
+          .cast<float>();
+  for (int k = 1; k < split; ++k)
+    r = layers_[k].weight.cast<float>() * (derivative(k).asDiagonal() * r);
+  *right = derivative(split).asDiagonal() * r;
+  Eigen::MatrixXf l =
+      gamma_scale_.cast<float>().asDiagonal() * layers_[kNumLayers - 1].weight.cast<float>();
+  for (int k = kNumLayers - 1; k > split; --k)
+    l = (l * derivative(k).asDiagonal()) * layers_[k - 1].weight.cast<float>();
+  *left = std::move(l);
+}
+
 Eigen::VectorXd StrainAutoencoder::VectorJacobianGamma(const Eigen::VectorXd& gamma,
                                                        const Eigen::VectorXd& cond,
                                                        const Eigen::VectorXd& v) const {

@@ -160,6 +160,14 @@ class StrainAutoencoder {
   Eigen::VectorXd Reconstruct(const Eigen::VectorXd& gamma, const Eigen::VectorXd& cond) const;
   // ∂AE'/∂γ, n x n, by back-propagating the forward pass (closed form).
   Eigen::MatrixXd JacobianGamma(const Eigen::VectorXd& gamma, const Eigen::VectorXd& cond) const;
+  // ∂AE'/∂γ as the product left · right of its two halves meeting at the narrowest layer (the
+  // latent, width l): left n × l, right l × n, in float. Fewer multiply-adds than the n × n
+  // Jacobian, and Gauss–Newton matrices AᵀGA built through the latent layer cost less again
+  // (StrainFrameCost in single precision).
+  void JacobianGammaFactors(const Eigen::VectorXd& gamma,
+                            const Eigen::VectorXd& cond,
+                            Eigen::MatrixXf* left,
+                            Eigen::MatrixXf* right) const;
   // vᵀ ∂AE'/∂γ (n) for a vector v (n) by one forward and one backward pass: the gradient of
   // vᵀAE' without the n × n Jacobian (a few matrix-vector products instead of matrix products).
   Eigen::VectorXd VectorJacobianGamma(const Eigen::VectorXd& gamma,

@@ -412,6 +412,28 @@ Eigen::VectorXd Puppet::ProjectStrains(const Eigen::VectorXd& gamma,
   return out;
 }
 
+bool Puppet::ProjectStrainsJacobianFactors(const Eigen::VectorXd& gamma,
+                                           const PoseParameters& theta,
+                                           StrainJacobianFactors* factors) const {
+  const int S = num_strains();
+  if (gamma.size() != S)
+    SINEW_THROW_INPUT() << "puppet: expected " << S << " strains, got " << gamma.size();
+  if (ae_lower.empty() || ae_upper.empty()) return false;
+  std::array<std::vector<int>, 2> ids = {PartitionIndices(MuscleRegion::kLower),
+                                         PartitionIndices(MuscleRegion::kUpper)};
+  if (ids[0].empty() || ids[1].empty() || int(ids[0].size() + ids[1].size()) != S) return false;
+  for (int part = 0; part < 2; ++part) {
+    const bool lower = part == 0;
+    const Eigen::VectorXd cond = lower ? Eigen::VectorXd(theta.segment<3>(kThetaJaw))
+                                       : Eigen::VectorXd(theta.segment<4>(kThetaEyeLeft));
+    (lower ? ae_lower : ae_upper)
+        .JacobianGammaFactors(Gather(gamma, ids[part]), cond, &factors->left[part],
+                              &factors->right[part]);
+  }
+  factors->ids = std::move(ids);
+  return true;
+}
+
 Eigen::VectorXd Puppet::ProjectStrainsVjp(const Eigen::VectorXd& gamma,
                                           const PoseParameters& theta,
                                           const Eigen::VectorXd& v) const {

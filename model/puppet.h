@@ -18,6 +18,7 @@
 // ∂AE'/∂γ, ∂AE'/∂θ (closed form, StrainAutoencoder). Stacked vectors are 3m (x0 y0 z0 x1 …).
 
 #include <Eigen/Core>
+#include <array>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -163,6 +164,18 @@ class Puppet {
                                  const PoseParameters& theta,
                                  Eigen::MatrixXd* d_gamma = nullptr,
                                  Eigen::MatrixXd* d_theta = nullptr) const;
+
+  // ∂AE'(γ, θ)/∂γ by partition, in float factors through each autoencoder's latent layer: the
+  // block on ids[p] (PartitionIndices of the lower, upper partition) is left[p] · right[p]
+  // (StrainAutoencoder::JacobianGammaFactors). Between partitions the Jacobian is 0. False, and
+  // nothing written, unless both partitions have an autoencoder and together hold every strain.
+  struct StrainJacobianFactors {
+    std::array<std::vector<int>, 2> ids;
+    std::array<Eigen::MatrixXf, 2> left, right;
+  };
+  bool ProjectStrainsJacobianFactors(const Eigen::VectorXd& gamma,
+                                     const PoseParameters& theta,
+                                     StrainJacobianFactors* factors) const;
 
   // vᵀ ∂AE'(γ, θ)/∂γ (S) for a vector v (S), without the S × S Jacobian
   // (StrainAutoencoder::VectorJacobianGamma per partition).

@@ -80,6 +80,49 @@ void BlockHessian(const Puppet& puppet,
   }
 }
 
+// The same matrix in float through the autoencoders' latent layers, A_p = L_p R_p on partition p
+// (Puppet::ProjectStrainsJacobianFactors), with G_w = w_d G + w_a I:
+//   H_pp = 2(R_pᵀ (L_pᵀ G_w,pp L_p) R_p − w_a (A_p + A_pᵀ) + w_a I),   H_lu = 2 w_d R_lᵀ (L_lᵀ G_lu
+//   L_u) R_u,
+// about 0.7× the multiply-adds of BlockHessianIn and no S × S Jacobian to form.
+void LatentHessian(const Eigen::MatrixXd& G,
+                   const Puppet::StrainJacobianFactors& f,
+                   const StrainWeights& w,
+                   Eigen::MatrixXd* H) {
+  using Mat = Eigen::MatrixXf;
+  const float wd = float(w.data), wa = float(w.autoencoder);
+  auto gather = [&](const std::vector<int>& r, const std::vector<int>& c) {
+    Mat out(r.size(), c.size());
+    for (size_t j = 0; j < c.size(); ++j)
+      for (size_t i = 0; i < r.size(); ++i) out(i, j) = float(G(r[i], c[j]));
+    return out;
+  };
+  const int S = int(f.ids[0].size() + f.ids[1].size());
+  H->resize(S, S);
+  for (int p = 0; p < 2; ++p) {
+    const std::vector<int>& ids = f.ids[p];
+    const Mat& L = f.left[p];
+    const Mat& R = f.right[p];
+    Mat GL = wd * (gather(ids, ids) * L);
+    GL += wa * L;
+    const Mat K = L.transpose() * GL;
+    Mat Hpp = R.transpose() * (K * R);
+    const Mat A = L * R;
+    Hpp -= wa * (A + A.transpose());
+    Hpp.diagonal().array() += wa;
+    // Symmetric by construction: the lower triangle is mirrored.
+    const int m = int(ids.size());
+    for (int j = 0; j < m; ++j)
+      for (int i = j; i < m; ++i)
+        (*H)(ids[i], ids[j]) = (*H)(ids[j], ids[i]) = 2.0 * double(Hpp(i, j));
+  }
+  const Mat M = wd * (f.left[0].transpose() * (gather(f.ids[0], f.ids[1]) * f.left[1]));
+  const Mat Hlu = f.right[0].transpose() * (M * f.right[1]);
+  for (size_t j = 0; j < f.ids[1].size(); ++j)
+    for (size_t i = 0; i < f.ids[0].size(); ++i)
+      (*H)(f.ids[0][i], f.ids[1][j]) = (*H)(f.ids[1][j], f.ids[0][i]) = 2.0 * double(Hlu(i, j));
+}
+
 // A frame's damped Gauss–Newton matrix and its Cholesky factor on the free strains
 // (FreeStrains), kept for the sweeps that reuse it.
 struct NewtonSystem {
@@ -177,13 +220,23 @@ double StrainFrameCost(const Puppet& puppet,
                        Eigen::VectorXd* projected,
                        bool single_precision_hessian) {
   const Eigen::MatrixXd& gram = frame.gram.size() > 0 ? frame.gram : shared_gram;
+  // In single precision the Hessian goes through the latent layers (LatentHessian) and the
+  // gradient through one backward pass, both without the S × S Jacobian.
+  Puppet::StrainJacobianFactors factors;
+  const bool latent = hessian != nullptr && single_precision_hessian &&
+                      puppet.ProjectStrainsJacobianFactors(gamma, frame.theta, &factors);
   Eigen::MatrixXd A;
-  const Eigen::VectorXd g = puppet.ProjectStrains(gamma, frame.theta, hessian ? &A : nullptr);
+  const Eigen::VectorXd g =
+      puppet.ProjectStrains(gamma, frame.theta, hessian && !latent ? &A : nullptr);
   const Eigen::VectorXd Gg = gram * g;
   const Eigen::VectorXd dev = g - gamma;
   const double cost = w.data * (g.dot(Gg) - 2.0 * g.dot(frame.b) + frame.yy) + w.autoencoder * dev.squaredNorm() +
                       w.ridge * gamma.squaredNorm();
-  if (hessian) {
+  if (latent) {
+    if (gradient) *gradient = StrainFrameGradient(puppet, gram, frame, w, gamma, g);
+    LatentHessian(gram, factors, w, hessian);
+    hessian->diagonal().array() += 2.0 * w.ridge;
+  } else if (hessian) {
     Eigen::MatrixXd AmI = A;
     AmI.diagonal().array() -= 1.0;
     if (gradient) {

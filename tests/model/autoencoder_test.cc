@@ -214,6 +214,24 @@ TEST(StrainAutoencoder, VectorJacobianProductIsTheTransposedJacobian) {
   }
 }
 
+TEST(StrainAutoencoder, JacobianFactorsMeetAtTheLatentLayer) {
+  const StrainAutoencoder ae = RandomNetwork(9, 3, 7);
+  Random random(22);
+  for (int trial = 0; trial < 5; ++trial) {
+    const Eigen::VectorXd g = RandomVector(9, 0.1, &random), c = RandomVector(3, 1, &random);
+    Eigen::MatrixXf left, right;
+    ae.JacobianGammaFactors(g, c, &left, &right);
+    ASSERT_EQ(left.rows(), 9);
+    ASSERT_EQ(left.cols(), ae.latent_size());
+    ASSERT_EQ(right.rows(), ae.latent_size());
+    ASSERT_EQ(right.cols(), 9);
+    const Eigen::MatrixXd expected = ae.JacobianGamma(g, c);
+    const Eigen::MatrixXd product = (left * right).cast<double>();
+    EXPECT_LT((product - expected).norm(), 1e-5 * (1 + expected.norm()));
+    EXPECT_GT((product - expected).norm(), 0.0);  // float, not a copy of the double Jacobian
+  }
+}
+
 TEST(StrainAutoencoder, TrainingLossGradientMatchesFiniteDifferences) {
   AutoencoderLayout layout;
   layout.encoder_hidden = {5, 4};

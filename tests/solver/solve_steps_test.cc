@@ -462,6 +462,17 @@ TEST(StrainStep, GradientMatchesFiniteDifferences) {
   EXPECT_EQ((Hs - Hs.transpose()).norm(), 0.0);
   EXPECT_LT((Hs - dense).norm(), 1e-5 * dense.norm());
   EXPECT_GT((Hs - dense).norm(), 0.0);
+  // Through the autoencoders' latent layers (both partitions have one), with the gradient from
+  // the backward pass: the double gradient, exactly.
+  Puppet::StrainJacobianFactors factors;
+  ASSERT_TRUE(p.ProjectStrainsJacobianFactors(gamma, frame.theta, &factors));
+  Eigen::VectorXd grad_s;
+  StrainFrameCost(p, G, frame, w, gamma, &grad_s, &Hs, nullptr, true);
+  EXPECT_EQ(grad_s, StrainFrameGradient(p, G, frame, w, gamma, g));
+  // A puppet with one partition's autoencoder missing takes the partition-block products.
+  Puppet half = p;
+  half.ae_upper = StrainAutoencoder();
+  EXPECT_FALSE(half.ProjectStrainsJacobianFactors(gamma, frame.theta, &factors));
 }
 
 TEST(StrainStep, WindowRecoversStrainsOfTheLinearModel) {
