@@ -32,12 +32,47 @@ PoseStepModel MakePoseStepModel(const Puppet& puppet, const std::vector<int>& so
     model.target_rows.push_back(add(v));
     model.target_columns.push_back(c);
   }
+  // The rows evaluated per θ come first: targets, then the vertices of moving markers.
+  const int M = int(markers.size());
+  auto head_only = [&](int v) {
+    return puppet.lbs_weights.row(v).tail(kNumJoints - 1).cwiseAbs().maxCoeff() == 0;
+  };
+  model.marker_still.assign(M, 0);
+  for (int k = 0; k < M; ++k) {
+    const MarkerEmbedding& m = markers[k];
+    model.marker_still[k] =
+        head_only(m.vertices[0]) && head_only(m.vertices[1]) && head_only(m.vertices[2]);
+    if (!model.marker_still[k])
+      for (int i = 0; i < 3; ++i) add(m.vertices[i]);
+  }
+  const int evaluated = int(ids.size());
   for (const MarkerEmbedding& m : markers) {
     model.marker_rows.emplace_back(add(m.vertices[0]), add(m.vertices[1]), add(m.vertices[2]));
   }
   model.markers = markers;
   model.rows = puppet.Rows(ids);
-  const int nt = int(model.target_rows.size()), M = int(markers.size()), S = puppet.num_strains();
+  {
+    const int K = int(model.rows.pose_correctives.cols());
+    model.still_marker_neutral = Eigen::VectorXd::Zero(3 * M);
+    model.still_marker_correctives = Eigen::MatrixXd::Zero(3 * M, K);
+    for (int k = 0; k < M; ++k) {
+      if (!model.marker_still[k]) continue;
+      for (int i = 0; i < 3; ++i) {
+        const int r = model.marker_rows[k][i];
+        model.still_marker_neutral.segment<3>(3 * k) +=
+            markers[k].weights[i] * model.rows.neutral.segment<3>(3 * r);
+        model.still_marker_correctives.middleRows<3>(3 * k) +=
+            markers[k].weights[i] * model.rows.pose_correctives.middleRows<3>(3 * r);
+      }
+    }
+    PuppetRows& er = model.evaluated_rows;
+    er.vertex_ids.assign(ids.begin(), ids.begin() + evaluated);
+    er.neutral = model.rows.neutral.head(3 * evaluated);
+    er.lbs_weights = model.rows.lbs_weights.topRows(evaluated);
+    er.pose_correctives = model.rows.pose_correctives.topRows(3 * evaluated);
+    er.strain_basis.resize(3 * evaluated, 0);
+  }
+  const int nt = int(model.target_rows.size()), S = puppet.num_strains();
   if (S > 0) {
     PuppetRows& pr = model.projection_rows;
     const int R = nt + M;
@@ -110,16 +145,38 @@ PoseStepModel MakePoseStepModel(const Puppet& puppet, const std::vector<int>& so
 void PoseFrameEvaluator::Evaluate(const double* theta, const Eigen::VectorXd** value,
                                   const Eigen::MatrixXd** jacobian) {
   const Eigen::Map<const PoseParameters> t(theta);
-  if (!valid_ || t != theta_) {
+  const bool want = jacobian != nullptr;
+  if (!valid_ || t != theta_ || (want && !jacobian_valid_)) {
     theta_ = t;
+    const PoseStepModel& model = *model_;
+    const int M = int(model.markers.size());
+    const bool still = std::find(model.marker_still.begin(), model.marker_still.end(), 1) !=
+                       model.marker_still.end();
+    if (still || offset_ != nullptr) {
+      const PoseEvaluation pe = model.pose_puppet->EvaluatePose(theta_, want);
+      d_features_ = pe.features - IdentityPoseFeatures();
+      if (want) features_jacobian_ = pe.d_features;
+    }
+    if (still && still_offset_.size() == 0) {
+      still_offset_ = model.still_marker_neutral;
+      for (int k = 0; k < M; ++k) {
+        if (!model.marker_still[k]) continue;
+        still_offset_.segment<3>(3 * k) += model.markers[k].offset_mm;
+        if (offset_ == nullptr) continue;
+        for (int i = 0; i < 3; ++i)
+          still_offset_.segment<3>(3 * k) +=
+              model.markers[k].weights[i] * offset_->segment<3>(3 * model.marker_rows[k][i]);
+      }
+    }
     PuppetJacobians j;
-    value_ = model_->pose_puppet->Evaluate(model_->rows, theta_, Eigen::VectorXd(), &j, StrainMapping::kLinear);
-    jacobian_ = std::move(j.d_theta);
+    value_ = model.pose_puppet->Evaluate(model.evaluated_rows, theta_, Eigen::VectorXd(),
+                                         want ? &j : nullptr, StrainMapping::kLinear);
+    if (want) jacobian_ = std::move(j.d_theta);
     if (offset_ != nullptr) {
       // + A(θ) d and ∂A/∂θ d, A = I + Σ_j w_j (R_j − I).
-      const PoseEvaluation pe = model_->pose_puppet->EvaluatePose(theta_, true);
-      const Eigen::MatrixXd& W = model_->rows.lbs_weights;
-      const int m = model_->rows.size();
+      const PoseEvaluation pe = model.pose_puppet->EvaluatePose(theta_, want);
+      const Eigen::MatrixXd& W = model.evaluated_rows.lbs_weights;
+      const int m = model.evaluated_rows.size();
       for (int v = 0; v < m; ++v) {
         const Eigen::Vector3d d = offset_->segment<3>(3 * v);
         Eigen::Vector3d ad = d;
@@ -128,17 +185,42 @@ void PoseFrameEvaluator::Evaluate(const double* theta, const Eigen::VectorXd** v
           const double w = W(v, jj);
           if (w == 0.0) continue;
           ad += w * (pe.joint_from_rest[jj].rotation - Eigen::Matrix3d::Identity()) * d;
+          if (!want) continue;
           for (int r = 0; r < 3; ++r)
             for (int c = 0; c < 3; ++c) dad.row(r) += (w * d[c]) * pe.d_transform[jj].row(4 * r + c);
         }
         value_.segment<3>(3 * v) += ad;
-        jacobian_.block<3, kNumPoseParameters>(3 * v, 0) += dad;
+        if (want) jacobian_.block<3, kNumPoseParameters>(3 * v, 0) += dad;
       }
     }
     valid_ = true;
+    jacobian_valid_ = want;
   }
   *value = &value_;
-  *jacobian = &jacobian_;
+  if (want) *jacobian = &jacobian_;
+}
+
+void PoseFrameEvaluator::Marker(int k,
+                                Eigen::Vector3d* x,
+                                Eigen::Matrix<double, 3, kNumPoseParameters>* dx) const {
+  SINEW_CHECK(valid_ && (dx == nullptr || jacobian_valid_))
+      << "PoseFrameEvaluator::Marker before Evaluate";
+  const PoseStepModel& model = *model_;
+  if (model.marker_still[k]) {
+    const auto P = model.still_marker_correctives.middleRows<3>(3 * k);
+    *x = still_offset_.segment<3>(3 * k);
+    x->noalias() += P * d_features_;
+    if (dx != nullptr) dx->noalias() = P * features_jacobian_;
+    return;
+  }
+  const MarkerEmbedding& me = model.markers[k];
+  const Eigen::Vector3i& rows = model.marker_rows[k];
+  *x = me.offset_mm;
+  for (int i = 0; i < 3; ++i) *x += me.weights[i] * value_.segment<3>(3 * rows[i]);
+  if (dx == nullptr) return;
+  dx->setZero();
+  for (int i = 0; i < 3; ++i)
+    *dx += me.weights[i] * jacobian_.block<3, kNumPoseParameters>(3 * rows[i], 0);
 }
 
 PuppetRows MarkerProjectionRows(const PoseStepModel& model) {
@@ -371,8 +453,8 @@ class PoseTargetCost : public ceres::CostFunction {
   }
   bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
     const Eigen::VectorXd* v;
-    const Eigen::MatrixXd* J;
-    e_->Evaluate(p[0], &v, &J);
+    const Eigen::MatrixXd* J = nullptr;
+    e_->Evaluate(p[0], &v, jacobians && jacobians[0] ? &J : nullptr);
     const int n = int(m_->target_rows.size());
     for (int k = 0; k < n; ++k) {
       const int r = m_->target_rows[k];
@@ -398,20 +480,16 @@ class PoseMarkerCost : public ceres::SizedCostFunction<3, kNumPoseParameters> {
   PoseMarkerCost(PoseFrameEvaluator* e, const PoseStepModel* m, int marker, Eigen::Vector3d obs, double w)
       : e_(e), m_(m), k_(marker), obs_(obs), w_(w) {}
   bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
+    const bool want = jacobians != nullptr && jacobians[0] != nullptr;
     const Eigen::VectorXd* v;
-    const Eigen::MatrixXd* J;
-    e_->Evaluate(p[0], &v, &J);
-    const MarkerEmbedding& me = m_->markers[k_];
-    const Eigen::Vector3i& rows = m_->marker_rows[k_];
-    Eigen::Vector3d x = me.offset_mm;
-    Eigen::Matrix<double, 3, kNumPoseParameters> dx = Eigen::Matrix<double, 3, kNumPoseParameters>::Zero();
-    for (int i = 0; i < 3; ++i) {
-      x += me.weights[i] * v->segment<3>(3 * rows[i]);
-      dx += me.weights[i] * J->block<3, kNumPoseParameters>(3 * rows[i], 0);
-    }
+    const Eigen::MatrixXd* J = nullptr;
+    e_->Evaluate(p[0], &v, want ? &J : nullptr);
+    Eigen::Vector3d x;
+    Eigen::Matrix<double, 3, kNumPoseParameters> dx;
+    e_->Marker(k_, &x, want ? &dx : nullptr);
     Eigen::Map<Eigen::Vector3d> r(residuals);
     r = w_ * (x - obs_);
-    if (jacobians && jacobians[0]) {
+    if (want) {
       Eigen::Map<Eigen::Matrix<double, 3, kNumPoseParameters, Eigen::RowMajor>> J0(jacobians[0]);
       J0 = w_ * dx;
     }
@@ -454,28 +532,22 @@ class PoseMarkersCost : public ceres::CostFunction {
   bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
     const bool want = jacobians != nullptr && jacobians[0] != nullptr;
     const Eigen::VectorXd* v;
-    const Eigen::MatrixXd* J;
-    e_->Evaluate(p[0], &v, &J);
+    const Eigen::MatrixXd* J = nullptr;
+    e_->Evaluate(p[0], &v, want ? &J : nullptr);
     double cost2 = 0;
     Eigen::Matrix<double, kNumPoseParameters, 1> grad =
         Eigen::Matrix<double, kNumPoseParameters, 1>::Zero();
     Eigen::Matrix<double, kNumPoseParameters, kNumPoseParameters> H =
         Eigen::Matrix<double, kNumPoseParameters, kNumPoseParameters>::Zero();
+    Eigen::Vector3d x;
+    Eigen::Matrix<double, 3, kNumPoseParameters> dx;
     for (size_t i = 0; i < markers_.size(); ++i) {
-      const int k = markers_[i];
-      const MarkerEmbedding& me = m_->markers[k];
-      const Eigen::Vector3i& rows = m_->marker_rows[k];
-      Eigen::Vector3d x = me.offset_mm;
-      for (int c = 0; c < 3; ++c) x += me.weights[c] * v->segment<3>(3 * rows[c]);
+      e_->Marker(markers_[i], &x, want ? &dx : nullptr);
       const Eigen::Vector3d r = w_ * (x - obs_[i]);
       const double s = r.squaredNorm();
       const bool outer = s > a2_;
       cost2 += outer ? 2.0 * std::sqrt(a2_ * s) - a2_ : s;
       if (!want) continue;
-      Eigen::Matrix<double, 3, kNumPoseParameters> dx =
-          Eigen::Matrix<double, 3, kNumPoseParameters>::Zero();
-      for (int c = 0; c < 3; ++c)
-        dx += me.weights[c] * J->block<3, kNumPoseParameters>(3 * rows[c], 0);
       // ρ'(s) = a / √s beyond a: the corrected block is √ρ' (r, J).
       const double rho1 = outer ? std::sqrt(a2_ / s) : 1.0;
       grad.noalias() += (rho1 * w_ * w_) * (dx.transpose() * (x - obs_[i]));
@@ -771,14 +843,25 @@ PoseWindowResult SolvePoseWindow(const PoseStepModel& model,
       Eigen::MatrixXd K = (target_w * target_w) * model.projection_target_gram;
       if (marker_w > 0) {
         K += (marker_w * marker_w) * model.projection_marker_gram;
+        std::vector<int> missing;
         for (int k = 0; k < M; ++k) {
-          const auto Ek = model.projection_rows.strain_basis.middleRows<3>(3 * (nt + k));
           if (!visible(t, k)) {
-            K.noalias() -= (marker_w * marker_w) * (Ek.transpose() * Ek);
+            missing.push_back(k);
             continue;
           }
           posed.segment<3>(3 * (nt + k)) = markers.row(t).segment<3>(3 * k).transpose() - model.markers[k].offset_mm;
           w[nt + k] = marker_w;
+        }
+        if (!missing.empty()) {
+          // Less the missing markers' rows, in one symmetric rank update (the cost factors K's
+          // lower triangle; the upper is mirrored).
+          const int S = int(K.rows());
+          Eigen::MatrixXd Em(S, 3 * missing.size());
+          for (size_t i = 0; i < missing.size(); ++i)
+            Em.middleCols<3>(3 * i) =
+                model.projection_rows.strain_basis.middleRows<3>(3 * (nt + missing[i])).transpose();
+          K.selfadjointView<Eigen::Lower>().rankUpdate(Em, -(marker_w * marker_w));
+          K.triangularView<Eigen::StrictlyUpper>() = K.transpose();
         }
       }
       const double ridge = options.projection_ridge * w.squaredNorm();

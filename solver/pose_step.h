@@ -30,12 +30,23 @@ struct PoseStepModel {
   // The pose part of `puppet` without strains (S = 0): with γ fixed at 0 the strain Jacobian
   // (3m × S, the dominant cost of Puppet::Evaluate) is never needed.
   std::shared_ptr<const Puppet> pose_puppet;
-  PuppetRows rows;                  // the union, evaluated once per frame and θ
+  PuppetRows rows;                  // the union of the rows below
   std::vector<int> target_rows;     // rows (into `rows`) with a target residual
   std::vector<int> target_columns;  // matching vertex index into the solve-vertex targets
   // Per marker: rows of its three vertices, and its embedding (barycentrics, offset).
   std::vector<Eigen::Vector3i> marker_rows;
   std::vector<MarkerEmbedding> markers;
+  // Markers whose three vertices only the head moves (no LBS weight on the jaw or the eyes; in
+  // head space A = I, b = 0): at θ such a marker is Σ_i b_i (T + P(R(θ) − R*))_{v_i} + o, one
+  // blended 3 × 30 row block instead of three vertices (on the demo layout 212 of 340 markers).
+  // `still_marker_neutral` (3M) and `still_marker_correctives` (3M × 30) hold Σ_i b_i T_{v_i} and
+  // Σ_i b_i P_{v_i} of those markers (0 for the others).
+  std::vector<char> marker_still;
+  Eigen::VectorXd still_marker_neutral;
+  Eigen::MatrixXd still_marker_correctives;
+  // The rows a PoseFrameEvaluator evaluates per θ: the first `evaluated_rows.size()` rows of
+  // `rows` (the target rows and the vertices of markers that are not still), without E.
+  PuppetRows evaluated_rows;
   // E on `rows` (3m × S): the unposed strain displacement E·AE'(γ_t, θ_t) held fixed while the
   // pose is solved again (alternation, DESIGN §5.7).
   Eigen::MatrixXd strain_basis;
@@ -80,16 +91,26 @@ class PoseFrameEvaluator {
  public:
   explicit PoseFrameEvaluator(const PoseStepModel* model, const Eigen::VectorXd* unposed_offset = nullptr)
       : model_(model), offset_(unposed_offset) {}
-  // Value (3m) and Jacobian (3m × 7) at θ.
+  // Value and, unless `jacobian` is null, Jacobian (× 7) at θ of model->evaluated_rows, indexed
+  // like model->rows (3 per row). Both are kept for the next call at the same θ; a value alone
+  // (Ceres trying a step) skips the Jacobian's cost.
   void Evaluate(const double* theta, const Eigen::VectorXd** value, const Eigen::MatrixXd** jacobian);
+  // Marker k (Σ_i b_i M(θ)_{v_i} + o) and its Jacobian (when `dx` is set; the last Evaluate must
+  // have computed the Jacobian) at the θ of the last Evaluate: a still marker from its blended
+  // rows (PoseStepModel::marker_still), the others from the evaluated vertices.
+  void Marker(int k, Eigen::Vector3d* x, Eigen::Matrix<double, 3, kNumPoseParameters>* dx) const;
 
  private:
   const PoseStepModel* model_;
   const Eigen::VectorXd* offset_;
-  bool valid_ = false;
+  bool valid_ = false;           // value_ is at theta_
+  bool jacobian_valid_ = false;  // and jacobian_
   PoseParameters theta_;
   Eigen::VectorXd value_;
   Eigen::MatrixXd jacobian_;
+  Eigen::VectorXd still_offset_;       // per still marker, 3M: Σ_i b_i (T + d)_{v_i} + o
+  PoseFeatureVector d_features_;       // R(θ) − R*
+  Eigen::MatrixXd features_jacobian_;  // ∂R/∂θ (30 × 7)
 };
 
 // w (M(θ)_v − target_v) over the target rows (3·#target_rows residuals, one θ block of 7).

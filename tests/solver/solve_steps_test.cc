@@ -86,6 +86,63 @@ TEST(PoseStep, CostJacobiansMatchFiniteDifferences) {
   EXPECT_LT((r - expected).norm(), 1e-9 * (1 + expected.norm()));
 }
 
+// A marker whose vertices only the head moves is evaluated from its blended rows, the others from
+// their vertices: both equal the embedding on the posed mesh, with and without the alternation's
+// unposed offsets, and their Jacobians match central differences.
+TEST(PoseStep, StillMarkersMatchTheirVertices) {
+  Puppet p = MakeTestPuppet();
+  // The first half of the vertices moved by the head alone.
+  for (int v = 0; v < p.num_vertices() / 2; ++v) p.lbs_weights.row(v) << 1, 0, 0, 0;
+  Random rng(17);
+  std::vector<MarkerEmbedding> markers(p.faces.rows());
+  for (int k = 0; k < int(markers.size()); ++k) {
+    markers[k].vertices = p.faces.row(k).transpose();
+    markers[k].weights = Eigen::Vector3d(0.2, 0.5, 0.3);
+    markers[k].offset_mm = Eigen::Vector3d(0.1, -0.2, 0.03 * k);
+  }
+  const PoseStepModel model = MakePoseStepModel(p, {}, markers, 0.05);
+  const int still = int(std::count(model.marker_still.begin(), model.marker_still.end(), 1));
+  ASSERT_GT(still, 0);
+  ASSERT_LT(still, int(markers.size()));
+  EXPECT_LT(model.evaluated_rows.size(), model.rows.size());
+  const PoseParameters theta = RandomTheta(&rng);
+  const Eigen::VectorXd gamma = RandomGamma(p.num_strains(), &rng);
+  const Eigen::VectorXd offsets = model.strain_basis * gamma;
+  for (int with_offsets = 0; with_offsets < 2; ++with_offsets) {
+    PoseFrameEvaluator evaluator(&model, with_offsets ? &offsets : nullptr);
+    const Eigen::MatrixX3d V =
+        p.EvaluateMesh(theta, with_offsets ? gamma : Eigen::VectorXd::Zero(p.num_strains()),
+                       nullptr, StrainMapping::kLinear);
+    const Eigen::VectorXd* value;
+    const Eigen::MatrixXd* jacobian;
+    evaluator.Evaluate(theta.data(), &value, &jacobian);
+    for (int k = 0; k < int(markers.size()); ++k) {
+      Eigen::Vector3d expected = markers[k].offset_mm;
+      for (int i = 0; i < 3; ++i)
+        expected += markers[k].weights[i] * V.row(markers[k].vertices[i]).transpose();
+      Eigen::Vector3d x;
+      Eigen::Matrix<double, 3, kNumPoseParameters> dx;
+      evaluator.Marker(k, &x, &dx);
+      EXPECT_LT((x - expected).norm(), 1e-9 * (1 + expected.norm())) << "marker " << k;
+      const double h = 1e-6;
+      for (int q = 0; q < kNumPoseParameters; ++q) {
+        PoseParameters tp = theta, tm = theta;
+        tp[q] += h;
+        tm[q] -= h;
+        PoseFrameEvaluator other(&model, with_offsets ? &offsets : nullptr);
+        Eigen::Vector3d xp, xm;
+        other.Evaluate(tp.data(), &value, nullptr);
+        other.Marker(k, &xp, nullptr);
+        other.Evaluate(tm.data(), &value, nullptr);
+        other.Marker(k, &xm, nullptr);
+        const Eigen::Vector3d fd = (xp - xm) / (2 * h);
+        EXPECT_LT((fd - dx.col(q)).norm(), 1e-5 * (1 + fd.norm()))
+            << "marker " << k << " column " << q;
+      }
+    }
+  }
+}
+
 // Two pinhole cameras 250 mm in front of the test puppet's face, looking down −z of head space.
 std::vector<Camera> TeethCameras() {
   std::vector<Camera> cams(2);
