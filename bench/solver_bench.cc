@@ -1,7 +1,7 @@
 // Solver benchmarks (DESIGN §8, paper §8.1.2).
 //
-//   solver_bench accuracy  [--out DIR] [--scale demo|small] [--threads N] [--reuse]
-//   solver_bench tune-facs [--out DIR] [--scale demo|small] [--threads N] [--reuse]
+//   solver_bench accuracy  [--out DIR] [--scale demo|small] [--face template|B] [--threads N]
+//   [--reuse] solver_bench tune-facs [--out DIR] [--scale demo|small] [--threads N] [--reuse]
 //   solver_bench speed     [--out DIR] [--scale paper|demo|small] [--threads N] [--reuse]
 //
 // accuracy: synthesises an actor (synth/, as `sinew demo`), trains the puppet (cached in
@@ -21,6 +21,13 @@
 // The rig's floor per shot (RigFloor): every truth frame at its true pose with any strain
 // displacement (linear least squares on the face mask), more freedom than any solve has.
 // Table: mean (max) vertex error, mm, face mask; written to DIR/accuracy.{json,md}.
+// --face B (issue 7): the actor is a second face that is not the template (`synth actor --variant
+// B`: other proportions, a random triangulation, at the scale's vertex count), delivered as a
+// studio would (`synth export-obj`, centimetres) and brought in by `actor import` and `dataset
+// import` (the template's curves and markers transferred through the landmarks, canonical jaw
+// controls derived from the jaw transforms); the held-out shots are the generator's, painted with
+// the imported marker layout. The floor's true poses are the generator's jaw transforms in the
+// imported actor's canonical controls (about its own pivot).
 //
 // speed: the paper-scale solve (DESIGN §8: 85,000 vertices, 178 strains, 340 markers, a 1,000-frame
 // shot; --scale paper, the default for this mode): actor and puppet as for accuracy (training a
@@ -58,12 +65,16 @@
 #include "core/parallel.h"
 #include "core/random.h"
 #include "model/actor.h"
+#include "model/actor_import.h"
 #include "model/dataset.h"
+#include "model/dataset_import.h"
 #include "model/puppet.h"
 #include "model/training.h"
 #include "solver/evaluation.h"
 #include "solver/facs_baseline.h"
 #include "solver/solve.h"
+#include "synth/face_surface.h"
+#include "synth/obj_export.h"
 #include "synth/synth_actor.h"
 #include "synth/synth_shot.h"
 
@@ -74,6 +85,7 @@ struct Args {
   std::string mode;
   std::string out = "solver_bench_out";
   std::string scale;  // default: small, or paper for speed
+  std::string face = "template";  // or B: a second face, imported (accuracy)
   int threads = 0;
   bool reuse = false;
 };
@@ -83,9 +95,10 @@ double Since(std::chrono::steady_clock::time_point t) {
 }
 
 int Usage() {
-  std::fprintf(stderr,
-               "usage: solver_bench accuracy|tune-facs|speed [--out DIR] [--scale paper|demo|small] [--threads N] "
-               "[--reuse]\n");
+  std::fprintf(
+      stderr,
+      "usage: solver_bench accuracy|tune-facs|speed [--out DIR] [--scale paper|demo|small] "
+      "[--face template|B] [--threads N] [--reuse]\n");
   return 2;
 }
 
@@ -103,12 +116,24 @@ double PeakMemoryGb() {
   return double(u.ru_maxrss) / (1024.0 * 1024.0);  // ru_maxrss is in KiB on Linux
 }
 
+bool Imported(const Args& a) { return a.face != "template"; }
+// The generator's actor (`synth actor --out`), and the actor and dataset the puppet is trained on:
+// the generator's own, or (--face B) those `actor import` and `dataset import` built.
+std::string SynthDir(const Args& a) { return JoinPath(a.out, "data"); }
+std::string ActorDir(const Args& a) {
+  return JoinPath(a.out, Imported(a) ? "import/actor" : "data/actor");
+}
+std::string DatasetDir(const Args& a) {
+  return JoinPath(a.out, Imported(a) ? "import/dataset" : "data/dataset");
+}
+
 // Synthesises a held-out shot (and triangulates its generator tracks) unless --reuse finds it.
 void PrepareShot(const Args& a, const Actor& actor, const Eigen::MatrixX3d& neutral_markers,
                  const std::string& shot_dir, uint64_t seed, int frames) {
   if (a.reuse && FileExists(JoinPath(shot_dir, "shot.json"))) return;
   synth::SynthShotOptions s;
-  s.actor_dir = JoinPath(a.out, "data");
+  s.actor_dir = SynthDir(a);
+  if (Imported(a)) s.markers_file = JoinPath(ActorDir(a), "markers.json");
   s.out_dir = shot_dir;
   s.frames = frames;
   s.seed = seed;
@@ -149,15 +174,47 @@ void PrepareActor(const Args& a) {
   }
   const Scale sc = ScaleOf(a.scale);
   synth::SynthActorOptions o;
-  o.out_dir = JoinPath(a.out, "data");
+  o.out_dir = SynthDir(a);
   o.face.vertices = sc.vertices;
   o.frames = sc.dataset_frames;
   o.threads = a.threads;
-  std::fprintf(stderr, "solver_bench: synthesise the actor (%d vertices, %d frames)\n", sc.vertices, sc.dataset_frames);
+  if (Imported(a)) {
+    o.face.vertices = sc.vertices * 4 / 5;  // another resolution as well
+    o.face.shape = synth::FaceShapeVariant(a.face);
+    o.face.triangulation = 2;  // random, as `synth actor --variant B`
+  }
+  std::fprintf(stderr, "solver_bench: synthesise the actor (%s face, %d vertices, %d frames)\n",
+               a.face.c_str(), o.face.vertices, sc.dataset_frames);
   synth::RunSynthActor(o);
+  if (Imported(a)) {
+    // Delivered as plain OBJs in centimetres and imported.
+    const std::string delivery = JoinPath(a.out, "import/delivery");
+    synth::ObjExportOptions e;
+    e.synth_dir = SynthDir(a);
+    e.out_dir = delivery;
+    e.units = "cm";
+    e.threads = a.threads;
+    std::fprintf(stderr, "solver_bench: export the face as OBJs (cm) and import it\n");
+    synth::RunObjExport(e);
+    ActorImportOptions ai;
+    ai.neutral_path = JoinPath(delivery, "neutral.obj");
+    ai.parts_dir = JoinPath(delivery, "parts");
+    ai.landmarks_path = JoinPath(delivery, "landmarks.json");
+    ai.out_dir = ActorDir(a);
+    ai.units = "cm";
+    RunActorImport(ai);
+    DatasetImportOptions di;
+    di.actor_dir = ActorDir(a);
+    di.meshes_pattern = JoinPath(delivery, "clips/*/frame_*.obj");
+    di.poses_path = JoinPath(delivery, "poses.json");
+    di.out_dir = DatasetDir(a);
+    di.units = "cm";
+    di.threads = a.threads;
+    RunDatasetImport(di);
+  }
   TrainOptions t;
-  t.actor_dir = JoinPath(a.out, "data/actor");
-  t.dataset_dir = JoinPath(a.out, "data/dataset");
+  t.actor_dir = ActorDir(a);
+  t.dataset_dir = DatasetDir(a);
   t.out_dir = puppet_dir;
   t.num_threads = a.threads;
   std::fprintf(stderr, "solver_bench: train the puppet\n");
@@ -305,8 +362,25 @@ std::string Cell(const Stat& s) {
 // rig's AE'(γ) is one such g, so no solve through this puppet at the true pose fits better in
 // the least-squares sense; the table reports its mean (max) vertex error like the solves', over
 // at most 120 evenly strided frames.
-Stat RigFloor(const Puppet& puppet, const ShotInfo& shot, const std::vector<Eigen::MatrixX3d>& truth, int threads) {
-  const PoseTrack poses = ReadPoses(shot.Path("truth/poses.json"));
+Stat RigFloor(const Puppet& puppet,
+              const ShotInfo& shot,
+              const std::vector<Eigen::MatrixX3d>& truth,
+              const Eigen::Vector3d* generator_pivot,
+              int threads) {
+  PoseTrack poses = ReadPoses(shot.Path("truth/poses.json"));
+  if (generator_pivot != nullptr) {
+    // The generator's head_from_jaw (about its pivot) in the imported puppet's canonical controls
+    // (about the imported pivot): x' = R x + T, T = p + t − R p = p' + t' − R p'.
+    const Eigen::Vector3d q = puppet.joint_rest_positions[int(Joint::kJaw)];
+    for (FramePose& fp : poses.frames) {
+      const Eigen::Matrix3d R =
+          AxisAngleToRotation<double>(Eigen::Vector3d(fp.jaw_transform.head<3>()));
+      const Eigen::Vector3d T =
+          *generator_pivot + fp.jaw_transform.tail<3>() - R * *generator_pivot;
+      fp.jaw_controls = CanonicalJawControls(R, T + R * q - q);
+      fp.has_jaw_controls = true;
+    }
+  }
   const int F = int(truth.size()), S = puppet.num_strains();
   if (int(poses.frames.size()) != F) SINEW_THROW_INPUT() << shot.Path("truth/poses.json") << ": expected " << F << " frames";
   const PuppetRows rows = puppet.Rows(puppet.face_mask);
@@ -353,12 +427,16 @@ int RunAccuracy(const Args& a) {
   const Scale sc = ScaleOf(a.scale);
   const std::string puppet_dir = JoinPath(a.out, "puppet");
   const Puppet puppet = ReadPuppet(puppet_dir);
-  const Actor actor = ReadActor(JoinPath(a.out, "data/actor"));
+  const Actor actor = ReadActor(ActorDir(a));
   const FacsRig unposed = FacsRigFromPuppet(puppet);
   FacsRig posed;
   posed.neutral = puppet.neutral;
-  posed.shapes = PosedShapes(puppet, JoinPath(a.out, "data/dataset"), ReportClips(puppet_dir, "train_clips"),
+  posed.shapes = PosedShapes(puppet, DatasetDir(a), ReportClips(puppet_dir, "train_clips"),
                              int(puppet.facs_shapes.cols()));
+  Eigen::Vector3d generator_pivot = Eigen::Vector3d::Zero();
+  if (Imported(a))
+    generator_pivot =
+        ReadActor(JoinPath(SynthDir(a), "actor")).joint_rest_positions[int(Joint::kJaw)];
   const Eigen::MatrixX3d neutral_markers = actor.markers.Evaluate(actor.neutral.vertices, actor.neutral.faces);
   const std::vector<std::string> names = actor.markers.Names();
   const int M = int(names.size());
@@ -377,7 +455,8 @@ int RunAccuracy(const Args& a) {
     for (int f = 0; f < truth_meshes.num_frames; ++f) truth[f] = truth_meshes.Frame(f);
     const int F = int(truth.size());
     const Eigen::MatrixXd head = HeadSpaceTruthMarkers(shot, F, M);
-    floors.push_back(RigFloor(puppet, shot, truth, a.threads));
+    floors.push_back(
+        RigFloor(puppet, shot, truth, Imported(a) ? &generator_pivot : nullptr, a.threads));
     std::fprintf(stderr, "solver_bench: %s: the rig fitted to every truth frame: %s\n", shot_name.c_str(),
                  Cell(floors.back()).c_str());
     struct Variant {
@@ -462,6 +541,7 @@ int RunAccuracy(const Args& a) {
   }
   Json doc = MakeJsonDocument("sinew.solver_bench_accuracy", 1);
   doc["scale"] = a.scale;
+  doc["face"] = a.face;
   doc["vertices"] = puppet.num_vertices();
   doc["markers"] = M;
   doc["shot_frames"] = sc.shot_frames;
@@ -482,9 +562,9 @@ int RunAccuracy(const Args& a) {
 int RunTuneFacs(const Args& a) {
   MakeDirectories(a.out);
   PrepareActor(a);
-  const std::string puppet_dir = JoinPath(a.out, "puppet"), dataset_dir = JoinPath(a.out, "data/dataset");
+  const std::string puppet_dir = JoinPath(a.out, "puppet"), dataset_dir = DatasetDir(a);
   const Puppet puppet = ReadPuppet(puppet_dir);
-  const Actor actor = ReadActor(JoinPath(a.out, "data/actor"));
+  const Actor actor = ReadActor(ActorDir(a));
   FacsRig posed;
   posed.neutral = puppet.neutral;
   posed.shapes = PosedShapes(puppet, dataset_dir, ReportClips(puppet_dir, "train_clips"), int(puppet.facs_shapes.cols()));
@@ -633,12 +713,17 @@ int Main(int argc, char** argv) {
     };
     if (k == "--out") a.out = value();
     else if (k == "--scale") a.scale = value();
+    else if (k == "--face")
+      a.face = value();
     else if (k == "--threads") a.threads = std::atoi(value().c_str());
     else if (k == "--reuse") a.reuse = true;
     else return Usage();
   }
   if (a.scale.empty()) a.scale = a.mode == "speed" ? "paper" : "small";
   if (a.scale != "demo" && a.scale != "small" && a.scale != "paper") return Usage();
+  if (a.face != "template" && a.face != "B") return Usage();
+  if (a.face != "template" && a.mode != "accuracy")
+    return Usage();  // the speed bench is the template's
   if (a.mode == "speed") return RunSpeed(a);
   if (a.scale == "paper") return Usage();  // accuracy and tune-facs run at demo or small scale
   if (a.mode == "accuracy") return RunAccuracy(a);

@@ -96,11 +96,12 @@ ShotTriangulationSummary TriangulateShot(const ShotTriangulationOptions& options
 
   std::vector<double> rms;
   for (int f = 0; f < head.num_frames(); ++f) {
-    if (head.Valid(f)) rms.push_back(head.rms_mm[f]);
+    if (head.Valid(f) && !head.from_observations[f]) rms.push_back(head.rms_mm[f]);
   }
   std::sort(rms.begin(), rms.end());
   summary.frames = head.num_frames();
   summary.frames_failed = head.frames_failed;
+  summary.frames_from_observations = head.frames_from_observations;
   summary.median_stabilization_rms_mm = rms.empty() ? -1.0 : rms[rms.size() / 2];
   return summary;
 }

@@ -36,6 +36,7 @@ struct ShotTriangulationOptions {
 struct ShotTriangulationSummary {
   TriangulationSummary triangulation;
   int frames = 0, frames_failed = 0;
+  int frames_from_observations = 0;  // posed from the stable markers' 2D observations alone
   double median_stabilization_rms_mm = -1.0;
   std::string markers3d_path, head_from_rig_path, markers_head_path;
 };

@@ -375,6 +375,7 @@ StabilizationResult Stabilize(
   result.first_frame = markers_in_rig.first_frame;
   result.head_from_rig.assign(num_frames, Rigid3d());
   result.rms_mm.assign(num_frames, -1.0);
+  result.from_observations.assign(num_frames, 0);
 
   // Per frame: the valid stable markers and their robust fit.
   struct FrameData {
@@ -416,6 +417,45 @@ StabilizationResult Stabilize(
                                stable_observations[f], options.observation_huber_px);
     }
   });
+
+  // Frames with too few triangulated stable markers (each seen by one camera only, say) but 2D
+  // observations of at least three of them, four in all: the pose from the observations alone
+  // (the multi-camera PnP above), started from the neighbouring frame's pose, forwards and then
+  // backwards from every frame solved, and kept when the median reprojection residual is within
+  // the Huber scale.
+  if (pixel_refinement) {
+    const Eigen::VectorXd all = Eigen::VectorXd::Ones(num_stable);
+    const auto recover = [&](int f, int from) {
+      const std::vector<StableObservation>& obs = stable_observations[f];
+      std::vector<char> seen(num_stable, 0);
+      for (const StableObservation& o : obs) seen[o.stable] = 1;
+      if (std::count(seen.begin(), seen.end(), 1) < 3 || obs.size() < 4) return;
+      const Rigid3d T = RefineOnObservations(frames[from].fit.head_from_rig, stable_neutral_in_head,
+                                             all, obs, options.observation_huber_px);
+      const Rigid3d rig_from_head = T.Inverse();
+      std::vector<double> residual;
+      for (const StableObservation& o : obs) {
+        const ReprojectionResidual r(*o.camera, o.pixel_px);
+        const Eigen::Vector3d x =
+            rig_from_head * Eigen::Vector3d(stable_neutral_in_head.row(o.stable).transpose());
+        double e[2];
+        if (r(x.data(), e)) residual.push_back(std::hypot(e[0], e[1]));
+      }
+      if (residual.size() < 4) return;
+      std::nth_element(residual.begin(), residual.begin() + residual.size() / 2, residual.end());
+      if (!(residual[residual.size() / 2] <= options.observation_huber_px)) return;
+      FrameFit& fit = frames[f].fit;
+      fit.valid = true;
+      fit.head_from_rig = T;
+      fit.weights = Eigen::VectorXd::Ones(frames[f].from.rows());
+      ++result.frames_from_observations;
+      result.from_observations[f] = 1;
+    };
+    for (int f = 1; f < num_frames; ++f)
+      if (!frames[f].fit.valid && frames[f - 1].fit.valid) recover(f, f - 1);
+    for (int f = num_frames - 2; f >= 0; --f)
+      if (!frames[f].fit.valid && frames[f + 1].fit.valid) recover(f, f + 1);
+  }
 
   // Optional se(3) smoothing over the contiguous valid neighbours (local-linear, see below).
   std::vector<Rigid3d> smoothed(num_frames);
@@ -470,7 +510,8 @@ StabilizationResult Stabilize(
     result.head_from_rig[f] = T;
     const Eigen::VectorXd r = Residuals(T, d.from, d.to);
     const Eigen::VectorXd& w = d.fit.weights;
-    result.rms_mm[f] = std::sqrt(w.dot(r.cwiseProduct(r)) / w.sum());
+    // 0 for a frame fitted to observations alone, with no triangulated stable marker.
+    result.rms_mm[f] = w.sum() > 0 ? std::sqrt(w.dot(r.cwiseProduct(r)) / w.sum()) : 0.0;
     for (int m = 0; m < markers_in_rig.num_markers(); ++m) {
       if (!markers_in_rig.Valid(f, m)) continue;
       result.markers_in_head.Set(f, m, T * markers_in_rig.Position(f, m),

@@ -62,6 +62,10 @@ struct StabilizationResult {
   // a failed frame is invalid. Empty of markers when read back from head_from_rig.json.
   Tracks3d markers_in_head;
   int frames_failed = 0;
+  // Frames posed from the stable markers' 2D observations alone, too few of them triangulated
+  // (counted among the valid frames).
+  int frames_from_observations = 0;
+  std::vector<char> from_observations;  // per frame: posed that way (not read back from JSON)
 
   int num_frames() const { return int(head_from_rig.size()); }
   bool Valid(int f) const { return rms_mm[f] >= 0; }
@@ -83,7 +87,10 @@ struct StabilizationResult {
 // of those observations (a multi-camera PnP on the stable markers, Huber of scale
 // `observation_huber_px`, markers the robust 3D fit rejected left out), which is the
 // maximum-likelihood fit under pixel noise and also uses markers only one camera sees, which
-// cannot be triangulated. Frames still need `min_markers` triangulated stable markers to start.
+// cannot be triangulated. A frame with fewer than `min_markers` triangulated stable markers but
+// observations of at least three (four observations in all) is posed from the observations
+// alone, started from a neighbouring frame's pose, and kept when its median reprojection
+// residual is within `observation_huber_px` (StabilizationResult::frames_from_observations).
 struct StableObservation {
   int stable = 0;                                      // index into stable_names
   const Camera* camera = nullptr;                      // must outlive the call

@@ -39,8 +39,10 @@ void RunTriangulate(const TriangulateArgs& args) {
       "%.3f px\n",
       tri.views_used, tri.views_rejected, args.options.triangulation.max_reprojection_px,
       tri.views_screened, tri.median_reprojection_px);
-  std::printf("stabilisation: %d frames, %d failed; median rms %.3f mm\n", s.frames, s.frames_failed,
-              s.median_stabilization_rms_mm);
+  std::printf(
+      "stabilisation: %d frames, %d failed, %d posed from 2D observations alone; median rms %.3f "
+      "mm\n",
+      s.frames, s.frames_failed, s.frames_from_observations, s.median_stabilization_rms_mm);
   std::printf("wrote %s, %s, %s\n", s.markers3d_path.c_str(), s.head_from_rig_path.c_str(),
               s.markers_head_path.c_str());
 }

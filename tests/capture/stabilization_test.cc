@@ -397,6 +397,59 @@ TEST(Stabilization, PixelRefinementFitsTheObservations) {
                InputError);
 }
 
+// Frames where too few stable markers were triangulated (each seen by one camera) are posed from
+// the 2D observations alone, started from their neighbours; with observations of only two
+// markers a frame still fails.
+TEST(Stabilization, FramesWithoutTriangulatedMarkersArePosedFromObservations) {
+  const Calibration calibration = TwoRigCameras();
+  const Rigid3d mount =
+      Rigid3d::FromAxisAngle(Eigen::Vector3d(0, M_PI, 0), Eigen::Vector3d(0, 60, 200));
+  const auto truth = [&](int f) {
+    return Rigid3d::FromAxisAngle(
+               Eigen::Vector3d(0.02 * std::sin(0.3 * f), 0.03 * std::cos(0.2 * f), 0.01),
+               Eigen::Vector3d(1.5 * std::sin(0.25 * f), -0.3, 1.2 * std::cos(0.4 * f))) *
+           mount;
+  };
+  const int F = 12;
+  Tracks3d rig = RigTracks(F, truth, NoOffset);
+  std::vector<std::vector<StableObservation>> observations(F);
+  for (int f = 0; f < F; ++f) {
+    const bool blind = f >= 3 && f <= 9;  // frames 3-9: no stable marker triangulated
+    for (int i = 0; i < 10; ++i) {
+      const Eigen::Vector3d p = rig.Position(f, i);
+      for (int c = 0; c < 2; ++c) {
+        const Camera& cam = calibration.cameras[c];
+        // In the blind frames the left camera sees markers 0-3, the right 4-6; in frame 9 only
+        // markers 0 and 4 are seen at all.
+        if (blind && (c == 0 ? i > 3 : (i < 4 || i > 6))) continue;
+        if (f == 9 && i != 0 && i != 4) continue;
+        Eigen::Vector2d px;
+        ASSERT_TRUE(cam.Project(p, &px));
+        observations[f].push_back({i, &cam, px});
+      }
+      if (blind) rig.Invalidate(f, i);
+    }
+  }
+  StabilizationOptions options;
+  const StabilizationResult plain = Stabilize(options, rig, StableNames(), StableNeutral());
+  EXPECT_EQ(plain.frames_failed, 7);
+  const StabilizationResult result =
+      Stabilize(options, rig, StableNames(), StableNeutral(), {}, observations);
+  EXPECT_EQ(result.frames_failed, 1);
+  EXPECT_FALSE(result.Valid(9));
+  EXPECT_EQ(result.frames_from_observations, 6);
+  for (int f = 3; f <= 8; ++f) {
+    EXPECT_TRUE(result.Valid(f)) << f;
+    EXPECT_TRUE(result.from_observations[f]) << f;
+  }
+  EXPECT_FALSE(result.from_observations[2]);
+  const Errors e = CompareToTruth(result, truth, 0, 8);
+  EXPECT_LT(e.max_mm, 1e-6);
+  EXPECT_LT(e.max_deg, 1e-6);
+  // The face markers of a recovered frame are mapped to head space.
+  EXPECT_TRUE(result.markers_in_head.Valid(5, 12));
+}
+
 TEST(Stabilization, IndependentOfThreadCount) {
   Random random(9);
   std::vector<std::vector<Eigen::Vector3d>> noise(50, std::vector<Eigen::Vector3d>(10));
