@@ -127,6 +127,33 @@ void ForwardPass(const N& net, Mat<S> input, std::vector<Mat<S>>* a) {
   }
 }
 
+// The input Jacobian of a pass p (ForwardPass of one column), J = W5 D5 W4 … D1 W0 (D_k the
+// activation derivative at p[k], layer k − 1's output), as left · right, the two halves taken
+// from both ends towards the narrowest activation (the latent): two thin products instead of a
+// chain as wide as the input (about 0.6× the multiply-adds with the outer product). `first`
+// stands for W0 and `last` for W5 (either may carry a scaling or only some of W0's columns).
+template <typename S>
+void JacobianHalves(const std::vector<StrainAutoencoder::Layer>& layers,
+                    const std::vector<Eigen::MatrixXd>& p,
+                    Mat<S> first,
+                    Mat<S> last,
+                    Mat<S>* left,
+                    Mat<S>* right) {
+  int split = 1;
+  for (int k = 2; k < kNumLayers; ++k)
+    if (p[k].rows() < p[split].rows()) split = k;
+  auto derivative = [&](int k) {
+    return Eigen::Matrix<S, Eigen::Dynamic, 1>(
+        ActivationDerivative(LayerActivation(k - 1), p[k]).col(0).cast<S>());
+  };
+  for (int k = 1; k < split; ++k)
+    first = layers[k].weight.cast<S>() * (derivative(k).asDiagonal() * first);
+  *right = derivative(split).asDiagonal() * first;
+  for (int k = kNumLayers - 1; k > split; --k)
+    last = (last * derivative(k).asDiagonal()) * layers[k - 1].weight.cast<S>();
+  *left = std::move(last);
+}
+
 // Back-propagates dL/dy (n x K) through a pass; writes parameter gradients into *grads.
 template <typename S>
 void BackwardPass(const Net<S>& net,
@@ -355,21 +382,9 @@ Eigen::MatrixXd StrainAutoencoder::InputJacobian(const Eigen::VectorXd& x,
   input << x, c_norm;
   std::vector<Eigen::MatrixXd> p;
   ForwardPass<double>(layers_, input, &p);
-  // J = W5 D5 W4 … D1 W0 (D_k the activation derivative at p[k], layer k − 1's output), taken
-  // from both ends towards the narrowest activation (the latent): two thin products and one
-  // outer product instead of a chain as wide as the input (about 0.6× the multiply-adds).
-  int split = 1;
-  for (int k = 2; k < kNumLayers; ++k)
-    if (p[k].rows() < p[split].rows()) split = k;
-  auto derivative = [&](int k) {
-    return Eigen::VectorXd(ActivationDerivative(LayerActivation(k - 1), p[k]).col(0));
-  };
-  Eigen::MatrixXd right = layers_[0].weight;
-  for (int k = 1; k < split; ++k) right = layers_[k].weight * (derivative(k).asDiagonal() * right);
-  right = derivative(split).asDiagonal() * right;
-  Eigen::MatrixXd left = layers_[kNumLayers - 1].weight;
-  for (int k = kNumLayers - 1; k > split; --k)
-    left = (left * derivative(k).asDiagonal()) * layers_[k - 1].weight;
+  Eigen::MatrixXd left, right;
+  JacobianHalves<double>(layers_, p, layers_[0].weight, layers_[kNumLayers - 1].weight, &left,
+                         &right);
   return left * right;  // n x (n + c), of the normalised output y
 }
 
@@ -392,25 +407,14 @@ void StrainAutoencoder::JacobianGammaFactors(const Eigen::VectorXd& gamma,
   input << gamma.cwiseQuotient(gamma_scale_), NormalizeConds(cond.transpose());
   std::vector<Eigen::MatrixXd> p;
   ForwardPass<double>(layers_, input, &p);
-  // As InputJacobian, on the γ columns only and without the final product, with the
-  // normalisation folded in: ∂AE'/∂γ = diag(s) J_x diag(1/s).
-  int split = 1;
-  for (int k = 2; k < kNumLayers; ++k)
-    if (p[k].rows() < p[split].rows()) split = k;
-  auto derivative = [&](int k) {
-    return Eigen::VectorXf(ActivationDerivative(LayerActivation(k - 1), p[k]).col(0).cast<float>());
-  };
-  Eigen::MatrixXf r =
-      (layers_[0].weight.leftCols(input_size_) * gamma_scale_.cwiseInverse().asDiagonal())
-          .cast<float>();
-  for (int k = 1; k < split; ++k)
-    r = layers_[k].weight.cast<float>() * (derivative(k).asDiagonal() * r);
-  *right = derivative(split).asDiagonal() * r;
-  Eigen::MatrixXf l =
-      gamma_scale_.cast<float>().asDiagonal() * layers_[kNumLayers - 1].weight.cast<float>();
-  for (int k = kNumLayers - 1; k > split; --k)
-    l = (l * derivative(k).asDiagonal()) * layers_[k - 1].weight.cast<float>();
-  *left = std::move(l);
+  // On the γ columns only, with the normalisation folded in: ∂AE'/∂γ = diag(s) J_x diag(1/s).
+  JacobianHalves<float>(
+      layers_, p,
+      Eigen::MatrixXf(
+          (layers_[0].weight.leftCols(input_size_) * gamma_scale_.cwiseInverse().asDiagonal())
+              .cast<float>()),
+      Eigen::MatrixXf((gamma_scale_.asDiagonal() * layers_[kNumLayers - 1].weight).cast<float>()),
+      left, right);
 }
 
 Eigen::VectorXd StrainAutoencoder::VectorJacobianGamma(const Eigen::VectorXd& gamma,
