@@ -152,8 +152,9 @@ void PoseFrameEvaluator::Evaluate(const double* theta, const Eigen::VectorXd** v
     const int M = int(model.markers.size());
     const bool still = std::find(model.marker_still.begin(), model.marker_still.end(), 1) !=
                        model.marker_still.end();
+    PoseEvaluation pe;
     if (still || offset_ != nullptr) {
-      const PoseEvaluation pe = model.pose_puppet->EvaluatePose(theta_, want);
+      pe = model.pose_puppet->EvaluatePose(theta_, want);
       d_features_ = pe.features - IdentityPoseFeatures();
       if (want) features_jacobian_ = pe.d_features;
     }
@@ -174,7 +175,6 @@ void PoseFrameEvaluator::Evaluate(const double* theta, const Eigen::VectorXd** v
     if (want) jacobian_ = std::move(j.d_theta);
     if (offset_ != nullptr) {
       // + A(θ) d and ∂A/∂θ d, A = I + Σ_j w_j (R_j − I).
-      const PoseEvaluation pe = model.pose_puppet->EvaluatePose(theta_, want);
       const Eigen::MatrixXd& W = model.evaluated_rows.lbs_weights;
       const int m = model.evaluated_rows.size();
       for (int v = 0; v < m; ++v) {
