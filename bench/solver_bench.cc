@@ -368,19 +368,10 @@ Stat RigFloor(const Puppet& puppet,
               const Eigen::Vector3d* generator_pivot,
               int threads) {
   PoseTrack poses = ReadPoses(shot.Path("truth/poses.json"));
-  if (generator_pivot != nullptr) {
-    // The generator's head_from_jaw (about its pivot) in the imported puppet's canonical controls
-    // (about the imported pivot): x' = R x + T, T = p + t − R p = p' + t' − R p'.
-    const Eigen::Vector3d q = puppet.joint_rest_positions[int(Joint::kJaw)];
-    for (FramePose& fp : poses.frames) {
-      const Eigen::Matrix3d R =
-          AxisAngleToRotation<double>(Eigen::Vector3d(fp.jaw_transform.head<3>()));
-      const Eigen::Vector3d T =
-          *generator_pivot + fp.jaw_transform.tail<3>() - R * *generator_pivot;
-      fp.jaw_controls = CanonicalJawControls(R, T + R * q - q);
-      fp.has_jaw_controls = true;
-    }
-  }
+  // The generator's head_from_jaw in the imported puppet's canonical controls.
+  if (generator_pivot != nullptr)
+    poses = WithCanonicalJawControls(std::move(poses), *generator_pivot,
+                                     puppet.joint_rest_positions[int(Joint::kJaw)]);
   const int F = int(truth.size()), S = puppet.num_strains();
   if (int(poses.frames.size()) != F) SINEW_THROW_INPUT() << shot.Path("truth/poses.json") << ": expected " << F << " frames";
   const PuppetRows rows = puppet.Rows(puppet.face_mask);

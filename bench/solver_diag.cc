@@ -1,7 +1,11 @@
 // Error decomposition of a solve on a synthetic shot: how much of the vertex error comes from the
 // model, the pseudo-inverse targets, the pose step and the strain step.
 //
-//   solver_diag PUPPET SHOT [--markers FILE] [name=value ...]
+//   solver_diag PUPPET SHOT [--markers FILE] [--generator-actor ACTOR] [name=value ...]
+//
+// --generator-actor: the synthetic actor package the shot was generated from, for a puppet built
+// by `actor import` (solver_bench accuracy --face B): the truth poses' jaw transforms are then
+// re-expressed as the puppet's canonical jaw controls about its own pivot.
 //
 // name=value overrides a solve option: eye_prior, jaw_acc, eye_acc, pose_target, pose_marker,
 // ae, smooth, ridge, vertices, alt, jaw_prior, psw, siters, shess (strain Hessian interval), tsit
@@ -29,7 +33,9 @@
 #include "capture/tracks.h"
 #include "core/allocator.h"
 #include "core/npy.h"
+#include "model/actor.h"
 #include "model/dataset.h"
+#include "model/dataset_import.h"
 #include "model/puppet.h"
 #include "solver/evaluation.h"
 #include "solver/pose_step.h"
@@ -68,10 +74,15 @@ int Main(int argc, char** argv) {
   const ShotInfo shot = ReadShot(argv[2]);
   std::string markers_path = shot.Path("markers_head.c3d");
   SolveOptions options;
+  std::string generator_actor;
   bool quick = false;  // quick=1: the solve and the targets only (paper scale)
   for (int i = 3; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--markers" && i + 1 < argc) { markers_path = argv[++i]; continue; }
+    if (a == "--generator-actor" && i + 1 < argc) {
+      generator_actor = argv[++i];
+      continue;
+    }
     const size_t eq = a.find('=');
     if (eq == std::string::npos) { std::fprintf(stderr, "bad argument %s\n", a.c_str()); return 2; }
     const std::string k = a.substr(0, eq);
@@ -118,7 +129,11 @@ int Main(int argc, char** argv) {
   const SolveMarkers markers = MatchMarkers(puppet, layout, ReadTracks3d(markers_path, shot.fps));
   const int F = markers.num_frames(), S = puppet.num_strains();
   const ClipMeshes truth = ReadClipMeshes(shot.Path("truth/meshes.npy"), puppet.num_vertices());
-  const PoseTrack poses = ReadPoses(shot.Path("truth/poses.json"));
+  PoseTrack poses = ReadPoses(shot.Path("truth/poses.json"));
+  if (!generator_actor.empty())
+    poses = WithCanonicalJawControls(
+        std::move(poses), ReadActor(generator_actor).joint_rest_positions[int(Joint::kJaw)],
+        puppet.joint_rest_positions[int(Joint::kJaw)]);
   const NpyArray strains = ReadNpy(shot.Path("truth/strains.npy"));
   std::vector<PoseParameters> theta(F);
   Eigen::MatrixXd gamma_true(F, S);

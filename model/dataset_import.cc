@@ -40,6 +40,19 @@ Eigen::Vector3d CanonicalJawControls(const Eigen::Matrix3d& R, const Eigen::Vect
   return {open, lateral, t.z()};
 }
 
+PoseTrack WithCanonicalJawControls(PoseTrack poses,
+                                   const Eigen::Vector3d& from_pivot,
+                                   const Eigen::Vector3d& pivot) {
+  for (FramePose& fp : poses.frames) {
+    const Eigen::Matrix3d R =
+        AxisAngleToRotation<double>(Eigen::Vector3d(fp.jaw_transform.head<3>()));
+    const Eigen::Vector3d T = from_pivot + fp.jaw_transform.tail<3>() - R * from_pivot;
+    fp.jaw_controls = CanonicalJawControls(R, T + R * pivot - pivot);
+    fp.has_jaw_controls = true;
+  }
+  return poses;
+}
+
 Eigen::Vector2d EyeRotationToYawPitch(const Eigen::Matrix3d& R) {
   // R = R_y(yaw) R_x(−pitch): row 1 = [0, cos p, sin p]; column 2 = [sin y cos p, sin p, cos y cos p].
   return {std::atan2(R(0, 2), R(2, 2)), std::atan2(R(1, 2), R(1, 1))};

@@ -21,6 +21,13 @@ std::vector<std::string> GlobFiles(const std::string& pattern);
 // (x' = R (x − pivot) + pivot + t), with R = R_y(lateral) R_x(open):
 // [opening angle (rad, chin down), lateral angle (rad, about +Y), protrusion (mm, t along +Z)].
 Eigen::Vector3d CanonicalJawControls(const Eigen::Matrix3d& R, const Eigen::Vector3d& t);
+// `poses` with their jaw controls replaced by the canonical ones (CanonicalJawControls) about
+// `pivot`, from jaw transforms given about `from_pivot`: with x' = R x + T,
+// T = p + t − R p = p' + t' − R p'. For a synthetic shot's truth poses (the generator's pivot and
+// controls) against a puppet built by `actor import` and `dataset import`.
+PoseTrack WithCanonicalJawControls(PoseTrack poses,
+                                   const Eigen::Vector3d& from_pivot,
+                                   const Eigen::Vector3d& pivot);
 // Inverse of YawPitchToRotation (core/rigid.h): [yaw, pitch] of an eye rotation.
 Eigen::Vector2d EyeRotationToYawPitch(const Eigen::Matrix3d& R);
 

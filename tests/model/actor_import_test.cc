@@ -228,6 +228,29 @@ TEST(JawAndEyeConversions, RoundTrips) {
     }
 }
 
+// Truth poses about the generator's pivot in the canonical controls about another pivot: the same
+// rotation, and a protrusion that moves every point as the original transform does.
+TEST(JawAndEyeConversions, CanonicalControlsAboutAnotherPivot) {
+  PoseTrack poses;
+  poses.frames.resize(2);
+  poses.frames[0].has_jaw_controls = false;
+  poses.frames[1].jaw_transform << 0.12, 0.03, 0.0, 0.2, -0.4, 1.1;
+  const Eigen::Vector3d p(1.0, -40.0, 60.0), q(2.0, -35.0, 52.0);
+  const PoseTrack same = WithCanonicalJawControls(poses, p, p);
+  const PoseTrack other = WithCanonicalJawControls(poses, p, q);
+  EXPECT_TRUE(other.frames[0].has_jaw_controls);
+  EXPECT_LT(other.frames[0].jaw_controls.norm(), 1e-12);  // rest stays rest
+  const Eigen::Matrix3d R = AxisAngleToRotation<double>(Eigen::Vector3d(0.12, 0.03, 0.0));
+  const Eigen::Vector3d c = CanonicalJawControls(R, Eigen::Vector3d(0.2, -0.4, 1.1));
+  EXPECT_LT((same.frames[1].jaw_controls - c).norm(), 1e-12);
+  // Same angles; the protrusion is the z of t' = p + t − R p + R q − q.
+  const Eigen::Vector3d t2 = p + Eigen::Vector3d(0.2, -0.4, 1.1) - R * p + R * q - q;
+  EXPECT_NEAR(other.frames[1].jaw_controls[0], c[0], 1e-12);
+  EXPECT_NEAR(other.frames[1].jaw_controls[1], c[1], 1e-12);
+  EXPECT_NEAR(other.frames[1].jaw_controls[2], t2.z(), 1e-12);
+  EXPECT_GT(std::abs(t2.z() - 1.1), 0.1);
+}
+
 // A small dataset of the template actor: two clips of per-frame OBJs with a jaw motion.
 struct DatasetFiles {
   DatasetImportOptions options;
