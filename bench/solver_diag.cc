@@ -32,6 +32,7 @@
 #include "capture/shot.h"
 #include "capture/tracks.h"
 #include "core/allocator.h"
+#include "core/error.h"
 #include "core/npy.h"
 #include "model/actor.h"
 #include "model/dataset.h"
@@ -272,5 +273,10 @@ int Main(int argc, char** argv) {
 
 int main(int argc, char** argv) {
   sinew::ConfigureAllocator();
-  return sinew::Main(argc, argv);
+  try {
+    return sinew::Main(argc, argv);
+  } catch (const sinew::InputError& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 2;
+  }
 }

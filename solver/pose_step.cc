@@ -142,6 +142,24 @@ PoseStepModel MakePoseStepModel(const Puppet& puppet, const std::vector<int>& so
   return model;
 }
 
+PoseFrameEvaluator::PoseFrameEvaluator(const PoseStepModel* model,
+                                       const Eigen::VectorXd* unposed_offset)
+    : model_(model), offset_(unposed_offset) {
+  const int M = int(model->markers.size());
+  any_still_ = std::find(model->marker_still.begin(), model->marker_still.end(), 1) !=
+               model->marker_still.end();
+  if (!any_still_) return;
+  still_offset_ = model->still_marker_neutral;
+  for (int k = 0; k < M; ++k) {
+    if (!model->marker_still[k]) continue;
+    still_offset_.segment<3>(3 * k) += model->markers[k].offset_mm;
+    if (offset_ == nullptr) continue;
+    for (int i = 0; i < 3; ++i)
+      still_offset_.segment<3>(3 * k) +=
+          model->markers[k].weights[i] * offset_->segment<3>(3 * model->marker_rows[k][i]);
+  }
+}
+
 void PoseFrameEvaluator::Evaluate(const double* theta, const Eigen::VectorXd** value,
                                   const Eigen::MatrixXd** jacobian) {
   const Eigen::Map<const PoseParameters> t(theta);
@@ -149,25 +167,11 @@ void PoseFrameEvaluator::Evaluate(const double* theta, const Eigen::VectorXd** v
   if (!valid_ || t != theta_ || (want && !jacobian_valid_)) {
     theta_ = t;
     const PoseStepModel& model = *model_;
-    const int M = int(model.markers.size());
-    const bool still = std::find(model.marker_still.begin(), model.marker_still.end(), 1) !=
-                       model.marker_still.end();
     PoseEvaluation pe;
-    if (still || offset_ != nullptr) {
+    if (any_still_ || offset_ != nullptr) {
       pe = model.pose_puppet->EvaluatePose(theta_, want);
       d_features_ = pe.features - IdentityPoseFeatures();
       if (want) features_jacobian_ = pe.d_features;
-    }
-    if (still && still_offset_.size() == 0) {
-      still_offset_ = model.still_marker_neutral;
-      for (int k = 0; k < M; ++k) {
-        if (!model.marker_still[k]) continue;
-        still_offset_.segment<3>(3 * k) += model.markers[k].offset_mm;
-        if (offset_ == nullptr) continue;
-        for (int i = 0; i < 3; ++i)
-          still_offset_.segment<3>(3 * k) +=
-              model.markers[k].weights[i] * offset_->segment<3>(3 * model.marker_rows[k][i]);
-      }
     }
     PuppetJacobians j;
     value_ = model.pose_puppet->Evaluate(model.evaluated_rows, theta_, Eigen::VectorXd(),

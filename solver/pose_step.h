@@ -89,8 +89,8 @@ void UnposedPoseResidual(const Puppet& puppet, const PuppetRows& rows, const Pos
 // LBS(T + B_P(θ) + d, θ) = M(θ, 0) + A(θ) d, with ∂/∂θ including ∂A/∂θ d (d itself held fixed).
 class PoseFrameEvaluator {
  public:
-  explicit PoseFrameEvaluator(const PoseStepModel* model, const Eigen::VectorXd* unposed_offset = nullptr)
-      : model_(model), offset_(unposed_offset) {}
+  explicit PoseFrameEvaluator(const PoseStepModel* model,
+                              const Eigen::VectorXd* unposed_offset = nullptr);
   // Value and, unless `jacobian` is null, Jacobian (× 7) at θ of model->evaluated_rows, indexed
   // like model->rows (3 per row). Both are kept for the next call at the same θ; a value alone
   // (Ceres trying a step) skips the Jacobian's cost.
@@ -108,6 +108,7 @@ class PoseFrameEvaluator {
   PoseParameters theta_;
   Eigen::VectorXd value_;
   Eigen::MatrixXd jacobian_;
+  bool any_still_ = false;             // some marker is still
   Eigen::VectorXd still_offset_;       // per still marker, 3M: Σ_i b_i (T + d)_{v_i} + o
   PoseFeatureVector d_features_;       // R(θ) − R*
   Eigen::MatrixXd features_jacobian_;  // ∂R/∂θ (30 × 7)

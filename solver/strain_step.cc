@@ -12,13 +12,39 @@ namespace sinew {
 
 namespace {
 
+// X(rows, cols) in Scalar.
+template <typename Scalar = double>
+Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic> Gather(const Eigen::MatrixXd& X,
+                                                             const std::vector<int>& rows,
+                                                             const std::vector<int>& cols) {
+  Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic> out(rows.size(), cols.size());
+  for (size_t j = 0; j < cols.size(); ++j)
+    for (size_t i = 0; i < rows.size(); ++i) out(i, j) = Scalar(X(rows[i], cols[j]));
+  return out;
+}
+
 // H(ids, ids).
 Eigen::MatrixXd Gather(const Eigen::MatrixXd& H, const std::vector<int>& ids) {
+  return Gather(H, ids, ids);
+}
+
+// 2 B written into H at (ids, ids), symmetric by construction: B's lower triangle is mirrored.
+template <typename Mat>
+void PutDiagonalBlock(const Mat& B, const std::vector<int>& ids, Eigen::MatrixXd* H) {
   const int m = int(ids.size());
-  Eigen::MatrixXd out(m, m);
   for (int j = 0; j < m; ++j)
-    for (int i = 0; i < m; ++i) out(i, j) = H(ids[i], ids[j]);
-  return out;
+    for (int i = j; i < m; ++i) (*H)(ids[i], ids[j]) = (*H)(ids[j], ids[i]) = 2.0 * double(B(i, j));
+}
+
+// 2 B written into H at (rows, cols) and its transpose at (cols, rows).
+template <typename Mat>
+void PutCrossBlock(const Mat& B,
+                   const std::vector<int>& rows,
+                   const std::vector<int>& cols,
+                   Eigen::MatrixXd* H) {
+  for (size_t j = 0; j < cols.size(); ++j)
+    for (size_t i = 0; i < rows.size(); ++i)
+      (*H)(rows[i], cols[j]) = (*H)(cols[j], rows[i]) = 2.0 * double(B(i, j));
 }
 
 // 2(w_d AᵀGA + w_a (A − I)ᵀ(A − I)) with A = ∂AE'/∂γ block diagonal over the two partitions
@@ -40,16 +66,10 @@ void BlockHessianIn(const Puppet& puppet,
     *H = 2.0 * (w.data * (A.transpose() * G * A) + w.autoencoder * (AmI.transpose() * AmI));
     return;
   }
-  const int nl = int(lo.size()), nu = int(up.size());
-  auto gather = [](const Eigen::MatrixXd& X, const std::vector<int>& r, const std::vector<int>& c) {
-    Mat out(r.size(), c.size());
-    for (size_t j = 0; j < c.size(); ++j)
-      for (size_t i = 0; i < r.size(); ++i) out(i, j) = Scalar(X(r[i], c[j]));
-    return out;
-  };
-  const Mat Al = gather(A, lo, lo), Au = gather(A, up, up);
-  const Mat Bl = gather(AmI, lo, lo), Bu = gather(AmI, up, up);
-  const Mat Gll = gather(G, lo, lo), Glu = gather(G, lo, up), Guu = gather(G, up, up);
+  const Mat Al = Gather<Scalar>(A, lo, lo), Au = Gather<Scalar>(A, up, up);
+  const Mat Bl = Gather<Scalar>(AmI, lo, lo), Bu = Gather<Scalar>(AmI, up, up);
+  const Mat Gll = Gather<Scalar>(G, lo, lo), Glu = Gather<Scalar>(G, lo, up),
+            Guu = Gather<Scalar>(G, up, up);
   const Scalar wd = Scalar(w.data), wa = Scalar(w.autoencoder);
   Mat Hll = wd * (Al.transpose() * (Gll * Al));
   Hll.noalias() += wa * (Bl.transpose() * Bl);
@@ -57,13 +77,9 @@ void BlockHessianIn(const Puppet& puppet,
   Huu.noalias() += wa * (Bu.transpose() * Bu);
   const Mat Hlu = wd * (Al.transpose() * (Glu * Au));
   H->resize(S, S);
-  // Symmetric by construction: the diagonal blocks' lower triangles are mirrored.
-  for (int j = 0; j < nl; ++j) {
-    for (int i = j; i < nl; ++i) (*H)(lo[i], lo[j]) = (*H)(lo[j], lo[i]) = 2.0 * double(Hll(i, j));
-    for (int i = 0; i < nu; ++i) (*H)(up[i], lo[j]) = (*H)(lo[j], up[i]) = 2.0 * double(Hlu(j, i));
-  }
-  for (int j = 0; j < nu; ++j)
-    for (int i = j; i < nu; ++i) (*H)(up[i], up[j]) = (*H)(up[j], up[i]) = 2.0 * double(Huu(i, j));
+  PutDiagonalBlock(Hll, lo, H);
+  PutDiagonalBlock(Huu, up, H);
+  PutCrossBlock(Hlu, lo, up, H);
 }
 
 void BlockHessian(const Puppet& puppet,
@@ -91,36 +107,23 @@ void LatentHessian(const Eigen::MatrixXd& G,
                    Eigen::MatrixXd* H) {
   using Mat = Eigen::MatrixXf;
   const float wd = float(w.data), wa = float(w.autoencoder);
-  auto gather = [&](const std::vector<int>& r, const std::vector<int>& c) {
-    Mat out(r.size(), c.size());
-    for (size_t j = 0; j < c.size(); ++j)
-      for (size_t i = 0; i < r.size(); ++i) out(i, j) = float(G(r[i], c[j]));
-    return out;
-  };
   const int S = int(f.ids[0].size() + f.ids[1].size());
   H->resize(S, S);
   for (int p = 0; p < 2; ++p) {
     const std::vector<int>& ids = f.ids[p];
     const Mat& L = f.left[p];
     const Mat& R = f.right[p];
-    Mat GL = wd * (gather(ids, ids) * L);
+    Mat GL = wd * (Gather<float>(G, ids, ids) * L);
     GL += wa * L;
     const Mat K = L.transpose() * GL;
     Mat Hpp = R.transpose() * (K * R);
     const Mat A = L * R;
     Hpp -= wa * (A + A.transpose());
     Hpp.diagonal().array() += wa;
-    // Symmetric by construction: the lower triangle is mirrored.
-    const int m = int(ids.size());
-    for (int j = 0; j < m; ++j)
-      for (int i = j; i < m; ++i)
-        (*H)(ids[i], ids[j]) = (*H)(ids[j], ids[i]) = 2.0 * double(Hpp(i, j));
+    PutDiagonalBlock(Hpp, ids, H);
   }
-  const Mat M = wd * (f.left[0].transpose() * (gather(f.ids[0], f.ids[1]) * f.left[1]));
-  const Mat Hlu = f.right[0].transpose() * (M * f.right[1]);
-  for (size_t j = 0; j < f.ids[1].size(); ++j)
-    for (size_t i = 0; i < f.ids[0].size(); ++i)
-      (*H)(f.ids[0][i], f.ids[1][j]) = (*H)(f.ids[1][j], f.ids[0][i]) = 2.0 * double(Hlu(i, j));
+  const Mat M = wd * (f.left[0].transpose() * (Gather<float>(G, f.ids[0], f.ids[1]) * f.left[1]));
+  PutCrossBlock(Mat(f.right[0].transpose() * (M * f.right[1])), f.ids[0], f.ids[1], H);
 }
 
 // A frame's damped Gauss–Newton matrix and its Cholesky factor on the free strains
