@@ -356,12 +356,9 @@ std::string Cell(const Stat& s) {
   return b;
 }
 
-// The rig's floor on a shot: every truth frame at its true pose, with the strain displacement g
-// free (any vector of S, no autoencoder, no bounds) fitted by linear least squares to the truth
-// mesh on the whole face mask: M(θ, g) = LBS(T + B_P(θ) + E g, θ) is affine in g at fixed θ. The
-// rig's AE'(γ) is one such g, so no solve through this puppet at the true pose fits better in
-// the least-squares sense; the table reports its mean (max) vertex error like the solves', over
-// at most 120 evenly strided frames.
+// The rig's floor on a shot (RigFloorErrors, solver/evaluation.h): every truth frame at its
+// true pose with the strain displacement free, fitted by least squares to the truth mesh on the
+// face mask, over at most 120 evenly strided frames.
 Stat RigFloor(const Puppet& puppet,
               const ShotInfo& shot,
               const std::vector<Eigen::MatrixX3d>& truth,
@@ -372,43 +369,17 @@ Stat RigFloor(const Puppet& puppet,
   if (generator_pivot != nullptr)
     poses = WithCanonicalJawControls(std::move(poses), *generator_pivot,
                                      puppet.joint_rest_positions[int(Joint::kJaw)]);
-  const int F = int(truth.size()), S = puppet.num_strains();
-  if (int(poses.frames.size()) != F) SINEW_THROW_INPUT() << shot.Path("truth/poses.json") << ": expected " << F << " frames";
-  const PuppetRows rows = puppet.Rows(puppet.face_mask);
-  const int m = rows.size();
-  // At most 120 evenly strided frames (each fit is a 3m × S least squares).
+  const int F = int(truth.size());
+  if (int(poses.frames.size()) != F)
+    SINEW_THROW_INPUT() << shot.Path("truth/poses.json") << ": expected " << F << " frames";
   const int stride = std::max(1, (F + 119) / 120);
-  std::vector<double> mean(F, -1.0), worst(F, 0.0);
-  ParallelFor(0, F, threads, [&](int f) {
-    if (f % stride != 0) return;
-    const PoseParameters theta = PoseParametersFromFrame(poses.frames[f]);
-    PuppetJacobians j;
-    const Eigen::VectorXd base = puppet.Evaluate(rows, theta, Eigen::VectorXd::Zero(S), &j, StrainMapping::kLinear);
-    Eigen::VectorXd x(3 * m);
-    for (int i = 0; i < m; ++i) x.segment<3>(3 * i) = truth[f].row(rows.vertex_ids[i]).transpose();
-    Eigen::MatrixXd H = j.d_gamma.transpose() * j.d_gamma;
-    H.diagonal().array() += 1e-12 * (1.0 + H.diagonal().maxCoeff());
-    const Eigen::VectorXd g = H.ldlt().solve(j.d_gamma.transpose() * (x - base));
-    const Eigen::VectorXd e = base + j.d_gamma * g - x;
-    double sum = 0, mx = 0;
-    for (int i = 0; i < m; ++i) {
-      const double d = e.segment<3>(3 * i).norm();
-      sum += d;
-      mx = std::max(mx, d);
-    }
-    mean[f] = sum / std::max(1, m);
-    worst[f] = mx;
-  });
-  Stat s;
-  int n = 0;
-  for (int f = 0; f < F; ++f) {
-    if (mean[f] < 0) continue;
-    s.mean += mean[f];
-    s.max = std::max(s.max, worst[f]);
-    ++n;
+  std::vector<PoseParameters> theta;
+  std::vector<Eigen::MatrixX3d> frames;
+  for (int f = 0; f < F; f += stride) {
+    theta.push_back(PoseParametersFromFrame(poses.frames[f]));
+    frames.push_back(truth[f]);
   }
-  s.mean /= std::max(1, n);
-  return s;
+  return ToStat(RigFloorErrors(puppet, theta, frames, puppet.face_mask, threads));
 }
 
 int RunAccuracy(const Args& a) {

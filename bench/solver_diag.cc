@@ -18,6 +18,7 @@
 //
 // Rows (mean and max vertex error, mm, face mask, against truth/meshes.npy):
 //   model floor        truth θ, truth strains through the rig (AE') and through E alone
+//   rig floor          truth θ, any strain displacement g fitted by least squares to the truth
 //   fit to truth       truth θ, γ from the strain step fitted to the truth mesh at the solve rows
 //   truth θ, targets   truth θ, γ from the strain step fitted to the pseudo-inverse targets
 //   pseudo-inverse     the targets themselves
@@ -149,6 +150,14 @@ int Main(int argc, char** argv) {
           return puppet.EvaluateMesh(theta[f], gamma_true.row(f).transpose(), nullptr, StrainMapping::kLinear);
         }));
 
+  if (!quick) {
+    std::vector<Eigen::MatrixX3d> truth_frames(F);
+    for (int f = 0; f < F; ++f) truth_frames[f] = truth.Frame(f);
+    const VertexErrorStats fl =
+        RigFloorErrors(puppet, theta, truth_frames, puppet.face_mask, options.threads);
+    std::printf("%-28s mean %.4f mm  max %.3f mm\n", "rig floor (truth θ, any g)", fl.mean_mm(),
+                fl.max_mm);
+  }
   const std::vector<int> ids = SolveVertexIds(puppet, markers, options.max_solve_vertices);
   const PuppetRows rows = puppet.Rows(ids);
   const Eigen::MatrixXd gram = StrainGram(rows);

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "core/error.h"
+#include "core/parallel.h"
 
 namespace sinew {
 namespace {
@@ -68,6 +69,38 @@ VertexErrorStats TargetVertexErrors(const Puppet& puppet, const SolveMarkers& ma
     for (size_t i = 0; i < face_mask.size(); ++i)
       s.Add((targets.row(row).segment<3>(3 * i).transpose() - truth[t].row(face_mask[i]).transpose()).norm());
   }
+  return s;
+}
+
+VertexErrorStats RigFloorErrors(const Puppet& puppet,
+                                const std::vector<PoseParameters>& theta,
+                                const std::vector<Eigen::MatrixX3d>& truth,
+                                const std::vector<int>& face_mask,
+                                int threads) {
+  if (theta.size() != truth.size())
+    SINEW_THROW_INPUT() << "rig floor: " << theta.size() << " poses against " << truth.size()
+                        << " truth frames";
+  for (size_t t = 0; t < truth.size(); ++t)
+    if (truth[t].rows() != puppet.num_vertices())
+      SINEW_THROW_INPUT() << "rig floor: truth frame " << t << " has " << truth[t].rows()
+                          << " vertices, the puppet " << puppet.num_vertices();
+  const PuppetRows rows = puppet.Rows(face_mask);
+  const int m = rows.size(), S = puppet.num_strains();
+  std::vector<VertexErrorStats> per_frame(truth.size());
+  ParallelFor(0, int(truth.size()), threads, [&](int t) {
+    PuppetJacobians j;
+    const Eigen::VectorXd base =
+        puppet.Evaluate(rows, theta[t], Eigen::VectorXd::Zero(S), &j, StrainMapping::kLinear);
+    Eigen::VectorXd x(3 * m);
+    for (int i = 0; i < m; ++i) x.segment<3>(3 * i) = truth[t].row(rows.vertex_ids[i]).transpose();
+    Eigen::MatrixXd H = j.d_gamma.transpose() * j.d_gamma;
+    H.diagonal().array() += 1e-12 * (1.0 + H.diagonal().maxCoeff());
+    const Eigen::VectorXd g = H.ldlt().solve(j.d_gamma.transpose() * (x - base));
+    const Eigen::VectorXd e = base + j.d_gamma * g - x;
+    for (int i = 0; i < m; ++i) per_frame[t].Add(e.segment<3>(3 * i).norm());
+  });
+  VertexErrorStats s;
+  for (const VertexErrorStats& f : per_frame) s.Merge(f);
   return s;
 }
 

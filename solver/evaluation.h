@@ -39,6 +39,17 @@ VertexErrorStats TargetVertexErrors(const Puppet& puppet,
                                     int marker_row_offset = 0,
                                     const PseudoInverseOptions& options = PseudoInverseOptions());
 
+// The rig's floor: each truth frame at its pose theta[t] with the strain displacement g free
+// (any vector of S: no autoencoder, no bounds) fitted by linear least squares to the truth on
+// the mask vertices. M(θ, g) = LBS(T + B_P(θ) + E g, θ) is affine in g at fixed θ and the rig's
+// AE'(γ) is one such g, so no solve through this puppet at these poses fits the truth better in
+// the least-squares sense. `theta` and `truth` are the same frames; frames run in parallel.
+VertexErrorStats RigFloorErrors(const Puppet& puppet,
+                                const std::vector<PoseParameters>& theta,
+                                const std::vector<Eigen::MatrixX3d>& truth,
+                                const std::vector<int>& face_mask,
+                                int threads = 1);
+
 // Seams: frames shared by two windows (blend regions) against the others. A step at a window
 // boundary shows as a spike of the per-frame mean vertex acceleration there.
 struct SeamReport {

@@ -126,6 +126,65 @@ TEST(Evaluation, TargetsAloneRecoverAModelMesh) {
   EXPECT_EQ(e.solve.max_mm, 0.0);
 }
 
+TEST(Evaluation, RigFloorIsTheLeastSquaresStrainFit) {
+  // Truth made by the rig with a strain displacement g at known poses: the floor recovers it
+  // exactly. Truth moved off the rig's span: the floor is the least-squares residual, no larger
+  // than the rig's error with the autoencoders and any strains.
+  const Puppet p = testing::MakeTestPuppet();
+  const int N = p.num_vertices(), S = p.num_strains(), F = 4;
+  Random rng(11);
+  std::vector<PoseParameters> theta(F);
+  std::vector<Eigen::MatrixX3d> exact(F), off(F);
+  for (int f = 0; f < F; ++f) {
+    theta[f] << rng.Uniform(0, 0.8), rng.Uniform(-0.5, 0.5), rng.Uniform(-0.5, 0.5),
+        rng.Uniform(-0.2, 0.2), rng.Uniform(-0.2, 0.2), rng.Uniform(-0.2, 0.2),
+        rng.Uniform(-0.2, 0.2);
+    Eigen::VectorXd g(S);
+    for (int i = 0; i < S; ++i) g[i] = rng.Normal(0, 0.2);
+    exact[f] = p.EvaluateMesh(theta[f], g, nullptr, StrainMapping::kLinear);
+    off[f] = exact[f];
+    for (int v = 0; v < N; ++v)
+      for (int k = 0; k < 3; ++k) off[f](v, k) += rng.Normal(0, 0.5);
+  }
+  const VertexErrorStats e = RigFloorErrors(p, theta, exact, p.face_mask, 2);
+  EXPECT_EQ(e.count, long(F) * N);
+  EXPECT_LT(e.max_mm, 1e-6);
+  const VertexErrorStats o = RigFloorErrors(p, theta, off, p.face_mask, 1);
+  EXPECT_GT(o.mean_mm(), 0.1);
+  EXPECT_EQ(RigFloorErrors(p, theta, off, p.face_mask, 2).sum_mm,
+            o.sum_mm);  // threads do not matter
+  // The same least squares by hand: its residual norms sum to the floor's, and its squared
+  // residual is below that of the rig through its autoencoders at random strains.
+  const PuppetRows rows = p.Rows(p.face_mask);
+  double sq_floor = 0, sum_floor = 0;
+  for (int f = 0; f < F; ++f) {
+    PuppetJacobians j;
+    const Eigen::VectorXd base =
+        p.Evaluate(rows, theta[f], Eigen::VectorXd::Zero(S), &j, StrainMapping::kLinear);
+    Eigen::VectorXd x(3 * N);
+    for (int v = 0; v < N; ++v) x.segment<3>(3 * v) = off[f].row(v).transpose();
+    const Eigen::VectorXd g =
+        (j.d_gamma.transpose() * j.d_gamma).ldlt().solve(j.d_gamma.transpose() * (x - base));
+    const Eigen::VectorXd r = base + j.d_gamma * g - x;
+    sq_floor += r.squaredNorm();
+    for (int v = 0; v < N; ++v) sum_floor += r.segment<3>(3 * v).norm();
+  }
+  EXPECT_NEAR(o.sum_mm, sum_floor, 1e-9 * sum_floor);
+  for (int trial = 0; trial < 5; ++trial) {
+    double sq_rig = 0;
+    for (int f = 0; f < F; ++f) {
+      Eigen::VectorXd gamma(S);
+      for (int i = 0; i < S; ++i) gamma[i] = rng.Normal(0, 0.2);
+      sq_rig += (p.EvaluateMesh(theta[f], gamma) - off[f]).squaredNorm();
+    }
+    EXPECT_LE(sq_floor, sq_rig);
+  }
+  EXPECT_THROW(RigFloorErrors(p, {theta[0]}, off, p.face_mask), InputError);
+  std::vector<Eigen::MatrixX3d> small = off;
+  small[1] = off[1].topRows(N - 1);
+  EXPECT_THROW(RigFloorErrors(p, theta, small, p.face_mask), InputError);
+}
+
 TEST(Evaluation, BadInput) {
   const auto a = Sequence(5, 4, [](int f, int v) { return Eigen::RowVector3d(f, v, 0); });
   const auto b = Sequence(4, 4, [](int f, int v) { return Eigen::RowVector3d(f, v, 0); });
