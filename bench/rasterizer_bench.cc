@@ -2,10 +2,13 @@
 // 1280 x 720 render of a sphere-like mesh at ~20k and ~170k triangles, seen by a pinhole camera.
 // Usage: rasterizer_bench [frames]
 
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -82,7 +85,10 @@ void WriteTimings(int frames) {
   for (int y = 0; y < plate.rows; ++y) {
     for (int x = 0; x < plate.cols; ++x) plate.at<float>(y, x) = (x ^ y) % 256 / 255.0f;
   }
-  const std::string dir = "/tmp/sinew_rasterizer_bench";
+  // A scratch folder of the system's temporary directory, removed afterwards.
+  const std::string dir = (std::filesystem::temp_directory_path() /
+                           ("sinew_rasterizer_bench_" + std::to_string(getpid())))
+                              .string();
   sinew::MakeDirectories(dir);
   for (const std::string name : {"plate.png", "plate.exr"}) {
     const Clock::time_point start = Clock::now();
@@ -90,6 +96,7 @@ void WriteTimings(int frames) {
     std::printf("write 1280x720 gray %s: %.2f ms/frame\n", name.c_str(),
                 Ms(Clock::now() - start) / frames);
   }
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -176,7 +176,9 @@ TEST(ImportEndToEnd, TransferOntoASecondFace) {
       for (const SurfacePoint& p : ma.points) {
         for (int j = 0; j < 3; ++j) {
           const int v = a.neutral.faces(p.triangle, j);
-          if (face.IsLowerLip(v)) EXPECT_TRUE(lower) << ma.name << " lies on the lower lip";
+          if (face.IsLowerLip(v)) {
+            EXPECT_TRUE(lower) << ma.name << " lies on the lower lip";
+          }
         }
         ++lip_points;
       }
