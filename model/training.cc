@@ -709,11 +709,36 @@ void Trainer::StageStrainBasis() {
   LogStage(pose_stage);
   int nnz = 0;
   for (int v = 0; v < N_; ++v) nnz += int(active[v].size());
-  report_["strain_basis"] = {{"alternations", alternations},
-                             {"mean_active_muscles_per_vertex", double(nnz) / N_},
-                             {"locality_radius_mm", o_.locality_radius_mm},
-                             {"locality_weight", o_.locality_weight},
-                             {"refined_strain_errors_note", "strain_basis_refined: γ fitted per frame to the mesh (an upper bound on what a solve can reach); strain_basis: measured strains"}};
+  // How local each muscle's column of E is: the share of Σ_v ‖E_{v,i}‖² at vertices within
+  // kLocalityReportMm of curve i on the neutral (mean and smallest over the muscles that move
+  // skin).
+  constexpr double kLocalityReportMm = 40.0;
+  Eigen::VectorXd near = Eigen::VectorXd::Zero(S_), total = Eigen::VectorXd::Zero(S_);
+  for (int v = 0; v < N_; ++v)
+    for (const auto& [i, q] : active[v]) {
+      const double e = p_.strain_basis.block(3 * v, i, 3, 1).squaredNorm();
+      total[i] += e;
+      if (q * o_.locality_radius_mm <= kLocalityReportMm) near[i] += e;
+    }
+  double share_sum = 0.0, share_min = 1.0;
+  int moving = 0;
+  for (int i = 0; i < S_; ++i) {
+    if (!(total[i] > 0)) continue;
+    const double share = near[i] / total[i];
+    share_sum += share;
+    share_min = std::min(share_min, share);
+    ++moving;
+  }
+  report_["strain_basis"] = {
+      {"alternations", alternations},
+      {"mean_active_muscles_per_vertex", double(nnz) / N_},
+      {"locality_radius_mm", o_.locality_radius_mm},
+      {"locality_weight", o_.locality_weight},
+      {"column_energy_within_40mm",
+       {{"mean", moving ? share_sum / moving : 1.0}, {"min", moving ? share_min : 1.0}}},
+      {"refined_strain_errors_note",
+       "strain_basis_refined: γ fitted per frame to the mesh (an upper bound on what a solve can "
+       "reach); strain_basis: measured strains"}};
   stage.seconds = SecondsSince(strain_start);
   refined_stage.seconds = 0.0;
   summary_.stages.push_back(refined_stage);

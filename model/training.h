@@ -53,11 +53,14 @@ struct TrainOptions {
   double pose_band_mm = 10.0;
 
   // Stage 3. Penalty on E_{v,i}: ḡ (ridge + locality_weight (dist(v, curve_i) / radius)²),
-  // ḡ = trace(ΓᵀΓ) / S; entries beyond locality_cutoff × radius are zero. Radius 40 mm measured
-  // better than 20 mm on the synthetic actor (held-out 0.150 vs 0.197 mm with measured strains).
+  // ḡ = trace(ΓᵀΓ) / S; entries beyond locality_cutoff × radius are zero. The penalty grows
+  // with the distance from the curve over the whole radius, so a small radius also damps E near
+  // the curve. 80 mm is the radius with the lowest held-out full-model error on the demo actor
+  // (40 / 60 / 80 / 120 / 1000 mm measured: docs/model.md); each column keeps > 99% of its energy
+  // within 40 mm of its curve, as it did at 40 mm.
   double strain_ridge = 1e-4;
   double locality_weight = 1.0;
-  double locality_radius_mm = 40.0;
+  double locality_radius_mm = 80.0;
   double locality_cutoff = 3.0;
   // Number of E solves: the first against the measured strains, each next one after a per-frame
   // refinement γ_t = argmin ‖E γ − y_t‖² + μ ‖γ − γ̂_t‖², μ = strain_refine_weight × trace(EᵀE)/S.

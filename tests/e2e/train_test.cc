@@ -26,9 +26,11 @@ TEST(TrainEndToEnd, SyntheticActor) {
   o.num_threads = 2;
   o.autoencoder.epochs = 60;
   const TrainSummary s = RunTrain(o);
-  // Measured (2002 vertices, 178 curves, 16 clips / 400 frames, 2 held out, 100 AE epochs):
-  // held-out mean vertex error lbs 0.33 mm, pose correctives 0.32, strain basis with measured
-  // strains 0.15, full model E alone (χ jaw) 0.15, with AE' 0.23; incisor (χ) 0.006 mm.
+  // Measured (2002 vertices, 178 curves, 16 clips / 400 frames, 2 held out, 60 AE epochs):
+  // held-out mean vertex error lbs 0.27 mm, strain basis with measured strains 0.096 (0.117 with
+  // the 40 mm locality radius of before), full model E alone (χ jaw) 0.098, with AE' 0.20;
+  // incisor (χ) 0.006 mm. Each muscle's column keeps 99.5% of its energy within 40 mm of its
+  // curve on average (smallest 88%).
   const StageReport* lbs = s.Find("lbs");
   const StageReport* strain = s.Find("strain_basis");
   const StageReport* linear = s.Find("full_model_linear");
@@ -36,7 +38,7 @@ TEST(TrainEndToEnd, SyntheticActor) {
   const StageReport* rbf = s.Find("jaw_rbf");
   ASSERT_TRUE(lbs && strain && linear && full && rbf);
   EXPECT_LT(lbs->holdout.mean_mm(), 0.5);
-  EXPECT_LT(strain->holdout.mean_mm(), 0.22);
+  EXPECT_LT(strain->holdout.mean_mm(), 0.11);
   EXPECT_LT(strain->holdout.mean_mm(), 0.7 * lbs->holdout.mean_mm());
   EXPECT_LT(linear->holdout.mean_mm(), 0.22);
   EXPECT_LT(full->holdout.mean_mm(), 0.35);
@@ -47,6 +49,10 @@ TEST(TrainEndToEnd, SyntheticActor) {
   EXPECT_TRUE((p.EvaluateMesh(PoseParameters::Zero(), Eigen::VectorXd::Zero(178)).array() == p.neutral.array()).all());
   const Json report = ReadJson(JoinPath(o.out_dir, "train_report.json"));
   EXPECT_TRUE(report.contains("full_model_vs_linear"));
+  // The locality penalty keeps each muscle on its own skin.
+  const Json& locality = report["strain_basis"]["column_energy_within_40mm"];
+  EXPECT_GT(locality["mean"].get<double>(), 0.98);
+  EXPECT_GT(locality["min"].get<double>(), 0.8);
 }
 
 }  // namespace
