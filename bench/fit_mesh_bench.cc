@@ -2,6 +2,12 @@
 //
 //   fit_mesh_bench [--vertices N] [--strains S] [--fits K] [--fit-vertices K1,K2,...]
 //                  [--pose-vertices P] [--alternations A] [--window-strain-solver] [--seed S]
+//                  [--strain-iterations K] [--strain-tolerance T] [--precision-mm P] [--puppet DIR --shot DIR]
+//
+// With --puppet and --shot the fits run on a trained puppet instead, against K evenly strided
+// frames of the shot's truth/meshes.npy (held-out expressions of the synthetic actor): the
+// iteration counts, and so the time, depend on the puppet's values and the targets, which a
+// synthetic puppet with random rig meshes does not show.
 //
 // The fit's cost does not depend on the values of the puppet's fields, only on their sizes, so
 // the benchmark needs no trained puppet (training one at paper scale takes about 6 minutes, see
@@ -23,7 +29,9 @@
 #include <vector>
 
 #include "core/allocator.h"
+#include "core/file.h"
 #include "core/random.h"
+#include "model/dataset.h"
 #include "model/puppet.h"
 #include "solver/fit_mesh.h"
 
@@ -143,6 +151,7 @@ double Mean(const std::vector<double>& v) {
 struct Row {
   int fit_vertices = 0, pose_vertices = 0;
   double build_s = 0;
+  double cold_mean_ms = 0, cold_max_ms = 0;
   double cold_ms = 0, cold_pose_ms = 0, cold_strain_ms = 0, cold_pose_iterations = 0, cold_iterations = 0, cold_rounds = 0;
   double warm_ms = 0, warm_pose_ms = 0, warm_strain_ms = 0, warm_pose_iterations = 0, warm_iterations = 0, warm_rounds = 0;
   double error_mean_mm = 0, error_max_mm = 0, warm_error_mean_mm = 0;
@@ -153,6 +162,10 @@ int Main(int argc, char** argv) {
   int pose_vertices = FitMeshOptions().max_pose_vertices;
   bool window_strain_solver = false;  // --window-strain-solver: SolveStrainWindow for comparison
   uint64_t seed = 7;
+  std::string puppet_dir, shot_dir;
+  int strain_iterations = FitMeshOptions().strain.max_iterations;
+  double strain_tolerance = FitMeshOptions().strain.function_tolerance;
+  double precision_mm = FitMeshOptions().strain_precision_mm;
   std::vector<int> fit_counts = {1000, 2000, 4000, 8000};
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -170,6 +183,11 @@ int Main(int argc, char** argv) {
     else if (a == "--window-strain-solver") window_strain_solver = true;
     else if (a == "--alternations") alternations = std::atoi(next().c_str());
     else if (a == "--seed") seed = std::strtoull(next().c_str(), nullptr, 10);
+    else if (a == "--strain-iterations") strain_iterations = std::atoi(next().c_str());
+    else if (a == "--strain-tolerance") strain_tolerance = std::atof(next().c_str());
+    else if (a == "--precision-mm") precision_mm = std::atof(next().c_str());
+    else if (a == "--puppet") puppet_dir = next();
+    else if (a == "--shot") shot_dir = next();
     else if (a == "--fit-vertices") {
       fit_counts.clear();
       const std::string list = next();
@@ -180,7 +198,7 @@ int Main(int argc, char** argv) {
         pos = comma + 1;
       }
     } else {
-      std::fprintf(stderr, "usage: fit_mesh_bench [--vertices N] [--strains S] [--fits K] [--fit-vertices K1,K2,...] [--pose-vertices P] [--alternations A] [--window-strain-solver] [--seed S]\n");
+      std::fprintf(stderr, "usage: fit_mesh_bench [--vertices N] [--strains S] [--fits K] [--fit-vertices K1,K2,...] [--pose-vertices P] [--alternations A] [--window-strain-solver] [--seed S] [--strain-iterations K] [--strain-tolerance T] [--precision-mm P] [--puppet DIR --shot DIR]\n");
       return 2;
     }
   }
@@ -188,19 +206,35 @@ int Main(int argc, char** argv) {
     std::fprintf(stderr, "fit_mesh_bench: need --vertices >= 100, --strains >= 2, --fits >= 1\n");
     return 2;
   }
+  if (puppet_dir.empty() != shot_dir.empty()) {
+    std::fprintf(stderr, "fit_mesh_bench: --puppet and --shot go together\n");
+    return 2;
+  }
+  const bool trained = !puppet_dir.empty();
   auto t0 = std::chrono::steady_clock::now();
-  const Puppet puppet = MakeSyntheticPuppet(N, S, seed);
-  std::fprintf(stderr, "synthetic puppet: %d vertices, %d strains, face mask %zu, built in %.1f s\n", N, S,
-               puppet.face_mask.size(), Seconds(t0));
+  const Puppet puppet = trained ? ReadPuppet(puppet_dir) : MakeSyntheticPuppet(N, S, seed);
+  N = puppet.num_vertices();
+  S = puppet.num_strains();
+  std::fprintf(stderr, "%s puppet: %d vertices, %d strains, face mask %zu, %s in %.1f s\n",
+               trained ? "trained" : "synthetic", N, S, puppet.face_mask.size(), trained ? "read" : "built",
+               Seconds(t0));
   // Targets and drags, shared by every configuration.
   Random rng(seed + 100);
   std::vector<Eigen::MatrixX3d> targets(fits), dragged(fits);
   t0 = std::chrono::steady_clock::now();
+  ClipMeshes truth;
+  if (trained) truth = ReadClipMeshes(JoinPath(shot_dir, "truth/meshes.npy"), N);
   for (int k = 0; k < fits; ++k) {
-    const PoseParameters theta = RandomTheta(&rng);
-    Eigen::VectorXd gamma(S);
-    for (int i = 0; i < S; ++i) gamma[i] = std::clamp(rng.Normal(0, 0.1), -0.25, 0.25);
-    targets[k] = puppet.EvaluateMesh(theta, gamma);
+    if (trained) {
+      // Evenly strided frames, the first half a stride in.
+      const int stride = std::max(1, truth.num_frames / fits);
+      targets[k] = truth.Frame(std::min(truth.num_frames - 1, stride / 2 + k * stride));
+    } else {
+      const PoseParameters theta = RandomTheta(&rng);
+      Eigen::VectorXd gamma(S);
+      for (int i = 0; i < S; ++i) gamma[i] = std::clamp(rng.Normal(0, 0.1), -0.25, 0.25);
+      targets[k] = puppet.EvaluateMesh(theta, gamma);
+    }
     dragged[k] = targets[k];
     const int centre = puppet.face_mask[rng.UniformInt(int(puppet.face_mask.size()))];
     const Eigen::RowVector3d c = targets[k].row(centre);
@@ -212,7 +246,7 @@ int Main(int argc, char** argv) {
     }
   }
   const double eval_s = Seconds(t0) / fits;
-  std::fprintf(stderr, "targets: %d rig meshes (%.1f ms each to evaluate at full resolution)\n", fits, 1e3 * eval_s);
+  std::fprintf(stderr, "targets: %d %s (%.1f ms each)\n", fits, trained ? "truth frames" : "rig meshes", 1e3 * eval_s);
 
   std::vector<Row> table;
   for (int count : fit_counts) {
@@ -221,6 +255,9 @@ int Main(int argc, char** argv) {
     options.alternations = alternations;
     options.max_pose_vertices = pose_vertices;
     options.block_strain_solver = !window_strain_solver;
+    options.strain.max_iterations = strain_iterations;
+    options.strain.function_tolerance = strain_tolerance;
+    options.strain_precision_mm = precision_mm;
     Row row;
     t0 = std::chrono::steady_clock::now();
     const FitMeshModel model = MakeFitMeshModel(puppet, options);
@@ -252,6 +289,8 @@ int Main(int argc, char** argv) {
       warm_err.push_back(ew.mean_mm);
     }
     row.cold_ms = Median(cold_ms);
+    row.cold_mean_ms = Mean(cold_ms);
+    row.cold_max_ms = *std::max_element(cold_ms.begin(), cold_ms.end());
     row.warm_ms = Median(warm_ms);
     row.error_mean_mm = Mean(cold_err);
     row.error_max_mm = *std::max_element(cold_max.begin(), cold_max.end());
@@ -260,14 +299,15 @@ int Main(int argc, char** argv) {
                  row.cold_ms, row.warm_ms, row.build_s);
     table.push_back(row);
   }
-  std::printf("fit-mesh, synthetic puppet: %d vertices, %d strains (%zu face-mask), %d fits per row, %d alternation(s)\n",
-              N, S, puppet.face_mask.size(), fits, alternations);
-  std::printf("| fit vertices | pose vertices | cold ms (fps) | cold pose + strain ms | cold pose + strain iter (rounds) | warm ms (fps) "
+  std::printf("fit-mesh, %s puppet: %d vertices, %d strains (%zu face-mask), %d fits per row, %d alternation(s)\n",
+              trained ? "trained" : "synthetic", N, S, puppet.face_mask.size(), fits, alternations);
+  std::printf("| fit vertices | pose vertices | cold ms (fps) | cold mean / max ms (fps of the mean) | cold pose + strain ms | cold pose + strain iter (rounds) | warm ms (fps) "
               "| warm pose + strain ms | warm pose + strain iter (rounds) | cold error mean / max mm | warm error mean mm |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const Row& r : table) {
-    std::printf("| %d | %d | %.1f (%.0f) | %.1f + %.1f | %.1f + %.1f (%.1f) | %.1f (%.0f) | %.1f + %.1f | %.1f + %.1f (%.1f) | %.4f / %.3f | %.4f |\n",
-                r.fit_vertices, r.pose_vertices, r.cold_ms, 1e3 / r.cold_ms, r.cold_pose_ms, r.cold_strain_ms,
+    std::printf("| %d | %d | %.1f (%.0f) | %.1f / %.1f (%.0f) | %.1f + %.1f | %.1f + %.1f (%.1f) | %.1f (%.0f) | %.1f + %.1f | %.1f + %.1f (%.1f) | %.4f / %.3f | %.4f |\n",
+                r.fit_vertices, r.pose_vertices, r.cold_ms, 1e3 / r.cold_ms, r.cold_mean_ms, r.cold_max_ms,
+                1e3 / r.cold_mean_ms, r.cold_pose_ms, r.cold_strain_ms,
                 r.cold_pose_iterations, r.cold_iterations, r.cold_rounds, r.warm_ms, 1e3 / r.warm_ms, r.warm_pose_ms,
                 r.warm_strain_ms, r.warm_pose_iterations, r.warm_iterations, r.warm_rounds, r.error_mean_mm, r.error_max_mm, r.warm_error_mean_mm);
   }
