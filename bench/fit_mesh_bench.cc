@@ -166,6 +166,8 @@ int Main(int argc, char** argv) {
   int strain_iterations = FitMeshOptions().strain.max_iterations;
   double strain_tolerance = FitMeshOptions().strain.function_tolerance;
   double precision_mm = FitMeshOptions().strain_precision_mm;
+  bool single_precision = false;  // the window strain solver's float Gauss–Newton matrices
+  int hessian_interval = FitMeshOptions().strain.hessian_interval;
   std::vector<int> fit_counts = {1000, 2000, 4000, 8000};
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -186,6 +188,10 @@ int Main(int argc, char** argv) {
     else if (a == "--strain-iterations") strain_iterations = std::atoi(next().c_str());
     else if (a == "--strain-tolerance") strain_tolerance = std::atof(next().c_str());
     else if (a == "--precision-mm") precision_mm = std::atof(next().c_str());
+    else if (a == "--single-precision")
+      single_precision = true;
+    else if (a == "--hessian-interval")
+      hessian_interval = std::atoi(next().c_str());
     else if (a == "--puppet") puppet_dir = next();
     else if (a == "--shot") shot_dir = next();
     else if (a == "--fit-vertices") {
@@ -258,6 +264,8 @@ int Main(int argc, char** argv) {
     options.strain.max_iterations = strain_iterations;
     options.strain.function_tolerance = strain_tolerance;
     options.strain_precision_mm = precision_mm;
+    options.strain.single_precision_hessian = single_precision;
+    options.strain.hessian_interval = hessian_interval;
     Row row;
     t0 = std::chrono::steady_clock::now();
     const FitMeshModel model = MakeFitMeshModel(puppet, options);

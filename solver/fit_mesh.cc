@@ -95,35 +95,45 @@ StrainWindowResult SolveFrameStrains(const FitMeshModel& model, const Eigen::Mat
   double damping = 1e-3;
   Eigen::MatrixXd JL(nL, nL), JU(nU, nU), C = Eigen::MatrixXd::Zero(S, S), Hp(S, S), H(S, S);
   for (int it = 0; it < options.max_iterations; ++it) {
-    Eigen::MatrixXd A;
-    const Eigen::VectorXd g = puppet.ProjectStrains(gamma, frame.theta, &A);
-    const Eigen::VectorXd dev = g - gamma;
-    const Eigen::VectorXd grad =
-        2.0 * (w.data * (A.transpose() * (model.gram * g - frame.b)) + w.autoencoder * (A.transpose() * dev - dev) +
-               w.ridge * gamma);
-    for (int i = 0; i < nL; ++i)
-      for (int j = 0; j < nL; ++j) JL(i, j) = A(order[i], order[j]);
-    for (int i = 0; i < nU; ++i)
-      for (int j = 0; j < nU; ++j) JU(i, j) = A(order[nL + i], order[nL + j]);
-    C.topLeftCorner(nL, nL).noalias() = Q.topLeftCorner(nL, nL).triangularView<Eigen::Upper>() * JL;
-    C.topRightCorner(nL, nU).noalias() = Q.topRightCorner(nL, nU) * JU;
-    C.bottomRightCorner(nU, nU).noalias() = Q.bottomRightCorner(nU, nU).triangularView<Eigen::Upper>() * JU;
-    const double ata = w.autoencoder - w.data * sigma;
-    // The lower triangle of H/2 by symmetric rank-k updates (half the flops of full products).
-    Hp.setZero();
-    auto TL = Hp.topLeftCorner(nL, nL);
-    auto BR = Hp.bottomRightCorner(nU, nU);
-    TL.selfadjointView<Eigen::Lower>().rankUpdate(C.topLeftCorner(nL, nL).transpose(), w.data);
-    TL.selfadjointView<Eigen::Lower>().rankUpdate(JL.transpose(), ata);
-    TL -= w.autoencoder * (JL + JL.transpose());
-    Hp.bottomLeftCorner(nU, nL).noalias() = w.data * C.topRightCorner(nL, nU).transpose() * C.topLeftCorner(nL, nL);
-    BR.selfadjointView<Eigen::Lower>().rankUpdate(C.topRightCorner(nL, nU).transpose(), w.data);
-    BR.selfadjointView<Eigen::Lower>().rankUpdate(C.bottomRightCorner(nU, nU).transpose(), w.data);
-    BR.selfadjointView<Eigen::Lower>().rankUpdate(JU.transpose(), ata);
-    BR -= w.autoencoder * (JU + JU.transpose());
-    Hp.diagonal().array() += w.autoencoder + w.ridge;
-    for (int j = 0; j < S; ++j)
-      for (int i = j; i < S; ++i) H(order[i], order[j]) = H(order[j], order[i]) = 2.0 * Hp(i, j);
+    Eigen::VectorXd grad;
+    if (options.single_precision_hessian) {
+      // The shot solve's float Gauss–Newton matrix through the autoencoders' latent layers; cost,
+      // gradient and acceptance stay double.
+      StrainFrameCost(puppet, model.gram, frame, w, gamma, &grad, &H, nullptr, true);
+    } else {
+      Eigen::MatrixXd A;
+      const Eigen::VectorXd g = puppet.ProjectStrains(gamma, frame.theta, &A);
+      const Eigen::VectorXd dev = g - gamma;
+      grad = 2.0 * (w.data * (A.transpose() * (model.gram * g - frame.b)) +
+                    w.autoencoder * (A.transpose() * dev - dev) + w.ridge * gamma);
+      for (int i = 0; i < nL; ++i)
+        for (int j = 0; j < nL; ++j) JL(i, j) = A(order[i], order[j]);
+      for (int i = 0; i < nU; ++i)
+        for (int j = 0; j < nU; ++j) JU(i, j) = A(order[nL + i], order[nL + j]);
+      C.topLeftCorner(nL, nL).noalias() =
+          Q.topLeftCorner(nL, nL).triangularView<Eigen::Upper>() * JL;
+      C.topRightCorner(nL, nU).noalias() = Q.topRightCorner(nL, nU) * JU;
+      C.bottomRightCorner(nU, nU).noalias() =
+          Q.bottomRightCorner(nU, nU).triangularView<Eigen::Upper>() * JU;
+      const double ata = w.autoencoder - w.data * sigma;
+      // The lower triangle of H/2 by symmetric rank-k updates (half the flops of full products).
+      Hp.setZero();
+      auto TL = Hp.topLeftCorner(nL, nL);
+      auto BR = Hp.bottomRightCorner(nU, nU);
+      TL.selfadjointView<Eigen::Lower>().rankUpdate(C.topLeftCorner(nL, nL).transpose(), w.data);
+      TL.selfadjointView<Eigen::Lower>().rankUpdate(JL.transpose(), ata);
+      TL -= w.autoencoder * (JL + JL.transpose());
+      Hp.bottomLeftCorner(nU, nL).noalias() =
+          w.data * C.topRightCorner(nL, nU).transpose() * C.topLeftCorner(nL, nL);
+      BR.selfadjointView<Eigen::Lower>().rankUpdate(C.topRightCorner(nL, nU).transpose(), w.data);
+      BR.selfadjointView<Eigen::Lower>().rankUpdate(C.bottomRightCorner(nU, nU).transpose(),
+                                                    w.data);
+      BR.selfadjointView<Eigen::Lower>().rankUpdate(JU.transpose(), ata);
+      BR -= w.autoencoder * (JU + JU.transpose());
+      Hp.diagonal().array() += w.autoencoder + w.ridge;
+      for (int j = 0; j < S; ++j)
+        for (int i = j; i < S; ++i) H(order[i], order[j]) = H(order[j], order[i]) = 2.0 * Hp(i, j);
+    }
     bool accepted = false;
     for (int tries = 0; tries < 6; ++tries) {
       Eigen::MatrixXd Hd = H;
@@ -292,12 +302,14 @@ FitMeshOptions::FitMeshOptions() {
   // One frame: no temporal terms.
   strain.smoothness_weight = 0.0;
   strain.max_iterations = 8;
-  // One exactly reachable target: its own stops (strain_precision_mm), not the shot's tolerance.
+  // One target to fit as well as the rig can: its own stops (strain_precision_mm), not the shot's
+  // tolerance. A 0.3% stop saved 1.6 of 8 sweeps on the paper-scale puppet's held-out frames but
+  // left some frames visibly worse (0.059 → 0.076 mm on one of the end-to-end test's).
   strain.function_tolerance = 1e-7;
-  // A fresh Gauss–Newton matrix every iteration, as the block solver (which assembles it cheaply).
+  // A fresh Gauss–Newton matrix every iteration (the block solver has no reuse), in float through
+  // the autoencoders' latent layers as the shot solve's
+  // (StrainStepOptions::single_precision_hessian); false: the double block assembly.
   strain.hessian_interval = 1;
-  // In double precision, as the block solver's own assembly.
-  strain.single_precision_hessian = false;
 }
 
 void FitMeshOptions::Check() const {

@@ -63,8 +63,10 @@ struct FitMeshOptions {
   // Strain step (AE prior weight, ridge, iterations; smoothness unused on one frame).
   StrainStepOptions strain;
   // The strain step on one frame: true, the same cost as SolveStrainWindow (StrainFrameCost) by
-  // the same damped, bound-projected Gauss–Newton, with the Hessian assembled by partition blocks
-  // through a Cholesky factor of G (about 3x fewer flops at S = 178); false, SolveStrainWindow.
+  // the same damped, bound-projected Gauss–Newton, with the Gauss–Newton matrix of
+  // StrainFrameCost in float through the latent layers (strain.single_precision_hessian, the
+  // default) or assembled in double by partition blocks through a Cholesky factor of G (about
+  // 3x fewer flops than the dense products at S = 178); false, SolveStrainWindow.
   bool block_strain_solver = true;
   // The block solver also stops once an iteration lowers the strain cost (a mean squared unposed
   // vertex error, mm²) by less than strain_precision_mm²: the shot solve's relative tolerance

@@ -186,11 +186,15 @@ TEST(FitMesh, FitsTheAutoencoderRigToNearZeroError) {
 
 TEST(FitMesh, BlockStrainSolverFollowsTheWindowSolver) {
   // The block-assembled Hessian is the strain step's own (same cost, same steps): both solvers
-  // take the same path to the same fit, with the AE prior on and off.
+  // take the same path to the same fit, with the AE prior on and off, with the double block
+  // assembly and with the float matrices through the latent layers (the default).
   const Puppet p = GridPuppet(true);
   Random rng(17);
-  for (double ae_weight : {0.1, 0.0}) {
+  for (const auto& [ae_weight, single] :
+       {std::pair{0.1, true}, std::pair{0.0, true}, std::pair{0.1, false}, std::pair{0.0, false}}) {
     FitMeshOptions block, window;
+    EXPECT_TRUE(block.strain.single_precision_hessian);
+    block.strain.single_precision_hessian = window.strain.single_precision_hessian = single;
     block.strain.autoencoder_weight = window.strain.autoencoder_weight = ae_weight;
     window.block_strain_solver = false;
     block.strain_precision_mm = 0;  // the window solver has only the relative tolerance
