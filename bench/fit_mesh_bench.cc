@@ -2,7 +2,8 @@
 //
 //   fit_mesh_bench [--vertices N] [--strains S] [--fits K] [--fit-vertices K1,K2,...]
 //                  [--pose-vertices P] [--alternations A] [--window-strain-solver] [--seed S]
-//                  [--strain-iterations K] [--strain-tolerance T] [--precision-mm P] [--puppet DIR --shot DIR]
+//                  [--strain-iterations K] [--strain-tolerance T] [--precision-mm P]
+//                  [--single-precision|--double-precision] [--threads T] [--puppet DIR --shot DIR]
 //
 // With --puppet and --shot the fits run on a trained puppet instead, against K evenly strided
 // frames of the shot's truth/meshes.npy (held-out expressions of the synthetic actor): the
@@ -11,11 +12,12 @@
 //
 // The fit's cost does not depend on the values of the puppet's fields, only on their sizes, so
 // the benchmark needs no trained puppet (training one at paper scale takes about 6 minutes, see
-// docs/benchmarks.md) and builds a synthetic one in memory: N vertices on a curved head front (default 85,000), S muscles (178: 104 lower, 74
-// upper) with local strain-basis columns (a Gaussian footprint of 25 mm around a random centre on
-// the face, so G = EᵀE is as well conditioned as a trained basis), trained-size autoencoders with
-// random weights, LBS weights on jaw and eyes, dense pose correctives on the posed vertices and a
-// 50-neuron jaw RBF. Targets are rig meshes M(θ, γ) of random (θ, γ).
+// docs/benchmarks.md) and builds a synthetic one in memory: N vertices on a curved head front
+// (default 85,000), S muscles (178: 104 lower, 74 upper) with local strain-basis columns (a
+// Gaussian footprint of 25 mm around a random centre on the face, so G = EᵀE is as well conditioned
+// as a trained basis), trained-size autoencoders with random weights, LBS weights on jaw and eyes,
+// dense pose correctives on the posed vertices and a 50-neuron jaw RBF. Targets are rig meshes M(θ,
+// γ) of random (θ, γ).
 //
 // For each fit-vertex count it times cold fits (from the rest pose) and warm refits after a
 // "drag" (a 1 mm Gaussian brush of radius 10 mm around a random face vertex, started from the
@@ -30,6 +32,7 @@
 
 #include "core/allocator.h"
 #include "core/file.h"
+#include "core/parallel.h"
 #include "core/random.h"
 #include "model/dataset.h"
 #include "model/puppet.h"
@@ -166,8 +169,11 @@ int Main(int argc, char** argv) {
   int strain_iterations = FitMeshOptions().strain.max_iterations;
   double strain_tolerance = FitMeshOptions().strain.function_tolerance;
   double precision_mm = FitMeshOptions().strain_precision_mm;
-  bool single_precision = false;  // the window strain solver's float Gauss–Newton matrices
+  // The strain step's Gauss–Newton matrix in float (fit-mesh's default) or, with
+  // --double-precision, assembled in double.
+  bool single_precision = FitMeshOptions().strain.single_precision_hessian;
   int hessian_interval = FitMeshOptions().strain.hessian_interval;
+  int threads = FitMeshOptions().threads;
   std::vector<int> fit_counts = {1000, 2000, 4000, 8000};
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -190,8 +196,12 @@ int Main(int argc, char** argv) {
     else if (a == "--precision-mm") precision_mm = std::atof(next().c_str());
     else if (a == "--single-precision")
       single_precision = true;
+    else if (a == "--double-precision")
+      single_precision = false;
     else if (a == "--hessian-interval")
       hessian_interval = std::atoi(next().c_str());
+    else if (a == "--threads")
+      threads = std::atoi(next().c_str());
     else if (a == "--puppet") puppet_dir = next();
     else if (a == "--shot") shot_dir = next();
     else if (a == "--fit-vertices") {
@@ -204,7 +214,12 @@ int Main(int argc, char** argv) {
         pos = comma + 1;
       }
     } else {
-      std::fprintf(stderr, "usage: fit_mesh_bench [--vertices N] [--strains S] [--fits K] [--fit-vertices K1,K2,...] [--pose-vertices P] [--alternations A] [--window-strain-solver] [--seed S] [--strain-iterations K] [--strain-tolerance T] [--precision-mm P] [--puppet DIR --shot DIR]\n");
+      std::fprintf(
+          stderr,
+          "usage: fit_mesh_bench [--vertices N] [--strains S] [--fits K] [--fit-vertices "
+          "K1,K2,...] [--pose-vertices P] [--alternations A] [--window-strain-solver] [--seed S] "
+          "[--strain-iterations K] [--strain-tolerance T] [--precision-mm P] "
+          "[--single-precision|--double-precision] [--threads T] [--puppet DIR --shot DIR]\n");
       return 2;
     }
   }
@@ -266,6 +281,7 @@ int Main(int argc, char** argv) {
     options.strain_precision_mm = precision_mm;
     options.strain.single_precision_hessian = single_precision;
     options.strain.hessian_interval = hessian_interval;
+    options.threads = threads;
     Row row;
     t0 = std::chrono::steady_clock::now();
     const FitMeshModel model = MakeFitMeshModel(puppet, options);
@@ -307,8 +323,11 @@ int Main(int argc, char** argv) {
                  row.cold_ms, row.warm_ms, row.build_s);
     table.push_back(row);
   }
-  std::printf("fit-mesh, %s puppet: %d vertices, %d strains (%zu face-mask), %d fits per row, %d alternation(s)\n",
-              trained ? "trained" : "synthetic", N, S, puppet.face_mask.size(), fits, alternations);
+  std::printf(
+      "fit-mesh, %s puppet: %d vertices, %d strains (%zu face-mask), %d fits per row, %d "
+      "alternation(s), %d thread(s)\n",
+      trained ? "trained" : "synthetic", N, S, puppet.face_mask.size(), fits, alternations,
+      threads > 0 ? threads : DefaultThreadCount());
   std::printf("| fit vertices | pose vertices | cold ms (fps) | cold mean / max ms (fps of the mean) | cold pose + strain ms | cold pose + strain iter (rounds) | warm ms (fps) "
               "| warm pose + strain ms | warm pose + strain iter (rounds) | cold error mean / max mm | warm error mean mm |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");

@@ -67,6 +67,9 @@ void AddFitMeshCommand(CLI::App& app) {
   cmd->add_option("--ae-weight", a->options.strain.autoencoder_weight, "AE prior weight")->capture_default_str();
   cmd->add_option("--strain-iterations", a->options.strain.max_iterations, "Gauss-Newton sweeps per strain step")
       ->capture_default_str();
+  cmd->add_option("--threads", a->options.threads,
+                  "threads (0: all cores; the fit does not depend on it)")
+      ->capture_default_str();
   cmd->callback([a] { RunFitMesh(*a); });
 }
 

@@ -1,16 +1,17 @@
 #include "solver/fit_mesh.h"
 
+#include <Eigen/Cholesky>
+#include <Eigen/LU>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <map>
 #include <set>
 
-#include <Eigen/Cholesky>
-#include <Eigen/LU>
-
 #include "core/error.h"
+#include "core/parallel.h"
 
 namespace sinew {
 namespace {
@@ -183,17 +184,24 @@ double ProjectedPoseCostAndHessian(const FitMeshModel& model, const PoseParamete
     cost -= c.dot(g);
   }
   if (gradient || hessian) {
-    // Envelope theorem: ∂F/∂θ = 2 Jᵀ(y − E g*), and Kaufman's Gauss–Newton Hessian.
-    Eigen::MatrixXd B;
-    if (E.cols() > 0) B = E.transpose() * J;
+    // Envelope theorem: ∂F/∂θ = 2 Jᵀ(y − E g*), and Kaufman's Gauss–Newton Hessian
+    // JᵀJ − BᵀK⁻¹B, B = EᵀJ, its strain term in float through Z = E L⁻ᵀ.
     if (gradient) {
-      *gradient = J.transpose() * y;
-      if (E.cols() > 0) *gradient -= B.transpose() * g;
+      if (E.cols() > 0) {
+        Eigen::VectorXd r = y;
+        r.noalias() -= E * g;
+        *gradient = J.transpose() * r;
+      } else {
+        *gradient = J.transpose() * y;
+      }
       *gradient *= 2.0 * scale;
     }
     if (hessian) {
       *hessian = J.transpose() * J;
-      if (E.cols() > 0) *hessian -= B.transpose() * model.pose_strain_llt.solve(B);
+      if (E.cols() > 0) {
+        const Eigen::MatrixXf P = model.pose_strain_whitened.transpose() * J.cast<float>();
+        *hessian -= (P.transpose() * P).cast<double>();
+      }
       *hessian *= 2.0 * scale;
     }
   }
@@ -271,20 +279,28 @@ PoseParameters ProjectedPoseFit(const FitMeshModel& model,
                                 bool cold,
                                 int* iterations) {
   const double tolerance = options.strain_precision_mm * options.strain_precision_mm;
-  int it = 0;
-  PoseParameters theta = start.cwiseMax(model.theta_lower).cwiseMin(model.theta_upper);
-  const PoseParameters theta0 = theta;
-  it += SolveProjectedPose(model, pose_posed, options.pose.max_iterations, tolerance, &theta);
-  if (cold && options.projected_open_first_iterations > 0) {
-    // The second start: opening and eyes first, then everything; the lower cost wins.
-    PoseParameters staged = theta0;
-    it += SolveProjectedPose(model, pose_posed, options.projected_open_first_iterations, tolerance,
+  const PoseParameters theta0 = start.cwiseMax(model.theta_lower).cwiseMin(model.theta_upper);
+  // The two starts are independent: side by side on two threads when there are two.
+  PoseParameters theta = theta0, staged = theta0;
+  int iterations_first = 0, iterations_staged = 0;
+  const bool second = cold && options.projected_open_first_iterations > 0;
+  ParallelFor(0, second ? 2 : 1, options.threads, [&](int k) {
+    if (k == 0) {
+      iterations_first =
+          SolveProjectedPose(model, pose_posed, options.pose.max_iterations, tolerance, &theta);
+    } else {
+      // The second start: opening and eyes first, then everything; the lower cost wins.
+      iterations_staged =
+          SolveProjectedPose(model, pose_posed, options.projected_open_first_iterations, tolerance,
                              &staged, (1u << (kThetaJaw + 1)) | (1u << (kThetaJaw + 2)));
-    it += SolveProjectedPose(model, pose_posed, options.pose.max_iterations, tolerance, &staged);
-    if (ProjectedPoseCostAndHessian(model, staged, pose_posed) <
-        ProjectedPoseCostAndHessian(model, theta, pose_posed))
-      theta = staged;
-  }
+      iterations_staged +=
+          SolveProjectedPose(model, pose_posed, options.pose.max_iterations, tolerance, &staged);
+    }
+  });
+  const int it = iterations_first + iterations_staged;
+  if (second && ProjectedPoseCostAndHessian(model, staged, pose_posed) <
+                    ProjectedPoseCostAndHessian(model, theta, pose_posed))
+    theta = staged;
   if (iterations != nullptr) *iterations = it;
   return theta;
 }
@@ -327,6 +343,8 @@ void FitMeshOptions::Check() const {
     SINEW_THROW_INPUT() << "fit-mesh options: strain_precision_mm must be finite and >= 0";
   if (!std::isfinite(strain_tolerance) || strain_tolerance < 0)
     SINEW_THROW_INPUT() << "fit-mesh options: strain_tolerance must be finite and >= 0";
+  if (threads < 0)
+    SINEW_THROW_INPUT() << "fit-mesh options: threads must be >= 0 (0: all cores), got " << threads;
   pose.Check();
   strain.Check();
 }
@@ -347,13 +365,21 @@ FitMeshModel MakeFitMeshModel(const Puppet& puppet, const FitMeshOptions& option
   std::sort(mask.begin(), mask.end());
   mask.erase(std::unique(mask.begin(), mask.end()), mask.end());
   model.fit_ids = Strided(mask, options.max_fit_vertices);
-  model.fit_rows = puppet.Rows(model.fit_ids);
-  model.gram = StrainGram(model.fit_rows);
+  const int m = int(model.fit_ids.size());
+  model.gram = Eigen::MatrixXd::Zero(S, S);
+  for (int k = 0; k <= FitMeshModel::kFitBlocks; ++k)
+    model.fit_block_begin.push_back(int(int64_t(m) * k / FitMeshModel::kFitBlocks));
+  for (int k = 0; k < FitMeshModel::kFitBlocks; ++k) {
+    const int b = model.fit_block_begin[k], e = model.fit_block_begin[k + 1];
+    model.fit_blocks.push_back(
+        puppet.Rows(std::vector<int>(model.fit_ids.begin() + b, model.fit_ids.begin() + e)));
+    if (e > b) model.gram += StrainGram(model.fit_blocks.back());
+  }
   model.strain_order = puppet.PartitionIndices(MuscleRegion::kLower);
   model.num_lower = int(model.strain_order.size());
   for (int i : puppet.PartitionIndices(MuscleRegion::kUpper)) model.strain_order.push_back(i);
   SINEW_CHECK_EQ(int(model.strain_order.size()), S);
-  model.gram_ridge_ratio = GramShift(options, model.fit_rows.size());
+  model.gram_ridge_ratio = GramShift(options, m);
   model.gram_shift = model.gram_ridge_ratio;
   if (S > 0) model.gram_factor = GramFactor(model.gram, model.strain_order, &model.gram_shift);
 
@@ -371,6 +397,9 @@ FitMeshModel MakeFitMeshModel(const Puppet& puppet, const FitMeshOptions& option
         options.strain.ridge_weight * double(std::max<size_t>(1, model.pose_ids.size())) / options.strain.target_weight +
         jitter;
     model.pose_strain_llt.compute(K);
+    Eigen::MatrixXd Z = Ep;
+    model.pose_strain_llt.matrixU().solveInPlace<Eigen::OnTheRight>(Z);  // Z = E_p U⁻¹, U = Lᵀ
+    model.pose_strain_whitened = Z.cast<float>();
   }
 
   model.strain_lower = puppet.training_ranges.strain_min;
@@ -430,7 +459,7 @@ FitMeshResult FitMesh(const FitMeshModel& model, const Eigen::MatrixX3d& target,
   }
 
   // Targets of the two steps, gathered once.
-  const int m = model.fit_rows.size();
+  const int m = int(model.fit_ids.size());
   Eigen::VectorXd fit_posed(3 * m);
   for (int i = 0; i < m; ++i) fit_posed.segment<3>(3 * i) = target.row(model.fit_ids[i]).transpose();
   const int p = int(model.pose_ids.size());
@@ -483,9 +512,25 @@ FitMeshResult FitMesh(const FitMeshModel& model, const Eigen::MatrixX3d& target,
     if (S > 0) {
       std::vector<StrainFrameData> frames(1);
       frames[0].theta = result.theta;
-      const Eigen::VectorXd y = puppet.UnposedStrainTarget(model.fit_rows, result.theta, fit_posed);
-      frames[0].b.noalias() = model.fit_rows.strain_basis.transpose() * y;
-      frames[0].yy = y.squaredNorm();
+      // y over each fit block, b = Σ E_kᵀy_k and yᵀy, on up to two threads.
+      std::vector<Eigen::VectorXd> b(FitMeshModel::kFitBlocks);
+      std::vector<double> yy(FitMeshModel::kFitBlocks, 0.0);
+      ParallelFor(0, FitMeshModel::kFitBlocks, options.threads, [&](int k) {
+        const int begin = model.fit_block_begin[k], size = model.fit_block_begin[k + 1] - begin;
+        const PuppetRows& rows = model.fit_blocks[k];
+        b[k] = Eigen::VectorXd::Zero(S);
+        if (size == 0) return;
+        const Eigen::VectorXd y =
+            puppet.UnposedStrainTarget(rows, result.theta, fit_posed.segment(3 * begin, 3 * size));
+        b[k].noalias() = rows.strain_basis.transpose() * y;
+        yy[k] = y.squaredNorm();
+      });
+      frames[0].b = b[0];
+      frames[0].yy = yy[0];
+      for (int k = 1; k < FitMeshModel::kFitBlocks; ++k) {
+        frames[0].b += b[k];
+        frames[0].yy += yy[k];
+      }
       StrainWindowResult sr;
       if (options.block_strain_solver) {
         sr = SolveFrameStrains(model, *Q, sigma, frames[0], sw, options.strain,
@@ -512,12 +557,21 @@ FitMeshResult FitMesh(const FitMeshModel& model, const Eigen::MatrixX3d& target,
   }
 
   // Error on the fit vertices (3m·S, no Jacobians).
-  const Eigen::VectorXd fitted = puppet.Evaluate(model.fit_rows, result.theta, result.gamma);
+  std::vector<double> sums(FitMeshModel::kFitBlocks, 0.0), worsts(FitMeshModel::kFitBlocks, 0.0);
+  ParallelFor(0, FitMeshModel::kFitBlocks, options.threads, [&](int k) {
+    const int begin = model.fit_block_begin[k], size = model.fit_block_begin[k + 1] - begin;
+    if (size == 0) return;
+    const Eigen::VectorXd fitted = puppet.Evaluate(model.fit_blocks[k], result.theta, result.gamma);
+    for (int i = 0; i < size; ++i) {
+      const double e = (fitted.segment<3>(3 * i) - fit_posed.segment<3>(3 * (begin + i))).norm();
+      sums[k] += e;
+      worsts[k] = std::max(worsts[k], e);
+    }
+  });
   double sum = 0, worst = 0;
-  for (int i = 0; i < m; ++i) {
-    const double e = (fitted.segment<3>(3 * i) - fit_posed.segment<3>(3 * i)).norm();
-    sum += e;
-    worst = std::max(worst, e);
+  for (int k = 0; k < FitMeshModel::kFitBlocks; ++k) {
+    sum += sums[k];
+    worst = std::max(worst, worsts[k]);
   }
   result.fit_error_mean_mm = m > 0 ? sum / m : 0.0;
   result.fit_error_max_mm = worst;

@@ -79,6 +79,10 @@ struct FitMeshOptions {
   // more than strain_tolerance.
   double pose_tolerance = 1e-5;
   double strain_tolerance = 1e-5;
+  // Threads of one fit (0: all cores): the cold fit's two pose starts run side by side, and the
+  // strain step's Gauss–Newton matrix is built by partition blocks on two threads. The result
+  // does not depend on it. The shot solve, which fits many frames in parallel, uses 1.
+  int threads = 0;
   void Check() const;  // Throws InputError naming the bad field.
 };
 
@@ -86,8 +90,13 @@ struct FitMeshOptions {
 struct FitMeshModel {
   const Puppet* puppet = nullptr;
   std::vector<int> fit_ids;   // fit vertices (sorted)
-  PuppetRows fit_rows;        // model rows of the fit vertices (with E)
-  Eigen::MatrixXd gram;       // S x S, G = EᵀE over fit_rows
+  // Model rows (with E) of the fit vertices in kFitBlocks consecutive blocks of fit_ids, so
+  // that the per-round passes over them (the unposed target, b = Eᵀy, the final error) run on
+  // two threads; the blocks and their sums are the same whatever the thread count.
+  static constexpr int kFitBlocks = 2;
+  std::vector<PuppetRows> fit_blocks;
+  std::vector<int> fit_block_begin;  // first position in fit_ids of each block, then #fit_ids
+  Eigen::MatrixXd gram;              // S x S, G = EᵀE over the fit vertices
   std::vector<int> pose_ids;  // pose-step vertices (a subset of fit_ids)
   PoseStepModel pose_model;   // rows of pose_ids (target_columns index pose_ids)
   Eigen::VectorXd strain_lower, strain_upper;  // S, training range widened to contain 0
@@ -103,6 +112,9 @@ struct FitMeshModel {
   // The projected pose step: Cholesky of E_pᵀE_p + ρ_p I over the pose rows (E_p =
   // pose_model.strain_basis), ρ_p = w_r·#pose_ids / target weight.
   Eigen::LLT<Eigen::MatrixXd> pose_strain_llt;
+  // Z = E_p L⁻ᵀ with LLᵀ = E_pᵀE_p + ρ_p I, in float: the Gauss–Newton matrix's strain term
+  // BᵀK⁻¹B = (ZᵀJ)ᵀ(ZᵀJ) as one float product (the cost and gradient stay double).
+  Eigen::MatrixXf pose_strain_whitened;
   // The pose step's bounds (training ranges widened to contain the rest pose); a warm start is
   // clamped to them.
   PoseParameters theta_lower = PoseParameters::Zero(), theta_upper = PoseParameters::Zero();

@@ -451,6 +451,7 @@ SolveResult Solve(const Puppet& puppet,
   fit_options.pose.max_iterations = options.pose_start_iterations;
   fit_options.max_pose_vertices = options.pose_start_vertices;
   fit_options.strain_precision_mm = 1e-3;
+  fit_options.threads = 1;  // the frames run in parallel
   const FitMeshModel fit_model =
       options.pose_start_from_targets ? MakeFitMeshModel(puppet, fit_options) : FitMeshModel();
   const Eigen::MatrixXd pose_targets = options.pose_start_from_targets

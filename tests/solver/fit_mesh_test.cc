@@ -74,6 +74,39 @@ TEST(FitMesh, TwoStartsFindMostlyOpeningJaws) {
   EXPECT_GE(rest_failures, 3);  // what the second start is for
 }
 
+// The two pose starts side by side and the strain step's blocks on two threads give the fit of
+// one thread, bit for bit, cold and warm, with and without autoencoders.
+TEST(FitMesh, SameFitWithOneOrTwoThreads) {
+  for (bool autoencoder : {false, true}) {
+    const Puppet p = GridPuppet(autoencoder, 5);
+    FitMeshOptions one, two;
+    one.threads = 1;
+    two.threads = 2;
+    const FitMeshModel model = MakeFitMeshModel(p, one);
+    Random rng(8);
+    for (int trial = 0; trial < 4; ++trial) {
+      PoseParameters theta;
+      Eigen::VectorXd gamma;
+      RandomTruth(p, &rng, &theta, &gamma);
+      const Eigen::MatrixX3d target = p.EvaluateMesh(theta, gamma);
+      const FitMeshResult a = FitMesh(model, target, one), b = FitMesh(model, target, two);
+      EXPECT_EQ(a.theta, b.theta) << "trial " << trial;
+      EXPECT_EQ(a.gamma, b.gamma) << "trial " << trial;
+      EXPECT_EQ(a.pose_iterations, b.pose_iterations);
+      EXPECT_EQ(a.strain_iterations, b.strain_iterations);
+      const FitMeshStart start{a.theta, a.gamma};
+      const Eigen::MatrixX3d moved = target.array() + 0.05;
+      const FitMeshResult wa = FitMesh(model, moved, one, &start),
+                          wb = FitMesh(model, moved, two, &start);
+      EXPECT_EQ(wa.theta, wb.theta) << "trial " << trial;
+      EXPECT_EQ(wa.gamma, wb.gamma) << "trial " << trial;
+    }
+  }
+  FitMeshOptions bad;
+  bad.threads = -1;
+  EXPECT_THROW(bad.Check(), InputError);
+}
+
 TEST(FitMesh, RecoversKnownPoseAndStrains) {
   // Without autoencoders AE' is the identity: the fit must give back the truth itself.
   const Puppet p = GridPuppet(false);
