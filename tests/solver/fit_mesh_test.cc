@@ -47,6 +47,14 @@ void RandomTruth(const Puppet& p, Random* rng, PoseParameters* theta, Eigen::Vec
   *gamma = RandomGamma(p.num_strains(), rng).cwiseMax(-0.25).cwiseMin(0.25);
 }
 
+// The rig mesh of a random truth (RandomTruth).
+Eigen::MatrixX3d RandomTarget(const Puppet& p, Random* rng) {
+  PoseParameters theta;
+  Eigen::VectorXd gamma;
+  RandomTruth(p, rng, &theta, &gamma);
+  return p.EvaluateMesh(theta, gamma);
+}
+
 // Poses as faces make them (jaw open, small lateral and protrusion): from rest alone the
 // projected pose step lands in a wrong basin of the random jaw proxy in several of these, the
 // second start (opening and eyes first) finds the truth in all.
@@ -85,10 +93,7 @@ TEST(FitMesh, SameFitWithOneOrTwoThreads) {
     const FitMeshModel model = MakeFitMeshModel(p, one);
     Random rng(8);
     for (int trial = 0; trial < 4; ++trial) {
-      PoseParameters theta;
-      Eigen::VectorXd gamma;
-      RandomTruth(p, &rng, &theta, &gamma);
-      const Eigen::MatrixX3d target = p.EvaluateMesh(theta, gamma);
+      const Eigen::MatrixX3d target = RandomTarget(p, &rng);
       const FitMeshResult a = FitMesh(model, target, one), b = FitMesh(model, target, two);
       EXPECT_EQ(a.theta, b.theta) << "trial " << trial;
       EXPECT_EQ(a.gamma, b.gamma) << "trial " << trial;
