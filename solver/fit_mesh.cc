@@ -94,7 +94,8 @@ StrainWindowResult SolveFrameStrains(const FitMeshModel& model, const Eigen::Mat
   }
   double cost = StrainFrameCost(puppet, model.gram, frame, w, gamma);
   double damping = 1e-3;
-  Eigen::MatrixXd JL(nL, nL), JU(nU, nU), C = Eigen::MatrixXd::Zero(S, S), Hp(S, S), H(S, S);
+  // The double block assembly's work matrices, sized on its first use.
+  Eigen::MatrixXd JL, JU, C, Hp, H(S, S);
   for (int it = 0; it < options.max_iterations; ++it) {
     Eigen::VectorXd grad;
     if (options.single_precision_hessian) {
@@ -102,6 +103,12 @@ StrainWindowResult SolveFrameStrains(const FitMeshModel& model, const Eigen::Mat
       // gradient and acceptance stay double.
       StrainFrameCost(puppet, model.gram, frame, w, gamma, &grad, &H, nullptr, true);
     } else {
+      if (C.size() == 0) {
+        JL.resize(nL, nL);
+        JU.resize(nU, nU);
+        C = Eigen::MatrixXd::Zero(S, S);
+        Hp.resize(S, S);
+      }
       Eigen::MatrixXd A;
       const Eigen::VectorXd g = puppet.ProjectStrains(gamma, frame.theta, &A);
       const Eigen::VectorXd dev = g - gamma;

@@ -79,8 +79,8 @@ struct FitMeshOptions {
   // more than strain_tolerance.
   double pose_tolerance = 1e-5;
   double strain_tolerance = 1e-5;
-  // Threads of one fit (0: all cores): the cold fit's two pose starts run side by side, and the
-  // strain step's Gauss–Newton matrix is built by partition blocks on two threads. The result
+  // Threads of one fit (0: all cores): the cold fit's two pose starts run side by side, and so
+  // do the passes over the two blocks of fit vertices (FitMeshModel::fit_blocks). The result
   // does not depend on it. The shot solve, which fits many frames in parallel, uses 1.
   int threads = 0;
   void Check() const;  // Throws InputError naming the bad field.
