@@ -1,7 +1,8 @@
 // Error decomposition of a solve on a synthetic shot: how much of the vertex error comes from the
 // model, the pseudo-inverse targets, the pose step and the strain step.
 //
-//   solver_diag PUPPET SHOT [--markers FILE] [--generator-actor ACTOR] [name=value ...]
+//   solver_diag PUPPET SHOT [--markers FILE] [--generator-actor ACTOR] [--dataset DIR]
+//               [name=value ...]
 //
 // --generator-actor: the synthetic actor package the shot was generated from, for a puppet built
 // by `actor import` (solver_bench accuracy --face B): the truth poses' jaw transforms are then
@@ -14,11 +15,17 @@
 // piters, ptol, pupil, huber, alt_all, project (the projected first pose step, 0/1), pridge (its
 // ridge), smarker (strain-step marker weight), tstart (the pose step started from fit-mesh's pose
 // on the targets, 0/1), threads, quick (1: only the targets, the solve and its pose errors; for
-// paper scale).
+// paper scale; with --dataset, only the floors).
 //
 // Rows (mean and max vertex error, mm, face mask, against truth/meshes.npy):
 //   model floor        truth θ, truth strains through the rig (AE') and through E alone
-//   rig floor          truth θ, any strain displacement g fitted by least squares to the truth
+//   rig floor          truth θ (and fit-mesh's θ), any strain displacement g fitted by least
+//                      squares to the truth; fit-mesh on the truth mesh itself
+//   linear floors      (--dataset DIR) truth θ, the truth's unposed residual projected onto the
+//                      span of E, onto the best |γ|-dimensional basis of the training frames'
+//                      unposed residuals (uncentred PCA: no strain-to-skin matrix E of |γ|
+//                      columns spans them better), and the truth's head-space delta projected
+//                      onto the FACS baseline's shapes
 //   fit to truth       truth θ, γ from the strain step fitted to the truth mesh at the solve rows
 //   truth θ, targets   truth θ, γ from the strain step fitted to the pseudo-inverse targets
 //   pseudo-inverse     the targets themselves
@@ -34,12 +41,15 @@
 #include "capture/tracks.h"
 #include "core/allocator.h"
 #include "core/error.h"
+#include "core/file.h"
 #include "core/npy.h"
+#include "core/parallel.h"
 #include "model/actor.h"
 #include "model/dataset.h"
 #include "model/dataset_import.h"
 #include "model/puppet.h"
 #include "solver/evaluation.h"
+#include "solver/fit_mesh.h"
 #include "solver/pose_step.h"
 #include "solver/solve.h"
 #include "solver/strain_step.h"
@@ -67,6 +77,97 @@ Stats MeshError(const Puppet& puppet, const ClipMeshes& truth, int F,
 
 void Print(const char* name, const Stats& s) { std::printf("%-28s mean %.4f mm  max %.3f mm\n", name, s.mean(), s.max); }
 
+// Orthonormal basis (columns) of the span of A's columns.
+Eigen::MatrixXd OrthonormalSpan(const Eigen::MatrixXd& A) {
+  const Eigen::HouseholderQR<Eigen::MatrixXd> qr(A);
+  return qr.householderQ() * Eigen::MatrixXd::Identity(A.rows(), A.cols());
+}
+
+// The linear floors of the header, on the face mask. For each basis Q (orthonormal, 3m × K) of
+// unposed displacements, a frame's unposed residual y (the truth unposed at the truth pose,
+// minus T and the pose correctives) is replaced by Q Qᵀ y and the error measured posed: the
+// posed mesh of T + P(θ) + Q Qᵀ y against the truth.
+void PrintLinearFloors(const Puppet& puppet,
+                       const std::string& dataset_dir,
+                       const std::vector<PoseParameters>& theta,
+                       const ClipMeshes& truth,
+                       int threads) {
+  const int S = puppet.num_strains();
+  const PuppetRows rows = puppet.Rows(puppet.face_mask);
+  const int m = rows.size(), F = int(theta.size());
+  auto posed_at_mask = [&](const Eigen::MatrixX3d& V) {
+    Eigen::VectorXd x(3 * m);
+    for (int i = 0; i < m; ++i) x.segment<3>(3 * i) = V.row(rows.vertex_ids[i]).transpose();
+    return x;
+  };
+  const DatasetIndex index = ReadDatasetIndex(dataset_dir);
+  const int n = index.TotalFrames();
+  Eigen::MatrixXd Y(3 * m, n);
+  int c = 0;
+  for (const ClipInfo& clip : index.clips) {
+    const std::string dir = ClipDir(dataset_dir, clip.name);
+    const ClipMeshes meshes =
+        ReadClipMeshes(JoinPath(dir, "meshes.npy"), puppet.num_vertices(), clip.num_frames);
+    const PoseTrack poses = ReadPoses(JoinPath(dir, "poses.json"));
+    ParallelFor(0, clip.num_frames, threads, [&](int f) {
+      Y.col(c + f) = puppet.UnposedStrainTarget(rows, PoseParametersFromFrame(poses.frames[f]),
+                                                posed_at_mask(meshes.Frame(f)));
+    });
+    c += clip.num_frames;
+  }
+  const Eigen::MatrixXd G = Y.transpose() * Y;
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(G);  // ascending eigenvalues
+  auto pca = [&](int K) {
+    const Eigen::MatrixXd V = eig.eigenvectors().rightCols(K);
+    const Eigen::VectorXd s = eig.eigenvalues().tail(K).cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
+    return OrthonormalSpan(Y * V * s.asDiagonal());
+  };
+  std::vector<Eigen::VectorXd> x(F), y(F);
+  for (int t = 0; t < F; ++t) {
+    x[t] = posed_at_mask(truth.Frame(t));
+    y[t] = puppet.UnposedStrainTarget(rows, theta[t], x[t]);
+  }
+  auto unposed_floor = [&](const char* name, const Eigen::MatrixXd& Q) {
+    std::vector<Stats> per(F);
+    ParallelFor(0, F, threads, [&](int t) {
+      PuppetRows r = rows;
+      r.neutral += Q * (Q.transpose() * y[t]);
+      const Eigen::VectorXd e =
+          puppet.Evaluate(r, theta[t], Eigen::VectorXd::Zero(S), nullptr, StrainMapping::kLinear) -
+          x[t];
+      for (int i = 0; i < m; ++i) per[t].Add(e.segment<3>(3 * i).norm());
+    });
+    Stats s;
+    for (const Stats& p : per) {
+      s.sum += p.sum;
+      s.max = std::max(s.max, p.max);
+      s.n += p.n;
+    }
+    Print(name, s);
+  };
+  std::printf("linear floors (truth θ), %d training frames, %d face-mask vertices:\n", n, m);
+  unposed_floor("  span of E", OrthonormalSpan(rows.strain_basis));
+  char name[64];
+  for (int K : {S / 2, S, 2 * S}) {
+    std::snprintf(name, sizeof name, "  training PCA, %d", K);
+    unposed_floor(name, pca(std::min(K, n)));
+  }
+  if (puppet.facs_shapes.cols() > 0) {
+    Eigen::MatrixXd D(3 * m, puppet.facs_shapes.cols());
+    for (int i = 0; i < m; ++i)
+      D.middleRows<3>(3 * i) = puppet.facs_shapes.middleRows<3>(3 * rows.vertex_ids[i]);
+    const Eigen::MatrixXd Q = OrthonormalSpan(D);
+    Stats s;
+    for (int t = 0; t < F; ++t) {
+      const Eigen::VectorXd d = x[t] - rows.neutral;
+      const Eigen::VectorXd e = Q * (Q.transpose() * d) - d;
+      for (int i = 0; i < m; ++i) s.Add(e.segment<3>(3 * i).norm());
+    }
+    std::snprintf(name, sizeof name, "  FACS shapes (%d, head space)", int(D.cols()));
+    Print(name, s);
+  }
+}
+
 int Main(int argc, char** argv) {
   if (argc < 3) {
     std::fprintf(stderr, "usage: solver_diag PUPPET SHOT [MARKERS]\n");
@@ -76,11 +177,15 @@ int Main(int argc, char** argv) {
   const ShotInfo shot = ReadShot(argv[2]);
   std::string markers_path = shot.Path("markers_head.c3d");
   SolveOptions options;
-  std::string generator_actor;
+  std::string generator_actor, dataset_dir;
   bool quick = false;  // quick=1: the solve and the targets only (paper scale)
   for (int i = 3; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--markers" && i + 1 < argc) { markers_path = argv[++i]; continue; }
+    if (a == "--dataset" && i + 1 < argc) {
+      dataset_dir = argv[++i];
+      continue;
+    }
     if (a == "--generator-actor" && i + 1 < argc) {
       generator_actor = argv[++i];
       continue;
@@ -150,13 +255,36 @@ int Main(int argc, char** argv) {
           return puppet.EvaluateMesh(theta[f], gamma_true.row(f).transpose(), nullptr, StrainMapping::kLinear);
         }));
 
-  if (!quick) {
+  if (!quick || !dataset_dir.empty()) {
     std::vector<Eigen::MatrixX3d> truth_frames(F);
     for (int f = 0; f < F; ++f) truth_frames[f] = truth.Frame(f);
     const VertexErrorStats fl =
         RigFloorErrors(puppet, theta, truth_frames, puppet.face_mask, options.threads);
     std::printf("%-28s mean %.4f mm  max %.3f mm\n", "rig floor (truth θ, any g)", fl.mean_mm(),
                 fl.max_mm);
+    // The same with the pose free: each truth frame fitted by fit-mesh (its projected pose step
+    // minimises over θ the fit of any g), the floor then taken at fit-mesh's pose.
+    FitMeshOptions fo;
+    fo.threads = 1;
+    const FitMeshModel fm = MakeFitMeshModel(puppet, fo);
+    std::vector<PoseParameters> theta_mesh(F);
+    std::vector<Eigen::VectorXd> gamma_mesh(F);
+    ParallelFor(0, F, options.threads, [&](int f) {
+      const FitMeshResult r = FitMesh(fm, truth_frames[f], fo);
+      theta_mesh[f] = r.theta;
+      gamma_mesh[f] = r.gamma;
+    });
+    const VertexErrorStats flm =
+        RigFloorErrors(puppet, theta_mesh, truth_frames, puppet.face_mask, options.threads);
+    std::printf("%-28s mean %.4f mm  max %.3f mm\n", "rig floor (fit-mesh θ, any g)", flm.mean_mm(),
+                flm.max_mm);
+    Print("fit-mesh (θ, γ through AE')", MeshError(puppet, truth, F, [&](int f) {
+            return puppet.EvaluateMesh(theta_mesh[f], gamma_mesh[f]);
+          }));
+  }
+  if (!dataset_dir.empty()) {
+    PrintLinearFloors(puppet, dataset_dir, theta, truth, options.threads);
+    if (quick) return 0;
   }
   const std::vector<int> ids = SolveVertexIds(puppet, markers, options.max_solve_vertices);
   const PuppetRows rows = puppet.Rows(ids);

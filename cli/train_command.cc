@@ -18,6 +18,11 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--ae-epochs", o->autoencoder.epochs, "autoencoder training epochs")->capture_default_str();
   cmd->add_option("--locality-radius-mm", o->locality_radius_mm, "strain-basis locality radius (mm)")->capture_default_str();
   cmd->add_option("--strain-alternations", o->strain_alternations, "strain-basis solves (E / γ alternation)")->capture_default_str();
+  cmd->add_option("--strain-refine-weight", o->strain_refine_weight,
+                  "pull of the refined strains towards the measured ones (× trace(EᵀE)/S)")
+      ->capture_default_str();
+  cmd->add_option("--jaw-rbf-neurons", o->jaw_rbf.num_neurons, "neurons of the jaw proxy χ (§5.5)")
+      ->capture_default_str();
   cmd->add_option("--prior-rank", o->prior_rank, "pseudo-inverse PCA rank")->capture_default_str();
   cmd->add_option("--facs-shapes", o->facs_shapes, "FACS-baseline shapes")->capture_default_str();
   cmd->callback([o] {

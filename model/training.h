@@ -64,8 +64,13 @@ struct TrainOptions {
   double locality_cutoff = 3.0;
   // Number of E solves: the first against the measured strains, each next one after a per-frame
   // refinement γ_t = argmin ‖E γ − y_t‖² + μ ‖γ − γ̂_t‖², μ = strain_refine_weight × trace(EᵀE)/S.
-  int strain_alternations = 3;
-  double strain_refine_weight = 0.1;
+  // 10 solves at 0.01 fit the training's held-out clips best through the autoencoders with the
+  // pose free (fit-mesh, what a solve inherits): 0.024 mm mean on the demo actor against 0.035
+  // with 3 at 0.1, the refined strains then 18% (relative) from the measured ones instead of 7%,
+  // and the rig driven by the measured strains themselves 0.063 mm instead of 0.045
+  // (docs/model.md, "Fine-tuning the strains").
+  int strain_alternations = 10;
+  double strain_refine_weight = 0.01;
 
   // Stage 4.
   AutoencoderTrainOptions autoencoder;

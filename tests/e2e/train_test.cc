@@ -27,8 +27,10 @@ TEST(TrainEndToEnd, SyntheticActor) {
   o.autoencoder.epochs = 60;
   const TrainSummary s = RunTrain(o);
   // Measured (2002 vertices, 178 curves, 16 clips / 400 frames, 2 held out, 60 AE epochs):
-  // held-out mean vertex error lbs 0.27 mm, strain basis with measured strains 0.096 (0.117 with
-  // the 40 mm locality radius of before), full model E alone (χ jaw) 0.098, with AE' 0.20;
+  // held-out mean vertex error lbs 0.27 mm, strain basis with measured strains 0.118 (0.096 with
+  // 3 E solves at refinement weight 0.1, below; 0.117 with that and the 40 mm locality radius of
+  // before), with refined strains 0.027 (0.033), full model E alone (χ jaw) 0.119 (0.098), with
+  // AE' 0.18 (0.20);
   // incisor (χ) 0.006 mm. Each muscle's column keeps 99.5% of its energy within 40 mm of its
   // curve on average (smallest 88%).
   const StageReport* lbs = s.Find("lbs");
@@ -38,7 +40,7 @@ TEST(TrainEndToEnd, SyntheticActor) {
   const StageReport* rbf = s.Find("jaw_rbf");
   ASSERT_TRUE(lbs && strain && linear && full && rbf);
   EXPECT_LT(lbs->holdout.mean_mm(), 0.5);
-  EXPECT_LT(strain->holdout.mean_mm(), 0.11);
+  EXPECT_LT(strain->holdout.mean_mm(), 0.13);
   EXPECT_LT(strain->holdout.mean_mm(), 0.7 * lbs->holdout.mean_mm());
   EXPECT_LT(linear->holdout.mean_mm(), 0.22);
   EXPECT_LT(full->holdout.mean_mm(), 0.35);
@@ -53,6 +55,21 @@ TEST(TrainEndToEnd, SyntheticActor) {
   const Json& locality = report["strain_basis"]["column_energy_within_40mm"];
   EXPECT_GT(locality["mean"].get<double>(), 0.98);
   EXPECT_GT(locality["min"].get<double>(), 0.8);
+
+  // The strain fine-tuning (10 E solves, refinement weight 0.01) against 3 solves at 0.1: the
+  // strains fitted to held-out meshes (what a solve can reach) fit better, the measured strains
+  // themselves worse.
+  TrainOptions light = o;
+  light.out_dir = JoinPath(tmp.path(), "puppet_light");
+  light.strain_alternations = 3;
+  light.strain_refine_weight = 0.1;
+  light.autoencoder.epochs = 1;
+  const TrainSummary l = RunTrain(light);
+  const double refined = s.Find("strain_basis_refined")->holdout.mean_mm();
+  const double refined_light = l.Find("strain_basis_refined")->holdout.mean_mm();
+  EXPECT_LT(refined, 0.03);
+  EXPECT_LT(refined, 0.9 * refined_light);
+  EXPECT_GT(strain->holdout.mean_mm(), l.Find("strain_basis")->holdout.mean_mm());
 }
 
 }  // namespace
