@@ -247,6 +247,18 @@ TEST(Training, RejectsBadInput) {
   bad.dataset_dir = "b";
   bad.locality_radius_mm = 0;
   EXPECT_THROW(bad.Check(), InputError);
+  // The fine-tuning's pull and the jaw proxy's size, as `sinew train` sets them.
+  TrainOptions good;
+  good.actor_dir = "a";
+  good.dataset_dir = "b";
+  good.out_dir = "c";
+  EXPECT_NO_THROW(good.Check());
+  TrainOptions refine = good;
+  refine.strain_refine_weight = 0;
+  EXPECT_THROW(refine.Check(), InputError);
+  TrainOptions neurons = good;
+  neurons.jaw_rbf.num_neurons = 0;
+  EXPECT_THROW(neurons.Check(), InputError);
 }
 
 }  // namespace
