@@ -61,6 +61,11 @@ struct Stats {
   double sum = 0, max = 0;
   long n = 0;
   void Add(double e) { sum += e; max = std::max(max, e); ++n; }
+  void Merge(const Stats& o) {
+    sum += o.sum;
+    max = std::max(max, o.max);
+    n += o.n;
+  }
   double mean() const { return n ? sum / n : 0; }
 };
 
@@ -138,11 +143,7 @@ void PrintLinearFloors(const Puppet& puppet,
       for (int i = 0; i < m; ++i) per[t].Add(e.segment<3>(3 * i).norm());
     });
     Stats s;
-    for (const Stats& p : per) {
-      s.sum += p.sum;
-      s.max = std::max(s.max, p.max);
-      s.n += p.n;
-    }
+    for (const Stats& p : per) s.Merge(p);
     Print(name, s);
   };
   std::printf("linear floors (truth θ), %d training frames, %d face-mask vertices:\n", n, m);
