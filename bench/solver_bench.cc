@@ -1,14 +1,16 @@
 // Solver benchmarks (DESIGN §8, paper §8.1.2).
 //
-//   solver_bench accuracy  [--out DIR] [--scale demo|small] [--face template|B] [--threads N]
-//   [--reuse] solver_bench tune-facs [--out DIR] [--scale demo|small] [--threads N] [--reuse]
+//   solver_bench accuracy  [--out DIR] [--scale demo|small] [--face template|B]
+//                          [--dataset-frames N] [--threads N] [--reuse]
+//   solver_bench tune-facs [--out DIR] [--scale demo|small] [--threads N] [--reuse]
 //   solver_bench speed     [--out DIR] [--scale paper|demo|small] [--threads N] [--reuse]
 //
 // accuracy: synthesises an actor (synth/, as `sinew demo`), trains the puppet (cached in
 // DIR/puppet; --reuse skips synthesis and training when it is there), synthesises three held-out
 // shots (other seeds, so other mixes of speech, emotions and actions; 340 markers) and solves each
 // with sinew (Solve, default SolveOptions), the FACS baseline (default FacsBaselineOptions) and
-// reports the pseudo-inverse targets alone, on these marker sets:
+// reports the pseudo-inverse targets alone, on these marker sets (--dataset-frames: the actor's
+// training frames instead of the scale's 2,400 or 600, for how the ratio depends on the data):
 //   3d        truth/markers3d in head space + 0.2 mm Gaussian noise, 3 % dropouts
 //   2d        triangulated from the shot's 2D tracks (0.2 px noise, 3 % dropouts) and stabilised
 //   outliers  3d + 5 % outliers (displaced 2–10 mm in a random direction) + 1 % label swaps
@@ -52,6 +54,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/bench_markers.h"
 #include "capture/marker_layout.h"
 #include "capture/shot.h"
 #include "capture/shot_triangulation.h"
@@ -87,6 +90,7 @@ struct Args {
   std::string scale;  // default: small, or paper for speed
   std::string face = "template";  // or B: a second face, imported (accuracy)
   int threads = 0;
+  int dataset_frames = 0;  // 0: the scale's
   bool reuse = false;
 };
 
@@ -98,7 +102,7 @@ int Usage() {
   std::fprintf(
       stderr,
       "usage: solver_bench accuracy|tune-facs|speed [--out DIR] [--scale paper|demo|small] "
-      "[--face template|B] [--threads N] [--reuse]\n");
+      "[--face template|B] [--dataset-frames N] [--threads N] [--reuse]\n");
   return 2;
 }
 
@@ -149,22 +153,6 @@ void PrepareShot(const Args& a, const Actor& actor, const Eigen::MatrixX3d& neut
   TriangulateShot(tri, shot_dir, actor.markers, neutral_markers);
 }
 
-// The shot's true markers in head space (F × 3M), from truth/markers3d.npy and the true slip.
-Eigen::MatrixXd HeadSpaceTruthMarkers(const ShotInfo& shot, int F, int M) {
-  const NpyArray rig = ReadNpy(shot.Path("truth/markers3d.npy"));
-  if (rig.shape.size() != 3 || rig.shape[0] != F || rig.shape[1] != M)
-    SINEW_THROW_INPUT() << shot.Path("truth/markers3d.npy") << ": expected " << F << " x " << M << " x 3";
-  const StabilizationResult slip = ReadHeadFromRig(shot.Path("truth/head_from_rig.json"));
-  Eigen::MatrixXd head(F, 3 * M);
-  for (int f = 0; f < F; ++f)
-    for (int k = 0; k < M; ++k) {
-      const int64_t i = (int64_t(f) * M + k) * 3;
-      const Eigen::Vector3d x(rig.At(i), rig.At(i + 1), rig.At(i + 2));
-      head.row(f).segment<3>(3 * k) = (slip.head_from_rig[f] * x).transpose();
-    }
-  return head;
-}
-
 // Actor, dataset and puppet in DIR (synthesised and trained unless --reuse finds them).
 void PrepareActor(const Args& a) {
   const std::string puppet_dir = JoinPath(a.out, "puppet");
@@ -176,7 +164,7 @@ void PrepareActor(const Args& a) {
   synth::SynthActorOptions o;
   o.out_dir = SynthDir(a);
   o.face.vertices = sc.vertices;
-  o.frames = sc.dataset_frames;
+  o.frames = a.dataset_frames > 0 ? a.dataset_frames : sc.dataset_frames;
   o.threads = a.threads;
   if (Imported(a)) {
     o.face.vertices = sc.vertices * 4 / 5;  // another resolution as well
@@ -184,7 +172,7 @@ void PrepareActor(const Args& a) {
     o.face.triangulation = 2;  // random, as `synth actor --variant B`
   }
   std::fprintf(stderr, "solver_bench: synthesise the actor (%s face, %d vertices, %d frames)\n",
-               a.face.c_str(), o.face.vertices, sc.dataset_frames);
+               a.face.c_str(), o.face.vertices, o.frames);
   synth::RunSynthActor(o);
   if (Imported(a)) {
     // Delivered as plain OBJs in centimetres and imported.
@@ -264,37 +252,6 @@ Eigen::MatrixXd PosedShapes(const Puppet& puppet, const std::string& dataset_dir
 }
 
 // Head-space marker positions per frame (F × 3M) → Tracks3d with noise, dropouts, outliers, swaps.
-struct Corruption {
-  double noise_mm = 0.2, dropout = 0.03, outliers = 0.0, swaps = 0.0;
-};
-Tracks3d Corrupt(const Eigen::MatrixXd& xyz, const std::vector<std::string>& names, const Eigen::MatrixX3d& neutral_markers,
-                 double fps, const Corruption& c, uint64_t seed) {
-  const int F = int(xyz.rows()), M = int(names.size());
-  std::vector<int> neighbour(M, 0);
-  for (int k = 0; k < M; ++k) {
-    double best = 1e300;
-    for (int j = 0; j < M; ++j)
-      if (j != k && (neutral_markers.row(j) - neutral_markers.row(k)).squaredNorm() < best)
-        best = (neutral_markers.row(j) - neutral_markers.row(k)).squaredNorm(), neighbour[k] = j;
-  }
-  Random rng(seed);
-  Tracks3d t;
-  t.fps = fps;
-  t.Resize(F, names);
-  for (int f = 0; f < F; ++f)
-    for (int k = 0; k < M; ++k) {
-      if (rng.Bernoulli(c.dropout)) continue;
-      const int src = rng.Bernoulli(c.swaps) ? neighbour[k] : k;
-      Eigen::Vector3d p = xyz.row(f).segment<3>(3 * src).transpose();
-      for (int i = 0; i < 3; ++i) p[i] += c.noise_mm * rng.Normal();
-      if (rng.Bernoulli(c.outliers)) {
-        Eigen::Vector3d dir(rng.Normal(), rng.Normal(), rng.Normal());
-        p += rng.Uniform(2.0, 10.0) * dir.normalized();
-      }
-      t.Set(f, k, p);
-    }
-  return t;
-}
 
 struct Stat {
   double mean = 0, max = 0;
@@ -507,6 +464,7 @@ int RunAccuracy(const Args& a) {
   doc["vertices"] = puppet.num_vertices();
   doc["markers"] = M;
   doc["shot_frames"] = sc.shot_frames;
+  doc["dataset_frames"] = a.dataset_frames > 0 ? a.dataset_frames : sc.dataset_frames;
   doc["facs_shapes"] = int(posed.shapes.cols());
   FacsBaselineOptions fo;
   doc["facs_options"] = {{"ridge_weight", fo.ridge_weight}, {"smoothness_weight", fo.smoothness_weight},
@@ -625,6 +583,7 @@ int RunSpeed(const Args& a) {
   std::snprintf(md, sizeof(md),
                 "| stage | seconds | frames/s |\n|---|---|---|\n"
                 "| puppet load | %.2f | – |\n"
+                "| marker filter | %.3f | %.0f |\n"
                 "| pseudo-inverse targets | %.2f | %.0f |\n"
                 "| pose start (wall, all frames, %d threads) | %.2f | %.0f |\n"
                 "| pose step (thread-s over %zu windows) | %.2f | %.0f per thread |\n"
@@ -634,7 +593,8 @@ int RunSpeed(const Args& a) {
                 "%d vertices, %d strains, %d markers, %d frames; %d solve vertices, %d pose "
                 "vertices; mean vertex "
                 "error %.3f mm (max %.2f); peak resident memory %.2f GB.\n",
-                load_s, sr.summary.pseudo_inverse_s, fps(sr.summary.pseudo_inverse_s), threads,
+                load_s, sr.summary.marker_filter_s, fps(sr.summary.marker_filter_s),
+                sr.summary.pseudo_inverse_s, fps(sr.summary.pseudo_inverse_s), threads,
                 sr.summary.pose_start_s, fps(sr.summary.pose_start_s), sr.summary.windows.size(),
                 pose_s, fps(pose_s), strain_s, fps(strain_s), threads, sr.summary.windows_s,
                 fps(sr.summary.windows_s), solve_s, fps(solve_s), puppet.num_vertices(),
@@ -648,6 +608,7 @@ int RunSpeed(const Args& a) {
   doc["frames"] = F;
   doc["threads"] = threads;
   doc["seconds"] = {{"puppet_load", load_s},
+                    {"marker_filter", sr.summary.marker_filter_s},
                     {"pseudo_inverse", sr.summary.pseudo_inverse_s},
                     {"pose_start", sr.summary.pose_start_s},
                     {"pose_step_thread", pose_s},
@@ -655,6 +616,8 @@ int RunSpeed(const Args& a) {
                     {"windows", sr.summary.windows_s},
                     {"solve", solve_s}};
   doc["fps"] = fps(solve_s);
+  doc["marker_noise_mm"] = sr.summary.marker_filter.noise_mm;
+  doc["strain_smoothness_weight"] = sr.summary.strain_smoothness_weight;
   doc["mean_vertex_error_mm"] = err.mean_mm();
   doc["max_vertex_error_mm"] = err.max_mm;
   doc["peak_memory_gb"] = peak_gb;
@@ -679,7 +642,12 @@ int Main(int argc, char** argv) {
       a.face = value();
     else if (k == "--threads") a.threads = std::atoi(value().c_str());
     else if (k == "--reuse") a.reuse = true;
-    else return Usage();
+    else if (k == "--dataset-frames") {
+      a.dataset_frames = std::atoi(value().c_str());
+      if (a.dataset_frames < 100)
+        SINEW_THROW_INPUT() << "solver_bench: --dataset-frames must be at least 100";
+    } else
+      return Usage();
   }
   if (a.scale.empty()) a.scale = a.mode == "speed" ? "paper" : "small";
   if (a.scale != "demo" && a.scale != "small" && a.scale != "paper") return Usage();

@@ -10,12 +10,15 @@
 //
 // name=value overrides a solve option: eye_prior, jaw_acc, eye_acc, pose_target, pose_marker,
 // ae, smooth, ridge, vertices, alt, jaw_prior, psw, siters, shess (strain Hessian interval), tsit
-// (pose start iterations), tverts (its vertices), aiters (alternation pose iterations),
-// stol,
+// (pose start iterations), tverts (its vertices), aiters (alternation pose iterations), stol,
+// sigma (pseudo-inverse σ_n), starget (strain-step target weight), mfilter (marker filter
+// half-width, 0: off), mrobust (its robustness passes), snoise (strain smoothness noise scale),
 // piters, ptol, pupil, huber, alt_all, project (the projected first pose step, 0/1), pridge (its
 // ridge), smarker (strain-step marker weight), tstart (the pose step started from fit-mesh's pose
 // on the targets, 0/1), threads, quick (1: only the targets, the solve and its pose errors; for
-// paper scale; with --dataset, only the floors).
+// paper scale; with --dataset, only the floors); noise, dropout, outliers, swaps, cseed: solve the
+// truth markers (head space) corrupted as solver_bench accuracy does instead of the marker file
+// (its rows: noise=0.2 dropout=0.03 [outliers=0.05 swaps=0.01]; dropout=0.2 for drop20).
 //
 // Rows (mean and max vertex error, mm, face mask, against truth/meshes.npy):
 //   model floor        truth θ, truth strains through the rig (AE') and through E alone
@@ -36,6 +39,7 @@
 #include <functional>
 #include <string>
 
+#include "bench/bench_markers.h"
 #include "capture/marker_layout.h"
 #include "capture/shot.h"
 #include "capture/tracks.h"
@@ -180,6 +184,10 @@ int Main(int argc, char** argv) {
   SolveOptions options;
   std::string generator_actor, dataset_dir;
   bool quick = false;  // quick=1: the solve and the targets only (paper scale)
+  // noise=/dropout=/outliers=/swaps=/cseed=: the truth markers corrupted as solver_bench does.
+  bool corrupt = false;
+  Corruption corruption;
+  uint64_t corruption_seed = 1;
   for (int i = 3; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--markers" && i + 1 < argc) { markers_path = argv[++i]; continue; }
@@ -203,10 +211,30 @@ int Main(int argc, char** argv) {
     else if (k == "ae") options.strain.autoencoder_weight = v;
     else if (k == "smarker") options.strain.marker_weight = v;
     else if (k == "quick") quick = v != 0;
+    else if (k == "noise")
+      corrupt = true, corruption.noise_mm = v;
+    else if (k == "dropout")
+      corrupt = true, corruption.dropout = v;
+    else if (k == "outliers")
+      corrupt = true, corruption.outliers = v;
+    else if (k == "swaps")
+      corrupt = true, corruption.swaps = v;
+    else if (k == "cseed")
+      corrupt = true, corruption_seed = uint64_t(v);
+    else if (k == "sigma")
+      options.pseudo_inverse.noise_mm = v;
+    else if (k == "mfilter")
+      options.marker_filter.half_width_frames = int(v);
+    else if (k == "mrobust")
+      options.marker_filter.robust_iterations = int(v);
+    else if (k == "starget")
+      options.strain.target_weight = v;
     else if (k == "pstart") options.pose.projected_start_iterations = int(v);
     else if (k == "pmax") options.pose.projected_max_iterations = int(v);
     else if (k == "threads") options.threads = int(v);
     else if (k == "smooth") options.strain.smoothness_weight = v;
+    else if (k == "snoise")
+      options.strain.smoothness_noise_mm = v;
     else if (k == "ridge") options.strain.ridge_weight = v;
     else if (k == "vertices") options.max_solve_vertices = int(v);
     else if (k == "alt") options.alternations = int(v);
@@ -234,7 +262,16 @@ int Main(int argc, char** argv) {
     else { std::fprintf(stderr, "unknown option %s\n", k.c_str()); return 2; }
   }
   const MarkerLayout layout = ReadMarkerLayout(shot.Path(shot.markers), int(puppet.faces.rows()));
-  const SolveMarkers markers = MatchMarkers(puppet, layout, ReadTracks3d(markers_path, shot.fps));
+  Tracks3d tracks;
+  if (corrupt) {
+    const int frames = int(ReadNpy(shot.Path("truth/markers3d.npy")).shape.at(0));
+    tracks = Corrupt(HeadSpaceTruthMarkers(shot, frames, layout.size()), layout.Names(),
+                     layout.Evaluate(puppet.neutral, puppet.faces), shot.fps, corruption,
+                     corruption_seed);
+  } else {
+    tracks = ReadTracks3d(markers_path, shot.fps);
+  }
+  const SolveMarkers markers = MatchMarkers(puppet, layout, tracks);
   const int F = markers.num_frames(), S = puppet.num_strains();
   const ClipMeshes truth = ReadClipMeshes(shot.Path("truth/meshes.npy"), puppet.num_vertices());
   PoseTrack poses = ReadPoses(shot.Path("truth/poses.json"));
@@ -334,6 +371,11 @@ int Main(int argc, char** argv) {
   const auto t0 = std::chrono::steady_clock::now();
   const SolveResult r = Solve(puppet, markers, options);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::printf(
+      "marker filter: noise %.4f mm (estimated), moved %.4f mm rms, %d samples replaced; "
+      "strain smoothness %.3g\n",
+      r.summary.marker_filter.noise_mm, r.summary.marker_filter.change_rms_mm,
+      r.summary.marker_filter.replaced_samples, r.summary.strain_smoothness_weight);
   std::vector<Eigen::MatrixX3d> solved(F), truth_meshes(F);
   for (int f = 0; f < F; ++f) {
     solved[f] = puppet.EvaluateMesh(r.theta[f], r.gamma.row(f).transpose());

@@ -85,6 +85,17 @@ void RunEval(const EvalArgs& a) {
   if (FileExists(report_path)) {
     report_json = ReadJson(report_path);
     if (report_json.contains("markers_file")) markers_path = report_json["markers_file"].get<std::string>();
+    // The targets from the markers as the solve filtered them (a report without the field is
+    // from a solve with no filter).
+    options.marker_filter.half_width_frames = 0;
+    if (report_json.contains("marker_filter")) {
+      const Json& mf = report_json["marker_filter"];
+      options.marker_filter.half_width_frames = mf.value("half_width_frames", 0);
+      options.marker_filter.robust_iterations =
+          mf.value("robust_iterations", options.marker_filter.robust_iterations);
+      options.marker_filter.robust_min_mm =
+          mf.value("robust_min_mm", options.marker_filter.robust_min_mm);
+    }
     if (report_json.contains("summary") && report_json["summary"].contains("windows"))
       for (const Json& w : report_json["summary"]["windows"])
         options.windows.push_back({w.value("index", 0), w.value("begin", 0), w.value("end", 0)});

@@ -35,8 +35,14 @@ struct SolveArgs {
 };
 
 // Writes curves.{json,csv,anim}, solve_report.json and, when `mesh` is given, meshes.npy into dir.
-void WriteSolveOutputs(const std::string& dir, const Curves& curves, Json report, const std::string& markers_path,
-                       const Puppet& puppet, const SolveMarkers& markers, const Json& summary,
+void WriteSolveOutputs(const std::string& dir,
+                       const Curves& curves,
+                       Json report,
+                       const std::string& markers_path,
+                       const Puppet& puppet,
+                       const SolveMarkers& markers,
+                       const MarkerFilterOptions& filter,
+                       const Json& summary,
                        const std::function<Eigen::MatrixX3d(int)>& mesh) {
   curves.Check();
   WriteCurvesJson(JoinPath(dir, "curves.json"), curves);
@@ -46,6 +52,10 @@ void WriteSolveOutputs(const std::string& dir, const Curves& curves, Json report
   report["puppet_hash"] = puppet.content_hash;
   report["first_frame"] = markers.first_frame;
   report["fps"] = markers.fps;
+  // The filter's options, so `sinew eval` reads the targets from the markers as the solve did.
+  report["marker_filter"] = {{"half_width_frames", filter.half_width_frames},
+                             {"robust_iterations", filter.robust_iterations},
+                             {"robust_min_mm", filter.robust_min_mm}};
   report["summary"] = summary;
   WriteJson(JoinPath(dir, "solve_report.json"), report);
   if (mesh) {
@@ -65,6 +75,7 @@ void RunFacsBaseline(const SolveArgs& a, const Puppet& puppet, const SolveMarker
   const FacsRig rig = FacsRigFromPuppet(puppet);
   FacsBaselineOptions o;
   o.window = a.options.window;
+  o.marker_filter = a.options.marker_filter;
   o.threads = a.options.threads;
   const FacsSolveResult r = SolveFacsBaseline(rig, markers, o);
   StagedDirectory out(a.out_dir);
@@ -82,7 +93,8 @@ void RunFacsBaseline(const SolveArgs& a, const Puppet& puppet, const SolveMarker
   report["baseline"] = "facs";
   std::function<Eigen::MatrixX3d(int)> mesh;
   if (a.write_meshes) mesh = [&](int f) { return FacsMesh(rig, r.values.row(f).transpose()); };
-  WriteSolveOutputs(out.path(), curves, report, markers_path, puppet, markers, r.summary.ToJson(), mesh);
+  WriteSolveOutputs(out.path(), curves, report, markers_path, puppet, markers, o.marker_filter,
+                    r.summary.ToJson(), mesh);
   out.Commit();
   std::printf("FACS baseline: solved %d frames, %d markers, %d shapes, %zu windows in %.1f s (%.1f fps)\n",
               r.summary.frames, r.summary.markers, r.summary.shapes, r.summary.windows.size(), r.summary.total_s,
@@ -219,8 +231,8 @@ void RunSolve(const SolveArgs& a) {
                        {"window", {{"length", a.options.window.length}, {"overlap", a.options.window.overlap}}}};
   std::function<Eigen::MatrixX3d(int)> mesh;
   if (a.write_meshes) mesh = [&](int f) { return puppet.EvaluateMesh(r.theta[f], r.gamma.row(f).transpose()); };
-  WriteSolveOutputs(out.path(), curves, MakeJsonDocument("sinew.solve_report", 1), markers_path, puppet, markers,
-                    r.summary.ToJson(), mesh);
+  WriteSolveOutputs(out.path(), curves, MakeJsonDocument("sinew.solve_report", 1), markers_path,
+                    puppet, markers, a.options.marker_filter, r.summary.ToJson(), mesh);
   std::filesystem::rename(windows_dir, JoinPath(out.path(), "windows"));  // keep the checkpoints
   out.Commit();
   const SolveSummary& s = r.summary;
@@ -229,6 +241,12 @@ void RunSolve(const SolveArgs& a) {
               "(pseudo-inverse %.2f s, windows %.1f s; %.1f fps)\n",
               s.frames, s.markers, s.solve_vertices, s.pose_vertices, s.windows.size(), s.total_s, s.pseudo_inverse_s,
               s.windows_s, s.frames / std::max(1e-9, s.total_s));
+  if (s.marker_filter.noise_mm >= 0)
+    std::printf(
+        "marker noise %.3f mm (estimated); filter moved samples %.3f mm rms, replaced %d; "
+        "strain smoothness %.3g\n",
+        s.marker_filter.noise_mm, s.marker_filter.change_rms_mm, s.marker_filter.replaced_samples,
+        s.strain_smoothness_weight);
   std::printf("mean marker residual %.3f mm; wrote %s\n", s.mean_marker_residual_mm(), a.out_dir.c_str());
 }
 
@@ -244,9 +262,18 @@ void AddSolveCommand(CLI::App& app) {
   cmd->add_option("--threads", a->options.threads, "threads over windows (0: all cores)")->capture_default_str();
   cmd->add_option("--window", a->options.window.length, "frames per window")->capture_default_str();
   cmd->add_option("--overlap", a->options.window.overlap, "frames shared by neighbouring windows")->capture_default_str();
+  cmd->add_option(
+         "--marker-filter", a->options.marker_filter.half_width_frames,
+         "half-width in frames at 60 fps of the robust local-quadratic marker filter (0: off)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--solve-vertices", a->options.max_solve_vertices, "face-mask solve vertices (at most)")->capture_default_str();
   cmd->add_option("--ae-weight", a->options.strain.autoencoder_weight, "strain step AE prior weight")->capture_default_str();
   cmd->add_option("--strain-smoothness", a->options.strain.smoothness_weight, "strain velocity penalty")->capture_default_str();
+  cmd->add_option(
+         "--strain-smoothness-noise", a->options.strain.smoothness_noise_mm,
+         "marker noise (mm) above which the strain smoothness grows as (noise / this)^2 (0: fixed)")
+      ->capture_default_str();
   cmd->add_option("--strain-ridge", a->options.strain.ridge_weight, "strain ridge weight")->capture_default_str();
   cmd->add_option("--strain-iterations", a->options.strain.max_iterations, "strain step sweeps")->capture_default_str();
   cmd->add_flag("--pose-only", [a](int64_t) { a->options.solve_strains = false; }, "skip the strain step (γ = 0)");

@@ -56,9 +56,15 @@ double MeanVertexAcceleration(const std::vector<Eigen::MatrixX3d>& meshes, const
   return s / double(a.size() - 2);
 }
 
-VertexErrorStats TargetVertexErrors(const Puppet& puppet, const SolveMarkers& markers,
-                                    const std::vector<Eigen::MatrixX3d>& truth, const std::vector<int>& face_mask,
-                                    int marker_row_offset, const PseudoInverseOptions& options) {
+VertexErrorStats TargetVertexErrors(const Puppet& puppet,
+                                    const SolveMarkers& raw_markers,
+                                    const std::vector<Eigen::MatrixX3d>& truth,
+                                    const std::vector<int>& face_mask,
+                                    int marker_row_offset,
+                                    const MarkerFilterOptions& filter,
+                                    const PseudoInverseOptions& options) {
+  SolveMarkers markers = raw_markers;
+  FilterMarkerTracks(filter, markers.fps, markers.visible, &markers.xyz);
   const PseudoInverse pinv = MakePseudoInverse(puppet, markers, options);
   const PseudoInverseResult c = pinv.Solve(markers.xyz, markers.visible);
   const Eigen::MatrixXd targets = pinv.TargetsAt(c.coefficients, face_mask);
@@ -167,7 +173,8 @@ SolveEvaluation EvaluateSolve(const std::vector<Eigen::MatrixX3d>& solved, const
   }
   if (options.puppet && options.markers) {
     e.has_targets = true;
-    e.targets = TargetVertexErrors(*options.puppet, *options.markers, truth, face_mask, options.marker_row_offset,
+    e.targets = TargetVertexErrors(*options.puppet, *options.markers, truth, face_mask,
+                                   options.marker_row_offset, options.marker_filter,
                                    options.pseudo_inverse);
   }
   e.jitter_solve = MeanVertexAcceleration(solved, face_mask);

@@ -29,14 +29,15 @@ std::vector<double> FrameAccelerations(const std::vector<Eigen::MatrixX3d>& mesh
 // Mean of FrameAccelerations over frames 1 … F−2 (the `jitter` of sinew eval); 0 when F < 3.
 double MeanVertexAcceleration(const std::vector<Eigen::MatrixX3d>& meshes, const std::vector<int>& face_mask);
 
-// The pseudo-inverse targets alone (solver/pseudo_inverse.h with `options`) at the mask vertices
-// against truth: frame t of `truth` is markers row t + marker_row_offset (frames outside the
-// markers are skipped).
+// The pseudo-inverse targets alone (solver/pseudo_inverse.h with `options`, on the markers
+// filtered with `filter` as the solve filters them) at the mask vertices against truth: frame t
+// of `truth` is markers row t + marker_row_offset (frames outside the markers are skipped).
 VertexErrorStats TargetVertexErrors(const Puppet& puppet,
                                     const SolveMarkers& markers,
                                     const std::vector<Eigen::MatrixX3d>& truth,
                                     const std::vector<int>& face_mask,
                                     int marker_row_offset = 0,
+                                    const MarkerFilterOptions& filter = MarkerFilterOptions(),
                                     const PseudoInverseOptions& options = PseudoInverseOptions());
 
 // The rig's floor: each truth frame at its pose theta[t] with the strain displacement g free
@@ -71,6 +72,8 @@ struct EvaluateSolveOptions {
   const Puppet* puppet = nullptr;
   const SolveMarkers* markers = nullptr;
   int marker_row_offset = 0;
+  // The markers are filtered as the solve filters them (SolveOptions::marker_filter) first.
+  MarkerFilterOptions marker_filter;
   PseudoInverseOptions pseudo_inverse;
   // The solve's windows (solve_report.json): seam report when there are at least two.
   std::vector<Window> windows;

@@ -192,6 +192,7 @@ void RequireNonNegative(double v, const char* field) {
 
 void FacsBaselineOptions::Check() const {
   window.Check();
+  marker_filter.Check();
   if (!(ridge_weight > 0) || !std::isfinite(ridge_weight))
     SINEW_THROW_INPUT() << "FACS baseline options: ridge_weight (α) must be > 0 (keeps the QP strictly convex), got "
                         << ridge_weight;
@@ -304,6 +305,10 @@ Json FacsSolveSummary::ToJson() const {
   j["markers"] = markers;
   j["shapes"] = shapes;
   j["mean_marker_residual_mm"] = mean_marker_residual_mm();
+  j["marker_filter"] = {{"noise_mm", marker_filter.noise_mm},
+                        {"change_rms_mm", marker_filter.change_rms_mm},
+                        {"replaced_samples", marker_filter.replaced_samples},
+                        {"half_width_frames", marker_filter.half_width_frames}};
   j["timing_s"] = {{"total", total_s}};
   Json fr = Json::array();
   for (int f = 0; f < int(marker_residual_mm.size()); ++f)
@@ -318,8 +323,11 @@ Json FacsSolveSummary::ToJson() const {
   return j;
 }
 
-FacsSolveResult SolveFacsBaseline(const FacsRig& rig, const SolveMarkers& markers, const FacsBaselineOptions& options) {
+FacsSolveResult SolveFacsBaseline(const FacsRig& rig,
+                                  const SolveMarkers& input_markers,
+                                  const FacsBaselineOptions& options) {
   options.Check();
+  SolveMarkers markers = input_markers;  // filtered below, once checked
   rig.Check();
   const auto t_start = std::chrono::steady_clock::now();
   const int F = markers.num_frames(), M = markers.num_markers(), K = rig.num_shapes(), N = rig.num_vertices();
@@ -333,6 +341,8 @@ FacsSolveResult SolveFacsBaseline(const FacsRig& rig, const SolveMarkers& marker
       if (markers.visible(f, k) && !markers.xyz.row(f).segment<3>(3 * k).allFinite())
         SINEW_THROW_INPUT() << "FACS baseline: marker " << markers.names[k] << " at frame " << f
                             << " is visible but not finite";
+  const MarkerFilterStats filter_stats =
+      FilterMarkerTracks(options.marker_filter, markers.fps, markers.visible, &markers.xyz);
 
   // Marker rows of the rig: marker k = a_k + B_k w.
   Eigen::MatrixXd B = Eigen::MatrixXd::Zero(3 * M, K);
@@ -358,6 +368,7 @@ FacsSolveResult SolveFacsBaseline(const FacsRig& rig, const SolveMarkers& marker
 
   FacsSolveResult result;
   result.channels = FacsChannels(K);
+  result.summary.marker_filter = filter_stats;
   const std::vector<Window> windows = SplitIntoWindows(F, options.window);
   std::vector<Eigen::MatrixXd> values(windows.size());
   result.summary.windows.resize(windows.size());

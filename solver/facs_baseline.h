@@ -38,6 +38,7 @@ namespace sinew {
 
 struct FacsBaselineOptions {
   WindowOptions window;  // the same windows and blending as the sinew solve
+  MarkerFilterOptions marker_filter;  // the same temporal marker filter as the sinew solve
   // α: ridge on the weights, against the data term (mean squared marker residual, mm²).
   // Tuned on the training dataset's held-out clips (bench/solver_bench tune-facs), never on
   // benchmark shots; see docs/solver.md.
@@ -90,6 +91,7 @@ struct FacsWindowSummary {
 
 struct FacsSolveSummary {
   int frames = 0, markers = 0, shapes = 0;
+  MarkerFilterStats marker_filter;
   // Per frame: mean distance (mm) of visible markers to the rig's markers; −1 when none.
   std::vector<double> marker_residual_mm;
   // Per frame: weights at 0 and at 1 (active bounds).

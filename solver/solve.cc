@@ -60,6 +60,7 @@ void StrainStepOptions::Check() const {
   RequireFiniteNonNegative(autoencoder_weight, "strain.autoencoder_weight");
   RequireFiniteNonNegative(marker_weight, "strain.marker_weight");
   RequireFiniteNonNegative(smoothness_weight, "strain.smoothness_weight");
+  RequireFiniteNonNegative(smoothness_noise_mm, "strain.smoothness_noise_mm");
   RequireFiniteNonNegative(ridge_weight, "strain.ridge_weight");
   RequireFiniteNonNegative(function_tolerance, "strain.function_tolerance");
   if (target_weight <= 0) SINEW_THROW_INPUT() << "solve options: strain.target_weight must be > 0";
@@ -70,6 +71,7 @@ void StrainStepOptions::Check() const {
 
 void SolveOptions::Check() const {
   window.Check();
+  marker_filter.Check();
   pseudo_inverse.Check();
   pose.Check();
   strain.Check();
@@ -188,13 +190,19 @@ Json SolveSummary::ToJson() const {
   j["solve_vertices"] = solve_vertices;
   j["pose_vertices"] = pose_vertices;
   j["rejected_marker_samples"] = rejected_samples;
+  j["marker_filter"] = {{"noise_mm", marker_filter.noise_mm},
+                        {"change_rms_mm", marker_filter.change_rms_mm},
+                        {"replaced_samples", marker_filter.replaced_samples},
+                        {"half_width_frames", marker_filter.half_width_frames}};
+  j["strain_smoothness_weight"] = strain_smoothness_weight;
   j["mean_marker_residual_mm"] = mean_marker_residual_mm();
   double ts = 0;
   int tn = 0;
   for (double r : target_marker_residual_mm)
     if (r >= 0) { ts += r; ++tn; }
   j["mean_target_marker_residual_mm"] = tn ? ts / tn : -1.0;
-  j["timing_s"] = {{"pseudo_inverse", pseudo_inverse_s},
+  j["timing_s"] = {{"marker_filter", marker_filter_s},
+                   {"pseudo_inverse", pseudo_inverse_s},
                    {"pose_start", pose_start_s},
                    {"windows", windows_s},
                    {"total", total_s}};
@@ -270,6 +278,9 @@ std::string SolveSignature(const Puppet& puppet,
   Fnv opt;
   for (double v : {double(o.window.length),
                    double(o.window.overlap),
+                   double(o.marker_filter.half_width_frames),
+                   double(o.marker_filter.robust_iterations),
+                   o.marker_filter.robust_min_mm,
                    o.pseudo_inverse.noise_mm,
                    double(o.pseudo_inverse.outlier_passes),
                    o.pseudo_inverse.outlier_min_mm,
@@ -296,6 +307,7 @@ std::string SolveSignature(const Puppet& puppet,
                    o.strain.marker_weight,
                    o.strain.autoencoder_weight,
                    o.strain.smoothness_weight,
+                   o.strain.smoothness_noise_mm,
                    o.strain.ridge_weight,
                    double(o.strain.max_iterations),
                    double(o.strain.hessian_interval),
@@ -369,11 +381,13 @@ Eigen::MatrixXd MarkerStrainGram(const PuppetRows& rows,
 }  // namespace
 
 SolveResult Solve(const Puppet& puppet,
-                  const SolveMarkers& markers,
+                  const SolveMarkers& input_markers,
                   const SolveOptions& options,
                   const LandmarkObservations* landmarks) {
   options.Check();
   const auto t_start = std::chrono::steady_clock::now();
+  // 0. The markers filtered in time (SolveOptions::marker_filter); every step below reads these.
+  SolveMarkers markers = input_markers;
   const int F = markers.num_frames(), M = markers.num_markers(), S = puppet.num_strains();
   if (F < 1) SINEW_THROW_INPUT() << "solve: no frames to solve (empty frame range)";
   if (M < 1) SINEW_THROW_INPUT() << "solve: no markers";
@@ -390,6 +404,9 @@ SolveResult Solve(const Puppet& puppet,
   SolveResult result;
   result.channels = SolveChannels(puppet);
   SolveSummary& summary = result.summary;
+  summary.marker_filter =
+      FilterMarkerTracks(options.marker_filter, markers.fps, markers.visible, &markers.xyz);
+  summary.marker_filter_s = Seconds(t_start);
   summary.frames = F;
   summary.markers = M;
 
@@ -434,7 +451,12 @@ SolveResult Solve(const Puppet& puppet,
   sw.data = options.strain.target_weight / double(solve_ids.size());
   sw.autoencoder = options.strain.autoencoder_weight;
   sw.ridge = options.strain.ridge_weight;
-  sw.smoothness = options.strain.smoothness_weight * rate;
+  summary.strain_smoothness_weight = options.strain.smoothness_weight;
+  const double noise = summary.marker_filter.noise_mm,
+               noise_scale = options.strain.smoothness_noise_mm;
+  if (noise_scale > 0 && noise > noise_scale)
+    summary.strain_smoothness_weight *= (noise / noise_scale) * (noise / noise_scale);
+  sw.smoothness = summary.strain_smoothness_weight * rate;
   Eigen::VectorXd lower = puppet.training_ranges.strain_min, upper = puppet.training_ranges.strain_max;
   if (lower.size() != S || upper.size() != S) {
     lower = Eigen::VectorXd::Constant(S, -std::numeric_limits<double>::infinity());

@@ -25,6 +25,7 @@
 #include "capture/tracks.h"
 #include "core/json.h"
 #include "model/puppet.h"
+#include "solver/marker_filter.h"
 #include "solver/pose_step.h"
 #include "solver/pseudo_inverse.h"
 #include "solver/windows.h"
@@ -110,8 +111,14 @@ struct StrainStepOptions {
   double marker_weight = 1.0;
   // AE prior w‖AE'(γ, θ) − γ‖² (γ unitless).
   double autoencoder_weight = 0.1;
-  // Velocity smoothness w‖γ_t − γ_{t−1}‖² (at 60 fps, scaled by (fps/60)²).
+  // Velocity smoothness w‖γ_t − γ_{t−1}‖² (at 60 fps, scaled by (fps/60)²), for markers whose
+  // noise (MarkerFilterStats::noise_mm, estimated from the raw markers) is at most
+  // smoothness_noise_mm; noisier markers get w·(σ̂ / smoothness_noise_mm)²: the data term is in
+  // mm², so a prior keeps its weight against it only if it grows with the noise variance.
+  // Chosen on two validation shots (not the benchmark's; docs/solver.md, "Marker filtering"):
+  // 0.05 at 0.026 mm (triangulated) and 0.3 at 0.2 mm. 0: never scaled.
   double smoothness_weight = 0.05;
+  double smoothness_noise_mm = 0.08;
   // Ridge w‖γ‖², keeps the reduced system well posed where solve rows do not see a muscle.
   double ridge_weight = 1e-5;
   // Block Gauss–Newton sweeps at most (each frame solved with its neighbours at the previous
@@ -139,6 +146,9 @@ struct StrainStepOptions {
 
 struct SolveOptions {
   WindowOptions window;  // length 240, overlap 24 (DESIGN §5.8)
+  // The markers are filtered in time before anything reads them (solver/marker_filter.h: robust
+  // local quadratic over ±3 frames at 60 fps; half_width_frames 0 turns it off).
+  MarkerFilterOptions marker_filter;
   PseudoInverseOptions pseudo_inverse;  // σ_n 0.5 mm
   PoseStepOptions pose;
   StrainStepOptions strain;
@@ -226,6 +236,11 @@ struct SolveSummary {
   // Visible marker samples the pseudo-inverse rejected as outliers (left out of the solve and of
   // the residuals below).
   int rejected_samples = 0;
+  // The marker filter's noise estimate of the raw markers, how far it moved them and how many
+  // samples it replaced (SolveOptions::marker_filter).
+  MarkerFilterStats marker_filter;
+  // The strain step's smoothness weight after scaling by that noise (StrainStepOptions).
+  double strain_smoothness_weight = 0;
   // Per frame: mean distance (mm) of visible markers to the solved model's markers; −1 when none.
   std::vector<double> marker_residual_mm;
   std::vector<double> target_marker_residual_mm;  // the same for the pseudo-inverse targets
@@ -234,7 +249,7 @@ struct SolveSummary {
   // solved windows before them, in parallel over frames: wall seconds and Gauss–Newton iterations.
   double pose_start_s = 0;
   long pose_start_iterations = 0;
-  double pseudo_inverse_s = 0, windows_s = 0, total_s = 0;
+  double marker_filter_s = 0, pseudo_inverse_s = 0, windows_s = 0, total_s = 0;
   double mean_marker_residual_mm() const;
   Json ToJson() const;  // solve_report.json body (format added by the caller)
 };

@@ -119,8 +119,9 @@ TEST(SolveEndToEnd, AccuracyThreadsAndSeams) {
   // float32 meshes vs meshes evaluated from the curves.
   EXPECT_NEAR(e2["solve_vertex_error"]["mean_mm"].get<double>(), solve_mm, 1e-3);
   // Measured (2000 vertices, 400 dataset frames, AE 60 epochs, 60-frame shot, window 30/8):
-  // solve 0.157 mm (max 5.32), pseudo-inverse targets 0.087 mm (max 4.73); jitter solve 0.028,
-  // truth 0.0074 mm/frame²; marker residual 0.189 mm. The solve does not beat the targets here:
+  // solve 0.149 mm (max 5.36), pseudo-inverse targets 0.087 mm (max 4.75); jitter solve 0.025,
+  // truth 0.0074 mm/frame²; marker residual 0.172 mm (0.157 mm, jitter 0.028 and residual
+  // 0.189 mm without the marker filter). The solve does not beat the targets here:
   // this small puppet's own floor (truth pose, best strains) is 0.185 mm (bench/solver_diag), so
   // the bound is 3× the targets.
   EXPECT_LT(solve_mm, 0.35);

@@ -108,21 +108,28 @@ TEST(Evaluation, TargetsAloneRecoverAModelMesh) {
   PseudoInverseOptions pio;
   pio.noise_mm = 1e-4;
   pio.threads = 1;
-  const VertexErrorStats t = TargetVertexErrors(p, m, truth, p.face_mask, 0, pio);
+  MarkerFilterOptions no_filter;  // the frames' coefficients are independent, not smooth in time
+  no_filter.half_width_frames = 0;
+  const VertexErrorStats t = TargetVertexErrors(p, m, truth, p.face_mask, 0, no_filter, pio);
   EXPECT_EQ(t.count, long(F) * N);
   EXPECT_LT(t.max_mm, 1e-5);
   // With an offset of 2 rows the first 4 frames compare to other frames' targets: large errors,
   // and the 2 frames past the markers are skipped.
-  const VertexErrorStats shifted = TargetVertexErrors(p, m, truth, p.face_mask, 2, pio);
+  const VertexErrorStats shifted = TargetVertexErrors(p, m, truth, p.face_mask, 2, no_filter, pio);
   EXPECT_EQ(shifted.count, long(F - 2) * N);
   EXPECT_GT(shifted.mean_mm(), 0.1);
   EvaluateSolveOptions o;
   o.puppet = &p;
   o.markers = &m;
   o.pseudo_inverse = pio;
+  o.marker_filter = no_filter;
   const SolveEvaluation e = EvaluateSolve(truth, truth, p.face_mask, o);
   ASSERT_TRUE(e.has_targets);
   EXPECT_LT(e.targets.max_mm, 1e-5);
+  // With the solve's default filter the same call reads the filtered markers: these random
+  // per-frame coefficients are not smooth, so the targets move off the truth.
+  o.marker_filter = MarkerFilterOptions();
+  EXPECT_GT(EvaluateSolve(truth, truth, p.face_mask, o).targets.mean_mm(), 1e-3);
   EXPECT_EQ(e.solve.max_mm, 0.0);
 }
 

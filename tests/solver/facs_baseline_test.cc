@@ -128,6 +128,7 @@ TEST(FacsBaseline, RecoversWeightsFromExactMarkers) {
   const Eigen::MatrixXd truth = MakeWeights(40, 8, 3);
   const SolveMarkers m = MakeMarkers(rig, emb, truth, 0.0, 0.0, 4);
   FacsBaselineOptions o;
+  o.marker_filter.half_width_frames = 0;  // the solver's own terms on the markers as given
   o.ridge_weight = 1e-9;
   o.smoothness_weight = 0;
   o.threads = 1;
@@ -149,6 +150,7 @@ TEST(FacsBaseline, BoundsBindWhereTheMarkersAskForMore) {
     for (int k = 0; k < 8; ++k) truth(f, k) = 0.5 + 0.8 * std::sin(0.7 * k + 0.15 * f);
   const SolveMarkers m = MakeMarkers(rig, emb, truth, 0.0, 0.0, 4);
   FacsBaselineOptions o;
+  o.marker_filter.half_width_frames = 0;  // the solver's own terms on the markers as given
   o.threads = 1;
   o.marker_loss_scale_mm = 0;
   o.function_tolerance = 0;
@@ -171,6 +173,7 @@ TEST(FacsBaseline, WindowSolveMeetsKktWithTemporalTermsAndDropouts) {
   const SolveMarkers m = MakeMarkers(rig, emb, truth, 0.3, 0.1, 8);
   for (double huber : {0.0, 0.5}) {
     FacsBaselineOptions o;
+    o.marker_filter.half_width_frames = 0;  // the solver's own terms on the markers as given
     o.window.length = 50;
     o.window.overlap = 0;
     o.ridge_weight = 1e-3;
@@ -200,6 +203,7 @@ TEST(FacsBaseline, SmoothnessReducesJitter) {
     return s;
   };
   FacsBaselineOptions o;
+  o.marker_filter.half_width_frames = 0;  // the solver's own terms on the markers as given
   o.threads = 1;
   o.smoothness_weight = 0;
   const double rough = jitter(SolveFacsBaseline(rig, m, o).values);
@@ -215,6 +219,7 @@ TEST(FacsBaseline, HuberResistsOutliers) {
   SolveMarkers m = MakeMarkers(rig, emb, truth, 0.05, 0.0, 16);
   for (int f = 0; f < 30; ++f) m.xyz(f, 3 * (f % 40)) += 25.0;  // one marker 25 mm off per frame
   FacsBaselineOptions o;
+  o.marker_filter.half_width_frames = 0;  // the solver's own terms on the markers as given
   o.threads = 1;
   o.ridge_weight = 1e-6;
   o.smoothness_weight = 0;
@@ -224,6 +229,28 @@ TEST(FacsBaseline, HuberResistsOutliers) {
   const double robust = (SolveFacsBaseline(rig, m, o).values - truth).cwiseAbs().mean();
   EXPECT_LT(robust, 0.3 * ls);
   EXPECT_LT(robust, 0.01);
+}
+
+TEST(FacsBaseline, FiltersTheMarkersAsTheSinewSolveDoes) {
+  // Smooth weights, 0.5 mm noise: the default marker filter (solver/marker_filter.h) runs first,
+  // reports the noise it estimated and brings the weights closer to the truth.
+  const FacsRig rig = MakeRig(60, 8, 21);
+  const std::vector<MarkerEmbedding> emb = MakeEmbeddings(60, 40, 22);
+  const Eigen::MatrixXd truth = MakeWeights(120, 8, 23);
+  const SolveMarkers m = MakeMarkers(rig, emb, truth, 0.5, 0.0, 24);
+  FacsBaselineOptions o;
+  o.threads = 1;
+  o.smoothness_weight = 0;
+  const FacsSolveResult filtered = SolveFacsBaseline(rig, m, o);
+  EXPECT_EQ(filtered.summary.marker_filter.half_width_frames, 3);
+  EXPECT_NEAR(filtered.summary.marker_filter.noise_mm, 0.5, 0.1);
+  EXPECT_GT(filtered.summary.marker_filter.change_rms_mm, 0.2);
+  o.marker_filter.half_width_frames = 0;
+  const FacsSolveResult raw = SolveFacsBaseline(rig, m, o);
+  EXPECT_EQ(raw.summary.marker_filter.change_rms_mm, 0.0);
+  const double e_filtered = (filtered.values - truth).cwiseAbs().mean(),
+               e_raw = (raw.values - truth).cwiseAbs().mean();
+  EXPECT_LT(e_filtered, 0.8 * e_raw) << e_filtered << " against " << e_raw;
 }
 
 TEST(FacsBaseline, ResultDoesNotDependOnThreads) {

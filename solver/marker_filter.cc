@@ -1,0 +1,132 @@
+#include "solver/marker_filter.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "core/error.h"
+
+namespace sinew {
+namespace {
+
+double Median(std::vector<double>* v) {
+  if (v->empty()) return 0;
+  const size_t mid = v->size() / 2;
+  std::nth_element(v->begin(), v->begin() + long(mid), v->end());
+  return (*v)[mid];
+}
+
+}  // namespace
+
+void MarkerFilterOptions::Check() const {
+  if (half_width_frames < 0) {
+    SINEW_THROW_INPUT()
+        << "MarkerFilterOptions.half_width_frames: expected >= 0 (0: no filter), got "
+        << half_width_frames;
+  }
+  if (robust_iterations < 0) {
+    SINEW_THROW_INPUT() << "MarkerFilterOptions.robust_iterations: expected >= 0, got "
+                        << robust_iterations;
+  }
+  if (!(robust_min_mm > 0) || !std::isfinite(robust_min_mm)) {
+    SINEW_THROW_INPUT() << "MarkerFilterOptions.robust_min_mm: expected a finite value > 0 mm, got "
+                        << robust_min_mm;
+  }
+}
+
+double EstimateMarkerNoise(const Eigen::MatrixXd& xyz, const VisibilityMask& visible) {
+  std::vector<double> d;
+  const int F = int(visible.rows()), M = int(visible.cols());
+  for (int k = 0; k < M; ++k)
+    for (int f = 1; f + 1 < F; ++f) {
+      if (!visible(f - 1, k) || !visible(f, k) || !visible(f + 1, k)) continue;
+      for (int i = 0; i < 3; ++i)
+        d.push_back(
+            std::abs(xyz(f - 1, 3 * k + i) - 2 * xyz(f, 3 * k + i) + xyz(f + 1, 3 * k + i)));
+    }
+  if (d.empty()) return -1;
+  return 1.4826 * Median(&d) / std::sqrt(6.0);
+}
+
+MarkerFilterStats FilterMarkerTracks(const MarkerFilterOptions& options,
+                                     double fps,
+                                     const VisibilityMask& visible,
+                                     Eigen::MatrixXd* xyz) {
+  options.Check();
+  const int F = int(visible.rows()), M = int(visible.cols());
+  if (xyz->rows() != F || xyz->cols() != 3 * M)
+    SINEW_THROW_INPUT() << "marker filter: expected " << F << " x " << 3 * M << " samples, got "
+                        << xyz->rows() << " x " << xyz->cols();
+  MarkerFilterStats stats;
+  stats.noise_mm = EstimateMarkerNoise(*xyz, visible);
+  if (options.half_width_frames == 0) return stats;
+  const int h = std::max(1, int(std::lround(options.half_width_frames * fps / 60.0)));
+  stats.half_width_frames = h;
+  const Eigen::MatrixXd raw = *xyz;
+  double change2 = 0;
+  long coords = 0;
+  std::vector<double> robust(F), residual(F);
+  for (int k = 0; k < M; ++k) {
+    std::fill(robust.begin(), robust.end(), 1.0);
+    Eigen::MatrixXd fit(F, 3);
+    for (int pass = 0; pass <= options.robust_iterations; ++pass) {
+      for (int f = 0; f < F; ++f) {
+        if (!visible(f, k)) continue;
+        // Samples the robustness weights left out (an outlier and, in the first passes, the
+        // neighbours it was smeared into) can leave too few in the window: widen it, up to 3h.
+        Eigen::Matrix<double, 1, 3> value = raw.block<1, 3>(f, 3 * k);
+        for (int width = h; width <= 3 * h; width += h) {
+          Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+          Eigen::Matrix3d B = Eigen::Matrix3d::Zero();  // rows: 1, u, u²; columns: x, y, z
+          int n = 0;
+          for (int s = std::max(0, f - width); s <= std::min(F - 1, f + width); ++s) {
+            if (!visible(s, k)) continue;
+            const double u = double(s - f) / (width + 1), a = 1 - std::abs(u * u * u);
+            const double w = a * a * a * robust[s];
+            if (w <= 0) continue;
+            const Eigen::Vector3d phi(1, u, u * u);
+            A.noalias() += w * phi * phi.transpose();
+            B.noalias() += w * phi * raw.block<1, 3>(s, 3 * k);
+            ++n;
+          }
+          if (n < 4) continue;
+          const Eigen::LDLT<Eigen::Matrix3d> ldlt(A);
+          if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) continue;
+          const Eigen::Matrix3d c = ldlt.solve(B);
+          if (!c.allFinite()) continue;
+          value = c.row(0);
+          break;
+        }
+        fit.row(f) = value;
+      }
+      if (pass == options.robust_iterations) break;
+      // Bisquare weights from this pass's residuals, scaled by the marker's median residual.
+      std::vector<double> r;
+      for (int f = 0; f < F; ++f)
+        if (visible(f, k)) {
+          residual[f] = (raw.block<1, 3>(f, 3 * k) - fit.row(f)).norm();
+          r.push_back(residual[f]);
+        }
+      // Never below robust_min_mm: on clean markers a fast lip that a local quadratic misses by
+      // a few tenths would otherwise read as an outlier (and round-off, on exact data).
+      const double scale = std::max(6 * Median(&r), options.robust_min_mm);
+      for (int f = 0; f < F; ++f) {
+        if (!visible(f, k)) continue;
+        const double x = residual[f] / scale;
+        robust[f] = x < 1 ? (1 - x * x) * (1 - x * x) : 0.0;
+      }
+    }
+    for (int f = 0; f < F; ++f) {
+      if (!visible(f, k)) continue;
+      if (options.robust_iterations > 0 && robust[f] == 0) ++stats.replaced_samples;
+      change2 += (fit.row(f) - raw.block<1, 3>(f, 3 * k)).squaredNorm();
+      coords += 3;
+      xyz->block<1, 3>(f, 3 * k) = fit.row(f);
+    }
+  }
+  stats.change_rms_mm = coords ? std::sqrt(change2 / double(coords)) : 0.0;
+  return stats;
+}
+
+}  // namespace sinew

@@ -1,0 +1,52 @@
+#pragma once
+// Temporal filtering of 3D marker tracks before the solve (docs/solver.md, "Marker filtering").
+//
+// Each marker coordinate is replaced by a robust local quadratic regression (LOWESS, Cleveland
+// 1979) of its own valid samples: at frame t, the weighted least-squares quadratic in time over
+// the samples within ±h frames, with tricube weights (1 − |u|³)³, u = (s − t) / (h + 1), times
+// bisquare robustness weights (1 − (r / c)²)² from the previous pass's residuals r, with
+// c = max(6m, robust_min_mm) (m: the marker's median residual). A sample far off its neighbours (an
+// outlier, a one-frame label swap) gets robustness weight 0 and is replaced by the curve through
+// the others instead of being smeared into them. Where the weights leave fewer than four samples in
+// the window it widens to 2h, then 3h; a sample still short of four keeps its value. Missing
+// samples stay missing. Zero-phase (symmetric), so the filter adds no lag.
+
+#include <Eigen/Core>
+
+#include "solver/pseudo_inverse.h"  // VisibilityMask
+
+namespace sinew {
+
+struct MarkerFilterOptions {
+  // Half-width h of the window, frames at 60 fps (scaled by fps / 60, at least 1). 0: no filter.
+  int half_width_frames = 3;
+  // Robustness passes after the first fit, and the least residual (mm) that can weigh 0: on
+  // clean markers 6m is a few tenths of a millimetre, which a fast lip can miss a local
+  // quadratic by (validation shot, triangulated: 0.0247 mm against 0.0241 without robustness).
+  int robust_iterations = 2;
+  double robust_min_mm = 1.0;
+  void Check() const;  // Throws InputError naming the bad field.
+};
+
+struct MarkerFilterStats {
+  // Marker noise σ estimated from the raw samples' second differences d = x₋ − 2x + x₊ over
+  // three consecutive valid samples: 1.4826 · median|d| / √6 (white noise of σ gives var d = 6σ²;
+  // the face's own acceleration at 60 fps is far smaller). Per coordinate, mm; −1 with no triple.
+  double noise_mm = -1;
+  // RMS of (filtered − raw) over the valid coordinates, mm.
+  double change_rms_mm = 0;
+  // Samples whose final robustness weight was 0 (replaced by their neighbours' curve).
+  int replaced_samples = 0;
+  int half_width_frames = 0;  // the half-width used, after scaling by the frame rate
+};
+
+// Noise estimate alone (MarkerFilterStats::noise_mm) of F × 3M samples with an F × M mask.
+double EstimateMarkerNoise(const Eigen::MatrixXd& xyz, const VisibilityMask& visible);
+
+// Filters xyz (F × 3M, mm; entries of invisible samples are left as they are) in place.
+MarkerFilterStats FilterMarkerTracks(const MarkerFilterOptions& options,
+                                     double fps,
+                                     const VisibilityMask& visible,
+                                     Eigen::MatrixXd* xyz);
+
+}  // namespace sinew

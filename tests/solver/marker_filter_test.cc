@@ -1,0 +1,137 @@
+#include "solver/marker_filter.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "core/error.h"
+#include "core/random.h"
+
+namespace sinew {
+namespace {
+
+// F frames of M markers moving on smooth curves (a few Hz at 60 fps, millimetres).
+Eigen::MatrixXd SmoothTracks(int F, int M) {
+  Eigen::MatrixXd xyz(F, 3 * M);
+  for (int f = 0; f < F; ++f)
+    for (int k = 0; k < M; ++k)
+      for (int i = 0; i < 3; ++i) {
+        const double t = f / 60.0;
+        xyz(f, 3 * k + i) = 10 * k + 2.0 * std::sin(2 * M_PI * (1.0 + 0.3 * i) * t + k) + 0.5 * i;
+      }
+  return xyz;
+}
+
+double Rms(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, const VisibilityMask& visible) {
+  double s = 0;
+  long n = 0;
+  for (int f = 0; f < visible.rows(); ++f)
+    for (int k = 0; k < visible.cols(); ++k)
+      if (visible(f, k)) {
+        s += (a.block<1, 3>(f, 3 * k) - b.block<1, 3>(f, 3 * k)).squaredNorm();
+        n += 3;
+      }
+  return std::sqrt(s / double(n));
+}
+
+TEST(MarkerFilterTest, QuadraticTracksPassUnchanged) {
+  const int F = 50, M = 3;
+  Eigen::MatrixXd xyz(F, 3 * M);
+  for (int f = 0; f < F; ++f)
+    for (int c = 0; c < 3 * M; ++c) xyz(f, c) = 1.0 + 0.2 * c * f - 0.01 * f * f;
+  const VisibilityMask visible = VisibilityMask::Constant(F, M, true);
+  Eigen::MatrixXd filtered = xyz;
+  const MarkerFilterStats s = FilterMarkerTracks({}, 60.0, visible, &filtered);
+  EXPECT_LT((filtered - xyz).cwiseAbs().maxCoeff(),
+            1e-9);  // a local quadratic reproduces a quadratic
+  EXPECT_EQ(s.half_width_frames, 3);
+  EXPECT_EQ(s.replaced_samples, 0);
+}
+
+TEST(MarkerFilterTest, RemovesWhiteNoiseAndEstimatesIt) {
+  const int F = 600, M = 20;
+  const Eigen::MatrixXd truth = SmoothTracks(F, M);
+  Random rng(3);
+  Eigen::MatrixXd noisy = truth;
+  for (int f = 0; f < F; ++f)
+    for (int c = 0; c < 3 * M; ++c) noisy(f, c) += 0.2 * rng.Normal();
+  VisibilityMask visible = VisibilityMask::Constant(F, M, true);
+  for (int f = 0; f < F; ++f)
+    for (int k = 0; k < M; ++k)
+      if (rng.Bernoulli(0.1)) visible(f, k) = false;
+  EXPECT_NEAR(EstimateMarkerNoise(noisy, visible), 0.2, 0.02);
+  Eigen::MatrixXd filtered = noisy;
+  const MarkerFilterStats s = FilterMarkerTracks({}, 60.0, visible, &filtered);
+  EXPECT_NEAR(s.noise_mm, 0.2, 0.02);
+  const double before = Rms(noisy, truth, visible), after = Rms(filtered, truth, visible);
+  EXPECT_NEAR(before, 0.2, 0.01);
+  // A 7-sample tricube local quadratic keeps about 0.6 of white noise's standard deviation.
+  EXPECT_LT(after, 0.7 * before) << "filter leaves " << after << " mm of " << before;
+  EXPECT_NEAR(s.change_rms_mm, std::sqrt(before * before - after * after), 0.03);
+  // Missing samples stay missing and untouched.
+  for (int f = 0; f < F; ++f)
+    for (int k = 0; k < M; ++k) {
+      if (visible(f, k)) continue;
+      EXPECT_TRUE((filtered.block<1, 3>(f, 3 * k) == noisy.block<1, 3>(f, 3 * k)));
+    }
+}
+
+TEST(MarkerFilterTest, OutliersAreReplacedNotSmeared) {
+  const int F = 120, M = 4;
+  const Eigen::MatrixXd truth = SmoothTracks(F, M);
+  Eigen::MatrixXd xyz = truth;
+  Random rng(5);
+  for (int f = 0; f < F; ++f)
+    for (int c = 0; c < 3 * M; ++c) xyz(f, c) += 0.05 * rng.Normal();
+  xyz(40, 3) += 8.0;  // marker 1, one frame 8 mm off
+  const VisibilityMask visible = VisibilityMask::Constant(F, M, true);
+  Eigen::MatrixXd robust = xyz, plain = xyz;
+  const MarkerFilterStats s = FilterMarkerTracks({}, 60.0, visible, &robust);
+  MarkerFilterOptions no_robustness;
+  no_robustness.robust_iterations = 0;
+  FilterMarkerTracks(no_robustness, 60.0, visible, &plain);
+  EXPECT_GE(s.replaced_samples, 1);
+  EXPECT_LT(std::abs(robust(40, 3) - truth(40, 3)), 0.1);  // the outlier is put back on the curve
+  for (int f = 37; f <= 43; ++f) EXPECT_LT(std::abs(robust(f, 3) - truth(f, 3)), 0.1) << f;
+  EXPECT_GT(std::abs(plain(41, 3) - truth(41, 3)), 1.0);  // without robustness it spreads
+}
+
+TEST(MarkerFilterTest, HalfWidthScalesWithFrameRateAndZeroIsOff) {
+  const int F = 40, M = 2;
+  const Eigen::MatrixXd xyz = SmoothTracks(F, M) + 0.1 * Eigen::MatrixXd::Ones(F, 3 * M);
+  const VisibilityMask visible = VisibilityMask::Constant(F, M, true);
+  Eigen::MatrixXd a = xyz;
+  EXPECT_EQ(FilterMarkerTracks({}, 120.0, visible, &a).half_width_frames, 6);
+  EXPECT_EQ(FilterMarkerTracks({}, 24.0, visible, &a).half_width_frames, 1);
+  MarkerFilterOptions off;
+  off.half_width_frames = 0;
+  Eigen::MatrixXd b = xyz;
+  const MarkerFilterStats s = FilterMarkerTracks(off, 60.0, visible, &b);
+  EXPECT_EQ(b, xyz);
+  EXPECT_EQ(s.half_width_frames, 0);
+  EXPECT_GE(s.noise_mm, 0);  // still estimated
+}
+
+TEST(MarkerFilterTest, BadOptionsAndSizesAreInputErrors) {
+  Eigen::MatrixXd xyz = Eigen::MatrixXd::Zero(10, 6);
+  const VisibilityMask visible = VisibilityMask::Constant(10, 2, true);
+  MarkerFilterOptions o;
+  o.half_width_frames = -1;
+  try {
+    FilterMarkerTracks(o, 60.0, visible, &xyz);
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("half_width_frames"), std::string::npos) << e.what();
+  }
+  Eigen::MatrixXd wrong = Eigen::MatrixXd::Zero(10, 5);
+  EXPECT_THROW(FilterMarkerTracks({}, 60.0, visible, &wrong), InputError);
+  // Too few samples in any window: nothing changes.
+  const VisibilityMask sparse = VisibilityMask::Constant(3, 2, true);
+  Eigen::MatrixXd short_track = Eigen::MatrixXd::Random(3, 6);
+  const Eigen::MatrixXd before = short_track;
+  FilterMarkerTracks({}, 60.0, sparse, &short_track);
+  EXPECT_EQ(short_track, before);
+}
+
+}  // namespace
+}  // namespace sinew
