@@ -116,6 +116,13 @@ TEST(SolveEndToEnd, AccuracyThreadsAndSeams) {
               solve_mm, e1["solve_vertex_error"]["max_mm"].get<double>(), target_mm,
               e1["target_vertex_error"]["max_mm"].get<double>(), e1["jitter_mm_per_frame2"]["solve"].get<double>(),
               e1["jitter_mm_per_frame2"]["truth"].get<double>(), e1["marker_residual_mm"].get<double>());
+  // The marker filter ran, and the report says how (sinew eval reads it back).
+  const Json report = ReadJson(JoinPath(out1, "solve_report.json"));
+  EXPECT_EQ(report["marker_filter"]["half_width_frames"].get<int>(), 3);
+  const Json& filter = report["summary"]["marker_filter"];
+  EXPECT_GT(filter["noise_mm"].get<double>(), 0.0);
+  EXPECT_GT(filter["change_rms_mm"].get<double>(), 0.0);
+  EXPECT_GE(report["summary"]["strain_smoothness_weight"].get<double>(), 0.05);
   // float32 meshes vs meshes evaluated from the curves.
   EXPECT_NEAR(e2["solve_vertex_error"]["mean_mm"].get<double>(), solve_mm, 1e-3);
   // Measured (2000 vertices, 400 dataset frames, AE 60 epochs, 60-frame shot, window 30/8):
@@ -261,6 +268,11 @@ TEST(SolveEndToEnd, BadInput) {
   EXPECT_NE(log.find("not in the marker layout"), std::string::npos) << log;
   EXPECT_FALSE(FileExists(out));
   EXPECT_EQ(RunCommand(SolveCommand(d, out, "--window 0"), &log), 2) << log;
+  EXPECT_EQ(RunCommand(SolveCommand(d, out, "--marker-filter -1"), &log), 2) << log;
+  EXPECT_NE(log.find("--marker-filter"), std::string::npos) << log;
+  EXPECT_EQ(RunCommand(SolveCommand(d, out, "--strain-smoothness-noise -0.1"), &log), 2) << log;
+  EXPECT_NE(log.find("smoothness_noise_mm"), std::string::npos) << log;
+  EXPECT_FALSE(FileExists(out));
 }
 
 // fit-mesh on the held-out shot's truth meshes (the trained puppet, not the rig that made them):
