@@ -12,13 +12,14 @@
 // ae, smooth, ridge, vertices, alt, jaw_prior, psw, siters, shess (strain Hessian interval), tsit
 // (pose start iterations), tverts (its vertices), aiters (alternation pose iterations), stol,
 // sigma (pseudo-inverse σ_n), starget (strain-step target weight), mfilter (marker filter
-// half-width, 0: off), mrobust (its robustness passes), snoise (strain smoothness noise scale),
-// piters, ptol, pupil, huber, alt_all, project (the projected first pose step, 0/1), pridge (its
-// ridge), smarker (strain-step marker weight), tstart (the pose step started from fit-mesh's pose
-// on the targets, 0/1), threads, quick (1: only the targets, the solve and its pose errors; for
-// paper scale; with --dataset, only the floors); noise, dropout, outliers, swaps, cseed: solve the
-// truth markers (head space) corrupted as solver_bench accuracy does instead of the marker file
-// (its rows: noise=0.2 dropout=0.03 [outliers=0.05 swaps=0.01]; dropout=0.2 for drop20).
+// half-width, 0: off), mrobust (its robustness passes), mfill (gaps it fills), snoise (strain
+// smoothness noise scale), piters, ptol, pupil, huber, alt_all, project (the projected first pose
+// step, 0/1), pridge (its ridge), smarker (strain-step marker weight), tstart (the pose step
+// started from fit-mesh's pose on the targets, 0/1), threads, quick (1: only the targets, the solve
+// and its pose errors; for paper scale; with --dataset, only the floors); noise, dropout, outliers,
+// swaps, cseed: solve the truth markers (head space) corrupted as solver_bench accuracy does
+// instead of the marker file (its rows: noise=0.2 dropout=0.03 [outliers=0.05 swaps=0.01];
+// dropout=0.2 for drop20).
 //
 // Rows (mean and max vertex error, mm, face mask, against truth/meshes.npy):
 //   model floor        truth θ, truth strains through the rig (AE') and through E alone
@@ -225,6 +226,8 @@ int Main(int argc, char** argv) {
       options.pseudo_inverse.noise_mm = v;
     else if (k == "mfilter")
       options.marker_filter.half_width_frames = int(v);
+    else if (k == "mfill")
+      options.marker_filter.fill_gaps_frames = int(v);
     else if (k == "mrobust")
       options.marker_filter.robust_iterations = int(v);
     else if (k == "starget")
@@ -372,10 +375,11 @@ int Main(int argc, char** argv) {
   const SolveResult r = Solve(puppet, markers, options);
   const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::printf(
-      "marker filter: noise %.4f mm (estimated), moved %.4f mm rms, %d samples replaced; "
-      "strain smoothness %.3g\n",
+      "marker filter: noise %.4f mm (estimated), moved %.4f mm rms, %d samples replaced, %d "
+      "filled; strain smoothness %.3g\n",
       r.summary.marker_filter.noise_mm, r.summary.marker_filter.change_rms_mm,
-      r.summary.marker_filter.replaced_samples, r.summary.strain_smoothness_weight);
+      r.summary.marker_filter.replaced_samples, r.summary.marker_filter.filled_samples,
+      r.summary.strain_smoothness_weight);
   std::vector<Eigen::MatrixX3d> solved(F), truth_meshes(F);
   for (int f = 0; f < F; ++f) {
     solved[f] = puppet.EvaluateMesh(r.theta[f], r.gamma.row(f).transpose());

@@ -95,6 +95,7 @@ void RunEval(const EvalArgs& a) {
           mf.value("robust_iterations", options.marker_filter.robust_iterations);
       options.marker_filter.robust_min_mm =
           mf.value("robust_min_mm", options.marker_filter.robust_min_mm);
+      options.marker_filter.fill_gaps_frames = mf.value("fill_gaps_frames", 0);
     }
     if (report_json.contains("summary") && report_json["summary"].contains("windows"))
       for (const Json& w : report_json["summary"]["windows"])

@@ -55,7 +55,8 @@ void WriteSolveOutputs(const std::string& dir,
   // The filter's options, so `sinew eval` reads the targets from the markers as the solve did.
   report["marker_filter"] = {{"half_width_frames", filter.half_width_frames},
                              {"robust_iterations", filter.robust_iterations},
-                             {"robust_min_mm", filter.robust_min_mm}};
+                             {"robust_min_mm", filter.robust_min_mm},
+                             {"fill_gaps_frames", filter.fill_gaps_frames}};
   report["summary"] = summary;
   WriteJson(JoinPath(dir, "solve_report.json"), report);
   if (mesh) {
@@ -243,10 +244,10 @@ void RunSolve(const SolveArgs& a) {
               s.windows_s, s.frames / std::max(1e-9, s.total_s));
   if (s.marker_filter.noise_mm >= 0)
     std::printf(
-        "marker noise %.3f mm (estimated); filter moved samples %.3f mm rms, replaced %d; "
-        "strain smoothness %.3g\n",
+        "marker noise %.3f mm (estimated); filter moved samples %.3f mm rms, replaced %d, "
+        "filled %d; strain smoothness %.3g\n",
         s.marker_filter.noise_mm, s.marker_filter.change_rms_mm, s.marker_filter.replaced_samples,
-        s.strain_smoothness_weight);
+        s.marker_filter.filled_samples, s.strain_smoothness_weight);
   std::printf("mean marker residual %.3f mm; wrote %s\n", s.mean_marker_residual_mm(), a.out_dir.c_str());
 }
 
@@ -265,6 +266,11 @@ void AddSolveCommand(CLI::App& app) {
   cmd->add_option(
          "--marker-filter", a->options.marker_filter.half_width_frames,
          "half-width in frames at 60 fps of the robust local-quadratic marker filter (0: off)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option(
+         "--fill-gaps", a->options.marker_filter.fill_gaps_frames,
+         "fill marker gaps of at most this many frames at 60 fps from the filter's curve (0: off)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--solve-vertices", a->options.max_solve_vertices, "face-mask solve vertices (at most)")->capture_default_str();

@@ -64,7 +64,7 @@ VertexErrorStats TargetVertexErrors(const Puppet& puppet,
                                     const MarkerFilterOptions& filter,
                                     const PseudoInverseOptions& options) {
   SolveMarkers markers = raw_markers;
-  FilterMarkerTracks(filter, markers.fps, markers.visible, &markers.xyz);
+  FilterMarkerTracks(filter, markers.fps, &markers.visible, &markers.xyz);
   const PseudoInverse pinv = MakePseudoInverse(puppet, markers, options);
   const PseudoInverseResult c = pinv.Solve(markers.xyz, markers.visible);
   const Eigen::MatrixXd targets = pinv.TargetsAt(c.coefficients, face_mask);

@@ -308,6 +308,7 @@ Json FacsSolveSummary::ToJson() const {
   j["marker_filter"] = {{"noise_mm", marker_filter.noise_mm},
                         {"change_rms_mm", marker_filter.change_rms_mm},
                         {"replaced_samples", marker_filter.replaced_samples},
+                        {"filled_samples", marker_filter.filled_samples},
                         {"half_width_frames", marker_filter.half_width_frames}};
   j["timing_s"] = {{"total", total_s}};
   Json fr = Json::array();
@@ -342,7 +343,7 @@ FacsSolveResult SolveFacsBaseline(const FacsRig& rig,
         SINEW_THROW_INPUT() << "FACS baseline: marker " << markers.names[k] << " at frame " << f
                             << " is visible but not finite";
   const MarkerFilterStats filter_stats =
-      FilterMarkerTracks(options.marker_filter, markers.fps, markers.visible, &markers.xyz);
+      FilterMarkerTracks(options.marker_filter, markers.fps, &markers.visible, &markers.xyz);
 
   // Marker rows of the rig: marker k = a_k + B_k w.
   Eigen::MatrixXd B = Eigen::MatrixXd::Zero(3 * M, K);

@@ -29,6 +29,11 @@ void MarkerFilterOptions::Check() const {
     SINEW_THROW_INPUT() << "MarkerFilterOptions.robust_iterations: expected >= 0, got "
                         << robust_iterations;
   }
+  if (fill_gaps_frames < 0) {
+    SINEW_THROW_INPUT()
+        << "MarkerFilterOptions.fill_gaps_frames: expected >= 0 (0: no filling), got "
+        << fill_gaps_frames;
+  }
   if (!(robust_min_mm > 0) || !std::isfinite(robust_min_mm)) {
     SINEW_THROW_INPUT() << "MarkerFilterOptions.robust_min_mm: expected a finite value > 0 mm, got "
                         << robust_min_mm;
@@ -51,9 +56,10 @@ double EstimateMarkerNoise(const Eigen::MatrixXd& xyz, const VisibilityMask& vis
 
 MarkerFilterStats FilterMarkerTracks(const MarkerFilterOptions& options,
                                      double fps,
-                                     const VisibilityMask& visible,
+                                     VisibilityMask* visible_mask,
                                      Eigen::MatrixXd* xyz) {
   options.Check();
+  VisibilityMask& visible = *visible_mask;
   const int F = int(visible.rows()), M = int(visible.cols());
   if (xyz->rows() != F || xyz->cols() != 3 * M)
     SINEW_THROW_INPUT() << "marker filter: expected " << F << " x " << 3 * M << " samples, got "
@@ -61,25 +67,44 @@ MarkerFilterStats FilterMarkerTracks(const MarkerFilterOptions& options,
   MarkerFilterStats stats;
   stats.noise_mm = EstimateMarkerNoise(*xyz, visible);
   if (options.half_width_frames == 0) return stats;
-  const int h = std::max(1, int(std::lround(options.half_width_frames * fps / 60.0)));
+  const double rate = fps / 60.0;
+  const int h = std::max(1, int(std::lround(options.half_width_frames * rate)));
+  const int max_gap = int(std::lround(options.fill_gaps_frames * rate));
   stats.half_width_frames = h;
   const Eigen::MatrixXd raw = *xyz;
   double change2 = 0;
   long coords = 0;
   std::vector<double> robust(F), residual(F);
+  std::vector<char> fill(F);
   for (int k = 0; k < M; ++k) {
+    // Gaps of at most max_gap frames with valid samples on both sides are evaluated too.
+    std::fill(fill.begin(), fill.end(), 0);
+    for (int f = 0; f < F;) {
+      if (visible(f, k)) {
+        ++f;
+        continue;
+      }
+      int end = f;
+      while (end < F && !visible(end, k)) ++end;
+      if (f > 0 && end < F && end - f <= max_gap)
+        std::fill(fill.begin() + f, fill.begin() + end, 1);
+      f = end;
+    }
     std::fill(robust.begin(), robust.end(), 1.0);
     Eigen::MatrixXd fit(F, 3);
     for (int pass = 0; pass <= options.robust_iterations; ++pass) {
       for (int f = 0; f < F; ++f) {
-        if (!visible(f, k)) continue;
+        if (!visible(f, k) && !fill[f]) continue;
         // Samples the robustness weights left out (an outlier and, in the first passes, the
         // neighbours it was smeared into) can leave too few in the window: widen it, up to 3h.
-        Eigen::Matrix<double, 1, 3> value = raw.block<1, 3>(f, 3 * k);
+        // A gap frame needs two samples on each side (an interpolation, never an extrapolation).
+        Eigen::Matrix<double, 1, 3> value =
+            visible(f, k) ? Eigen::Matrix<double, 1, 3>(raw.block<1, 3>(f, 3 * k))
+                          : Eigen::Matrix<double, 1, 3>::Constant(NAN);
         for (int width = h; width <= 3 * h; width += h) {
           Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
           Eigen::Matrix3d B = Eigen::Matrix3d::Zero();  // rows: 1, u, u²; columns: x, y, z
-          int n = 0;
+          int n = 0, before = 0, after = 0;
           for (int s = std::max(0, f - width); s <= std::min(F - 1, f + width); ++s) {
             if (!visible(s, k)) continue;
             const double u = double(s - f) / (width + 1), a = 1 - std::abs(u * u * u);
@@ -89,8 +114,10 @@ MarkerFilterStats FilterMarkerTracks(const MarkerFilterOptions& options,
             A.noalias() += w * phi * phi.transpose();
             B.noalias() += w * phi * raw.block<1, 3>(s, 3 * k);
             ++n;
+            before += s < f;
+            after += s > f;
           }
-          if (n < 4) continue;
+          if (n < 4 || (fill[f] && (before < 2 || after < 2))) continue;
           const Eigen::LDLT<Eigen::Matrix3d> ldlt(A);
           if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) continue;
           const Eigen::Matrix3d c = ldlt.solve(B);
@@ -118,11 +145,17 @@ MarkerFilterStats FilterMarkerTracks(const MarkerFilterOptions& options,
       }
     }
     for (int f = 0; f < F; ++f) {
-      if (!visible(f, k)) continue;
-      if (options.robust_iterations > 0 && robust[f] == 0) ++stats.replaced_samples;
-      change2 += (fit.row(f) - raw.block<1, 3>(f, 3 * k)).squaredNorm();
-      coords += 3;
-      xyz->block<1, 3>(f, 3 * k) = fit.row(f);
+      if (visible(f, k)) {
+        if (options.robust_iterations > 0 && robust[f] == 0) ++stats.replaced_samples;
+        change2 += (fit.row(f) - raw.block<1, 3>(f, 3 * k)).squaredNorm();
+        coords += 3;
+        xyz->block<1, 3>(f, 3 * k) = fit.row(f);
+      } else if (fill[f] && fit.row(f).allFinite()) {
+        // Visible only now that the marker is done, so no fit read another gap frame's estimate.
+        xyz->block<1, 3>(f, 3 * k) = fit.row(f);
+        visible(f, k) = true;
+        ++stats.filled_samples;
+      }
     }
   }
   stats.change_rms_mm = coords ? std::sqrt(change2 / double(coords)) : 0.0;

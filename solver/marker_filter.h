@@ -8,8 +8,9 @@
 // c = max(6m, robust_min_mm) (m: the marker's median residual). A sample far off its neighbours (an
 // outlier, a one-frame label swap) gets robustness weight 0 and is replaced by the curve through
 // the others instead of being smeared into them. Where the weights leave fewer than four samples in
-// the window it widens to 2h, then 3h; a sample still short of four keeps its value. Missing
-// samples stay missing. Zero-phase (symmetric), so the filter adds no lag.
+// the window it widens to 2h, then 3h; a sample still short of four keeps its value. Short gaps
+// (fill_gaps_frames) between valid samples are filled by the same regression; longer ones stay
+// missing. Zero-phase (symmetric), so the filter adds no lag.
 
 #include <Eigen/Core>
 
@@ -25,6 +26,11 @@ struct MarkerFilterOptions {
   // quadratic by (validation shot, triangulated: 0.0247 mm against 0.0241 without robustness).
   int robust_iterations = 2;
   double robust_min_mm = 1.0;
+  // Gaps of at most this many frames at 60 fps (scaled by fps / 60) with two valid samples on
+  // each side within the window are filled with the local quadratic there and become visible.
+  // 0: missing samples stay missing. Longer gaps (an occlusion) are left to the pseudo-inverse's
+  // prior.
+  int fill_gaps_frames = 3;
   void Check() const;  // Throws InputError naming the bad field.
 };
 
@@ -37,16 +43,19 @@ struct MarkerFilterStats {
   double change_rms_mm = 0;
   // Samples whose final robustness weight was 0 (replaced by their neighbours' curve).
   int replaced_samples = 0;
+  // Missing samples filled (MarkerFilterOptions::fill_gaps_frames).
+  int filled_samples = 0;
   int half_width_frames = 0;  // the half-width used, after scaling by the frame rate
 };
 
 // Noise estimate alone (MarkerFilterStats::noise_mm) of F × 3M samples with an F × M mask.
 double EstimateMarkerNoise(const Eigen::MatrixXd& xyz, const VisibilityMask& visible);
 
-// Filters xyz (F × 3M, mm; entries of invisible samples are left as they are) in place.
+// Filters xyz (F × 3M, mm) in place; filled gap samples are set and marked in `visible`, the
+// entries of other invisible samples are left as they are.
 MarkerFilterStats FilterMarkerTracks(const MarkerFilterOptions& options,
                                      double fps,
-                                     const VisibilityMask& visible,
+                                     VisibilityMask* visible,
                                      Eigen::MatrixXd* xyz);
 
 }  // namespace sinew

@@ -193,6 +193,7 @@ Json SolveSummary::ToJson() const {
   j["marker_filter"] = {{"noise_mm", marker_filter.noise_mm},
                         {"change_rms_mm", marker_filter.change_rms_mm},
                         {"replaced_samples", marker_filter.replaced_samples},
+                        {"filled_samples", marker_filter.filled_samples},
                         {"half_width_frames", marker_filter.half_width_frames}};
   j["strain_smoothness_weight"] = strain_smoothness_weight;
   j["mean_marker_residual_mm"] = mean_marker_residual_mm();
@@ -281,6 +282,7 @@ std::string SolveSignature(const Puppet& puppet,
                    double(o.marker_filter.half_width_frames),
                    double(o.marker_filter.robust_iterations),
                    o.marker_filter.robust_min_mm,
+                   double(o.marker_filter.fill_gaps_frames),
                    o.pseudo_inverse.noise_mm,
                    double(o.pseudo_inverse.outlier_passes),
                    o.pseudo_inverse.outlier_min_mm,
@@ -405,7 +407,7 @@ SolveResult Solve(const Puppet& puppet,
   result.channels = SolveChannels(puppet);
   SolveSummary& summary = result.summary;
   summary.marker_filter =
-      FilterMarkerTracks(options.marker_filter, markers.fps, markers.visible, &markers.xyz);
+      FilterMarkerTracks(options.marker_filter, markers.fps, &markers.visible, &markers.xyz);
   summary.marker_filter_s = Seconds(t_start);
   summary.frames = F;
   summary.markers = M;

@@ -270,6 +270,8 @@ TEST(SolveEndToEnd, BadInput) {
   EXPECT_EQ(RunCommand(SolveCommand(d, out, "--window 0"), &log), 2) << log;
   EXPECT_EQ(RunCommand(SolveCommand(d, out, "--marker-filter -1"), &log), 2) << log;
   EXPECT_NE(log.find("--marker-filter"), std::string::npos) << log;
+  EXPECT_EQ(RunCommand(SolveCommand(d, out, "--fill-gaps -1"), &log), 2) << log;
+  EXPECT_NE(log.find("--fill-gaps"), std::string::npos) << log;
   EXPECT_EQ(RunCommand(SolveCommand(d, out, "--strain-smoothness-noise -0.1"), &log), 2) << log;
   EXPECT_NE(log.find("smoothness_noise_mm"), std::string::npos) << log;
   EXPECT_FALSE(FileExists(out));

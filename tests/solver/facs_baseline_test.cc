@@ -359,9 +359,17 @@ TEST(FacsBaseline, BadInput) {
   for (int k = 0; k < 6; ++k) gap.visible(5, k) = false;
   o = FacsBaselineOptions();
   o.smoothness_weight = 0;
+  o.marker_filter.fill_gaps_frames = 0;
   const FacsSolveResult r = SolveFacsBaseline(rig, gap, o);
   EXPECT_EQ(r.values.row(5).norm(), 0.0);
   EXPECT_EQ(r.summary.marker_residual_mm[5], -1.0);
+  // With the filter's gap filling (the default) that one-frame gap is filled from its
+  // neighbours, so the frame is solved like the others.
+  o.marker_filter = MarkerFilterOptions();
+  const FacsSolveResult filled = SolveFacsBaseline(rig, gap, o);
+  EXPECT_EQ(filled.summary.marker_filter.filled_samples, 6);
+  EXPECT_GE(filled.summary.marker_residual_mm[5], 0.0);
+  EXPECT_GT(filled.values.row(5).norm(), 0.0);
 }
 
 }  // namespace

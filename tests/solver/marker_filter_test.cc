@@ -39,9 +39,9 @@ TEST(MarkerFilterTest, QuadraticTracksPassUnchanged) {
   Eigen::MatrixXd xyz(F, 3 * M);
   for (int f = 0; f < F; ++f)
     for (int c = 0; c < 3 * M; ++c) xyz(f, c) = 1.0 + 0.2 * c * f - 0.01 * f * f;
-  const VisibilityMask visible = VisibilityMask::Constant(F, M, true);
+  VisibilityMask visible = VisibilityMask::Constant(F, M, true);
   Eigen::MatrixXd filtered = xyz;
-  const MarkerFilterStats s = FilterMarkerTracks({}, 60.0, visible, &filtered);
+  const MarkerFilterStats s = FilterMarkerTracks({}, 60.0, &visible, &filtered);
   EXPECT_LT((filtered - xyz).cwiseAbs().maxCoeff(),
             1e-9);  // a local quadratic reproduces a quadratic
   EXPECT_EQ(s.half_width_frames, 3);
@@ -60,20 +60,48 @@ TEST(MarkerFilterTest, RemovesWhiteNoiseAndEstimatesIt) {
     for (int k = 0; k < M; ++k)
       if (rng.Bernoulli(0.1)) visible(f, k) = false;
   EXPECT_NEAR(EstimateMarkerNoise(noisy, visible), 0.2, 0.02);
+  const VisibilityMask observed = visible;
+  // Mark every gap of up to 3 frames with valid samples on both sides: the filter fills those.
+  VisibilityMask short_gap = VisibilityMask::Constant(F, M, false);
+  for (int k = 0; k < M; ++k)
+    for (int f = 0; f < F;) {
+      if (observed(f, k)) {
+        ++f;
+        continue;
+      }
+      int end = f;
+      while (end < F && !observed(end, k)) ++end;
+      if (f > 0 && end < F && end - f <= 3)
+        for (int g = f; g < end; ++g) short_gap(g, k) = true;
+      f = end;
+    }
   Eigen::MatrixXd filtered = noisy;
-  const MarkerFilterStats s = FilterMarkerTracks({}, 60.0, visible, &filtered);
+  const MarkerFilterStats s = FilterMarkerTracks({}, 60.0, &visible, &filtered);
   EXPECT_NEAR(s.noise_mm, 0.2, 0.02);
-  const double before = Rms(noisy, truth, visible), after = Rms(filtered, truth, visible);
+  const double before = Rms(noisy, truth, observed), after = Rms(filtered, truth, observed);
   EXPECT_NEAR(before, 0.2, 0.01);
   // A 7-sample tricube local quadratic keeps about 0.6 of white noise's standard deviation.
   EXPECT_LT(after, 0.7 * before) << "filter leaves " << after << " mm of " << before;
   EXPECT_NEAR(s.change_rms_mm, std::sqrt(before * before - after * after), 0.03);
-  // Missing samples stay missing and untouched.
+  // Short gaps are filled close to the truth (about as close as the filtered samples) and become
+  // visible; a gap frame that two samples on each side do not reach stays missing, untouched.
+  int filled = 0;
   for (int f = 0; f < F; ++f)
     for (int k = 0; k < M; ++k) {
-      if (visible(f, k)) continue;
-      EXPECT_TRUE((filtered.block<1, 3>(f, 3 * k) == noisy.block<1, 3>(f, 3 * k)));
+      if (observed(f, k)) continue;
+      if (visible(f, k)) {
+        ++filled;
+        EXPECT_TRUE(short_gap(f, k)) << f << " " << k;
+        EXPECT_LT((filtered.block<1, 3>(f, 3 * k) - truth.block<1, 3>(f, 3 * k)).norm(), 1.0)
+            << f << " " << k;
+      } else {
+        EXPECT_TRUE((filtered.block<1, 3>(f, 3 * k) == noisy.block<1, 3>(f, 3 * k)));
+      }
     }
+  EXPECT_EQ(filled, s.filled_samples);
+  EXPECT_GT(filled, int(0.95 * short_gap.count()));
+  VisibilityMask filled_mask = visible && !observed;
+  EXPECT_LT(Rms(filtered, truth, filled_mask), 1.5 * after);
 }
 
 TEST(MarkerFilterTest, OutliersAreReplacedNotSmeared) {
@@ -84,12 +112,12 @@ TEST(MarkerFilterTest, OutliersAreReplacedNotSmeared) {
   for (int f = 0; f < F; ++f)
     for (int c = 0; c < 3 * M; ++c) xyz(f, c) += 0.05 * rng.Normal();
   xyz(40, 3) += 8.0;  // marker 1, one frame 8 mm off
-  const VisibilityMask visible = VisibilityMask::Constant(F, M, true);
+  VisibilityMask visible = VisibilityMask::Constant(F, M, true);
   Eigen::MatrixXd robust = xyz, plain = xyz;
-  const MarkerFilterStats s = FilterMarkerTracks({}, 60.0, visible, &robust);
+  const MarkerFilterStats s = FilterMarkerTracks({}, 60.0, &visible, &robust);
   MarkerFilterOptions no_robustness;
   no_robustness.robust_iterations = 0;
-  FilterMarkerTracks(no_robustness, 60.0, visible, &plain);
+  FilterMarkerTracks(no_robustness, 60.0, &visible, &plain);
   EXPECT_GE(s.replaced_samples, 1);
   EXPECT_LT(std::abs(robust(40, 3) - truth(40, 3)), 0.1);  // the outlier is put back on the curve
   for (int f = 37; f <= 43; ++f) EXPECT_LT(std::abs(robust(f, 3) - truth(f, 3)), 0.1) << f;
@@ -99,14 +127,17 @@ TEST(MarkerFilterTest, OutliersAreReplacedNotSmeared) {
 TEST(MarkerFilterTest, HalfWidthScalesWithFrameRateAndZeroIsOff) {
   const int F = 40, M = 2;
   const Eigen::MatrixXd xyz = SmoothTracks(F, M) + 0.1 * Eigen::MatrixXd::Ones(F, 3 * M);
-  const VisibilityMask visible = VisibilityMask::Constant(F, M, true);
+  VisibilityMask visible = VisibilityMask::Constant(F, M, true);
   Eigen::MatrixXd a = xyz;
-  EXPECT_EQ(FilterMarkerTracks({}, 120.0, visible, &a).half_width_frames, 6);
-  EXPECT_EQ(FilterMarkerTracks({}, 24.0, visible, &a).half_width_frames, 1);
+  EXPECT_EQ(FilterMarkerTracks({}, 120.0, &visible, &a).half_width_frames, 6);
+  EXPECT_EQ(FilterMarkerTracks({}, 24.0, &visible, &a).half_width_frames, 1);
   MarkerFilterOptions off;
   off.half_width_frames = 0;
   Eigen::MatrixXd b = xyz;
-  const MarkerFilterStats s = FilterMarkerTracks(off, 60.0, visible, &b);
+  visible(10, 1) = false;  // off: not filled either
+  const MarkerFilterStats s = FilterMarkerTracks(off, 60.0, &visible, &b);
+  EXPECT_FALSE(visible(10, 1));
+  EXPECT_EQ(s.filled_samples, 0);
   EXPECT_EQ(b, xyz);
   EXPECT_EQ(s.half_width_frames, 0);
   EXPECT_GE(s.noise_mm, 0);  // still estimated
@@ -114,22 +145,28 @@ TEST(MarkerFilterTest, HalfWidthScalesWithFrameRateAndZeroIsOff) {
 
 TEST(MarkerFilterTest, BadOptionsAndSizesAreInputErrors) {
   Eigen::MatrixXd xyz = Eigen::MatrixXd::Zero(10, 6);
-  const VisibilityMask visible = VisibilityMask::Constant(10, 2, true);
-  MarkerFilterOptions o;
-  o.half_width_frames = -1;
-  try {
-    FilterMarkerTracks(o, 60.0, visible, &xyz);
-    FAIL() << "expected InputError";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("half_width_frames"), std::string::npos) << e.what();
+  VisibilityMask visible = VisibilityMask::Constant(10, 2, true);
+  for (const char* field :
+       {"half_width_frames", "robust_iterations", "robust_min_mm", "fill_gaps_frames"}) {
+    MarkerFilterOptions o;
+    if (std::string(field) == "half_width_frames") o.half_width_frames = -1;
+    if (std::string(field) == "robust_iterations") o.robust_iterations = -1;
+    if (std::string(field) == "robust_min_mm") o.robust_min_mm = 0;
+    if (std::string(field) == "fill_gaps_frames") o.fill_gaps_frames = -2;
+    try {
+      FilterMarkerTracks(o, 60.0, &visible, &xyz);
+      ADD_FAILURE() << "expected InputError for " << field;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
+    }
   }
   Eigen::MatrixXd wrong = Eigen::MatrixXd::Zero(10, 5);
-  EXPECT_THROW(FilterMarkerTracks({}, 60.0, visible, &wrong), InputError);
+  EXPECT_THROW(FilterMarkerTracks({}, 60.0, &visible, &wrong), InputError);
   // Too few samples in any window: nothing changes.
-  const VisibilityMask sparse = VisibilityMask::Constant(3, 2, true);
+  VisibilityMask sparse = VisibilityMask::Constant(3, 2, true);
   Eigen::MatrixXd short_track = Eigen::MatrixXd::Random(3, 6);
   const Eigen::MatrixXd before = short_track;
-  FilterMarkerTracks({}, 60.0, sparse, &short_track);
+  FilterMarkerTracks({}, 60.0, &sparse, &short_track);
   EXPECT_EQ(short_track, before);
 }
 
