@@ -342,8 +342,10 @@ FacsSolveResult SolveFacsBaseline(const FacsRig& rig,
       if (markers.visible(f, k) && !markers.xyz.row(f).segment<3>(3 * k).allFinite())
         SINEW_THROW_INPUT() << "FACS baseline: marker " << markers.names[k] << " at frame " << f
                             << " is visible but not finite";
+  MarkerFilterOptions filter = options.marker_filter;
+  filter.threads = options.threads;
   const MarkerFilterStats filter_stats =
-      FilterMarkerTracks(options.marker_filter, markers.fps, &markers.visible, &markers.xyz);
+      FilterMarkerTracks(filter, markers.fps, &markers.visible, &markers.xyz);
 
   // Marker rows of the rig: marker k = a_k + B_k w.
   Eigen::MatrixXd B = Eigen::MatrixXd::Zero(3 * M, K);

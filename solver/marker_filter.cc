@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/parallel.h"
 
 namespace sinew {
 namespace {
@@ -72,11 +73,14 @@ MarkerFilterStats FilterMarkerTracks(const MarkerFilterOptions& options,
   const int max_gap = int(std::lround(options.fill_gaps_frames * rate));
   stats.half_width_frames = h;
   const Eigen::MatrixXd raw = *xyz;
-  double change2 = 0;
-  long coords = 0;
-  std::vector<double> robust(F), residual(F);
-  std::vector<char> fill(F);
-  for (int k = 0; k < M; ++k) {
+  // Markers are independent (each reads and writes only its own columns): in parallel, with
+  // per-marker sums added in marker order, so the result does not depend on the thread count.
+  std::vector<double> change2(M, 0.0);
+  std::vector<long> coords(M, 0);
+  std::vector<int> replaced(M, 0), filled(M, 0);
+  ParallelFor(0, M, options.threads, [&](int k) {
+    std::vector<double> robust(F), residual(F);
+    std::vector<char> fill(F);
     // Gaps of at most max_gap frames with valid samples on both sides are evaluated too.
     std::fill(fill.begin(), fill.end(), 0);
     for (int f = 0; f < F;) {
@@ -146,19 +150,27 @@ MarkerFilterStats FilterMarkerTracks(const MarkerFilterOptions& options,
     }
     for (int f = 0; f < F; ++f) {
       if (visible(f, k)) {
-        if (options.robust_iterations > 0 && robust[f] == 0) ++stats.replaced_samples;
-        change2 += (fit.row(f) - raw.block<1, 3>(f, 3 * k)).squaredNorm();
-        coords += 3;
+        if (options.robust_iterations > 0 && robust[f] == 0) ++replaced[k];
+        change2[k] += (fit.row(f) - raw.block<1, 3>(f, 3 * k)).squaredNorm();
+        coords[k] += 3;
         xyz->block<1, 3>(f, 3 * k) = fit.row(f);
       } else if (fill[f] && fit.row(f).allFinite()) {
         // Visible only now that the marker is done, so no fit read another gap frame's estimate.
         xyz->block<1, 3>(f, 3 * k) = fit.row(f);
         visible(f, k) = true;
-        ++stats.filled_samples;
+        ++filled[k];
       }
     }
+  });
+  double change_sum = 0;
+  long coord_sum = 0;
+  for (int k = 0; k < M; ++k) {
+    change_sum += change2[k];
+    coord_sum += coords[k];
+    stats.replaced_samples += replaced[k];
+    stats.filled_samples += filled[k];
   }
-  stats.change_rms_mm = coords ? std::sqrt(change2 / double(coords)) : 0.0;
+  stats.change_rms_mm = coord_sum ? std::sqrt(change_sum / double(coord_sum)) : 0.0;
   return stats;
 }
 

@@ -31,6 +31,8 @@ struct MarkerFilterOptions {
   // 0: missing samples stay missing. Longer gaps (an occlusion) are left to the pseudo-inverse's
   // prior.
   int fill_gaps_frames = 3;
+  // Worker threads over markers (0: all cores). The result never depends on it.
+  int threads = 0;
   void Check() const;  // Throws InputError naming the bad field.
 };
 

@@ -406,8 +406,9 @@ SolveResult Solve(const Puppet& puppet,
   SolveResult result;
   result.channels = SolveChannels(puppet);
   SolveSummary& summary = result.summary;
-  summary.marker_filter =
-      FilterMarkerTracks(options.marker_filter, markers.fps, &markers.visible, &markers.xyz);
+  MarkerFilterOptions filter = options.marker_filter;
+  filter.threads = options.threads;
+  summary.marker_filter = FilterMarkerTracks(filter, markers.fps, &markers.visible, &markers.xyz);
   summary.marker_filter_s = Seconds(t_start);
   summary.frames = F;
   summary.markers = M;

@@ -124,6 +124,37 @@ TEST(MarkerFilterTest, OutliersAreReplacedNotSmeared) {
   EXPECT_GT(std::abs(plain(41, 3) - truth(41, 3)), 1.0);  // without robustness it spreads
 }
 
+TEST(MarkerFilterTest, ResultDoesNotDependOnThreads) {
+  const int F = 200, M = 30;
+  Eigen::MatrixXd xyz = SmoothTracks(F, M);
+  Random rng(8);
+  VisibilityMask visible = VisibilityMask::Constant(F, M, true);
+  for (int f = 0; f < F; ++f)
+    for (int k = 0; k < M; ++k) {
+      for (int i = 0; i < 3; ++i) xyz(f, 3 * k + i) += 0.2 * rng.Normal();
+      if (rng.Bernoulli(0.15)) visible(f, k) = false;
+      if (rng.Bernoulli(0.02)) xyz(f, 3 * k) += 5.0;
+    }
+  MarkerFilterOptions one, three;
+  one.threads = 1;
+  three.threads = 3;
+  Eigen::MatrixXd a = xyz, b = xyz;
+  VisibilityMask va = visible, vb = visible;
+  const MarkerFilterStats sa = FilterMarkerTracks(one, 60.0, &va, &a);
+  const MarkerFilterStats sb = FilterMarkerTracks(three, 60.0, &vb, &b);
+  EXPECT_TRUE((va == vb).all());
+  for (int f = 0; f < F; ++f)
+    for (int k = 0; k < M; ++k) {
+      if (!va(f, k)) continue;
+      EXPECT_TRUE((a.block<1, 3>(f, 3 * k) == b.block<1, 3>(f, 3 * k))) << f << " " << k;
+    }
+  EXPECT_EQ(sa.change_rms_mm, sb.change_rms_mm);
+  EXPECT_EQ(sa.replaced_samples, sb.replaced_samples);
+  EXPECT_EQ(sa.filled_samples, sb.filled_samples);
+  EXPECT_GT(sa.replaced_samples, 0);
+  EXPECT_GT(sa.filled_samples, 0);
+}
+
 TEST(MarkerFilterTest, HalfWidthScalesWithFrameRateAndZeroIsOff) {
   const int F = 40, M = 2;
   const Eigen::MatrixXd xyz = SmoothTracks(F, M) + 0.1 * Eigen::MatrixXd::Ones(F, 3 * M);
