@@ -96,6 +96,7 @@ void RunEval(const EvalArgs& a) {
       options.marker_filter.robust_min_mm =
           mf.value("robust_min_mm", options.marker_filter.robust_min_mm);
       options.marker_filter.fill_gaps_frames = mf.value("fill_gaps_frames", 0);
+      options.marker_filter.min_noise_mm = mf.value("min_noise_mm", 0.0);
     }
     if (report_json.contains("summary") && report_json["summary"].contains("windows"))
       for (const Json& w : report_json["summary"]["windows"])

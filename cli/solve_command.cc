@@ -56,7 +56,8 @@ void WriteSolveOutputs(const std::string& dir,
   report["marker_filter"] = {{"half_width_frames", filter.half_width_frames},
                              {"robust_iterations", filter.robust_iterations},
                              {"robust_min_mm", filter.robust_min_mm},
-                             {"fill_gaps_frames", filter.fill_gaps_frames}};
+                             {"fill_gaps_frames", filter.fill_gaps_frames},
+                             {"min_noise_mm", filter.min_noise_mm}};
   report["summary"] = summary;
   WriteJson(JoinPath(dir, "solve_report.json"), report);
   if (mesh) {

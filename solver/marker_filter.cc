@@ -30,6 +30,10 @@ void MarkerFilterOptions::Check() const {
     SINEW_THROW_INPUT() << "MarkerFilterOptions.robust_iterations: expected >= 0, got "
                         << robust_iterations;
   }
+  if (!(min_noise_mm >= 0) || !std::isfinite(min_noise_mm)) {
+    SINEW_THROW_INPUT() << "MarkerFilterOptions.min_noise_mm: expected a finite value >= 0 mm, got "
+                        << min_noise_mm;
+  }
   if (fill_gaps_frames < 0) {
     SINEW_THROW_INPUT()
         << "MarkerFilterOptions.fill_gaps_frames: expected >= 0 (0: no filling), got "
@@ -67,7 +71,7 @@ MarkerFilterStats FilterMarkerTracks(const MarkerFilterOptions& options,
                         << xyz->rows() << " x " << xyz->cols();
   MarkerFilterStats stats;
   stats.noise_mm = EstimateMarkerNoise(*xyz, visible);
-  if (options.half_width_frames == 0) return stats;
+  if (options.half_width_frames == 0 || stats.noise_mm < options.min_noise_mm) return stats;
   const double rate = fps / 60.0;
   const int h = std::max(1, int(std::lround(options.half_width_frames * rate)));
   const int max_gap = int(std::lround(options.fill_gaps_frames * rate));

@@ -31,6 +31,11 @@ struct MarkerFilterOptions {
   // 0: missing samples stay missing. Longer gaps (an occlusion) are left to the pseudo-inverse's
   // prior.
   int fill_gaps_frames = 3;
+  // Markers whose estimated noise (MarkerFilterStats::noise_mm) is below this are left as they
+  // are: on clean markers smoothing and filling only remove real motion (the demo's tracked
+  // markers, 0.007 mm: solve 0.0355 mm unfiltered, 0.0386 filtered; triangulated synthetic
+  // tracks, 0.026 mm: no change either way; 0.2 mm 3D noise: 17–20% lower filtered).
+  double min_noise_mm = 0.05;
   // Worker threads over markers (0: all cores). The result never depends on it.
   int threads = 0;
   void Check() const;  // Throws InputError naming the bad field.

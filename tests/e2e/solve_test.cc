@@ -121,16 +121,20 @@ TEST(SolveEndToEnd, AccuracyThreadsAndSeams) {
   EXPECT_EQ(report["marker_filter"]["half_width_frames"].get<int>(), 3);
   const Json& filter = report["summary"]["marker_filter"];
   EXPECT_GT(filter["noise_mm"].get<double>(), 0.0);
-  EXPECT_GT(filter["change_rms_mm"].get<double>(), 0.0);
+  // Filtered only when the markers are noisier than the gate (MarkerFilterOptions::min_noise_mm).
+  if (filter["noise_mm"].get<double>() >= report["marker_filter"]["min_noise_mm"].get<double>())
+    EXPECT_GT(filter["change_rms_mm"].get<double>(), 0.0);
+  else
+    EXPECT_EQ(filter["change_rms_mm"].get<double>(), 0.0);
   EXPECT_GE(report["summary"]["strain_smoothness_weight"].get<double>(), 0.05);
   // float32 meshes vs meshes evaluated from the curves.
   EXPECT_NEAR(e2["solve_vertex_error"]["mean_mm"].get<double>(), solve_mm, 1e-3);
   // Measured (2000 vertices, 400 dataset frames, AE 60 epochs, 60-frame shot, window 30/8):
-  // solve 0.149 mm (max 5.36), pseudo-inverse targets 0.087 mm (max 4.75); jitter solve 0.025,
-  // truth 0.0074 mm/frame²; marker residual 0.172 mm (0.157 mm, jitter 0.028 and residual
-  // 0.189 mm without the marker filter). The solve does not beat the targets here:
-  // this small puppet's own floor (truth pose, best strains) is 0.185 mm (bench/solver_diag), so
-  // the bound is 3× the targets.
+  // solve 0.150 mm (max 5.34), pseudo-inverse targets 0.087 mm (max 4.73); jitter solve 0.031,
+  // truth 0.0074 mm/frame²; marker residual 0.183 mm (0.157 mm, jitter 0.028, residual 0.189
+  // before the marker filter and the noise-scaled smoothness). The solve does not beat the targets
+  // here: this small puppet's own floor (truth pose, best strains) is 0.185 mm (bench/solver_diag),
+  // so the bound is 3× the targets.
   EXPECT_LT(solve_mm, 0.35);
   EXPECT_LT(solve_mm, 3.0 * target_mm);  // the solve does not beat the targets yet (docs/solver.md)
   // The pose start from fit-mesh's pose on the targets against the plain pose step on the markers

@@ -366,6 +366,7 @@ TEST(FacsBaseline, BadInput) {
   // With the filter's gap filling (the default) that one-frame gap is filled from its
   // neighbours, so the frame is solved like the others.
   o.marker_filter = MarkerFilterOptions();
+  o.marker_filter.min_noise_mm = 0;  // these markers are exact
   const FacsSolveResult filled = SolveFacsBaseline(rig, gap, o);
   EXPECT_EQ(filled.summary.marker_filter.filled_samples, 6);
   EXPECT_GE(filled.summary.marker_residual_mm[5], 0.0);

@@ -41,7 +41,9 @@ TEST(MarkerFilterTest, QuadraticTracksPassUnchanged) {
     for (int c = 0; c < 3 * M; ++c) xyz(f, c) = 1.0 + 0.2 * c * f - 0.01 * f * f;
   VisibilityMask visible = VisibilityMask::Constant(F, M, true);
   Eigen::MatrixXd filtered = xyz;
-  const MarkerFilterStats s = FilterMarkerTracks({}, 60.0, &visible, &filtered);
+  MarkerFilterOptions always;
+  always.min_noise_mm = 0;  // exact data: filtered all the same
+  const MarkerFilterStats s = FilterMarkerTracks(always, 60.0, &visible, &filtered);
   EXPECT_LT((filtered - xyz).cwiseAbs().maxCoeff(),
             1e-9);  // a local quadratic reproduces a quadratic
   EXPECT_EQ(s.half_width_frames, 3);
@@ -114,8 +116,10 @@ TEST(MarkerFilterTest, OutliersAreReplacedNotSmeared) {
   xyz(40, 3) += 8.0;  // marker 1, one frame 8 mm off
   VisibilityMask visible = VisibilityMask::Constant(F, M, true);
   Eigen::MatrixXd robust = xyz, plain = xyz;
-  const MarkerFilterStats s = FilterMarkerTracks({}, 60.0, &visible, &robust);
-  MarkerFilterOptions no_robustness;
+  MarkerFilterOptions always;
+  always.min_noise_mm = 0;  // 0.05 mm noise: at the default gate
+  const MarkerFilterStats s = FilterMarkerTracks(always, 60.0, &visible, &robust);
+  MarkerFilterOptions no_robustness = always;
   no_robustness.robust_iterations = 0;
   FilterMarkerTracks(no_robustness, 60.0, &visible, &plain);
   EXPECT_GE(s.replaced_samples, 1);
@@ -160,8 +164,16 @@ TEST(MarkerFilterTest, HalfWidthScalesWithFrameRateAndZeroIsOff) {
   const Eigen::MatrixXd xyz = SmoothTracks(F, M) + 0.1 * Eigen::MatrixXd::Ones(F, 3 * M);
   VisibilityMask visible = VisibilityMask::Constant(F, M, true);
   Eigen::MatrixXd a = xyz;
-  EXPECT_EQ(FilterMarkerTracks({}, 120.0, &visible, &a).half_width_frames, 6);
-  EXPECT_EQ(FilterMarkerTracks({}, 24.0, &visible, &a).half_width_frames, 1);
+  MarkerFilterOptions always;
+  always.min_noise_mm = 0;
+  EXPECT_EQ(FilterMarkerTracks(always, 120.0, &visible, &a).half_width_frames, 6);
+  EXPECT_EQ(FilterMarkerTracks(always, 24.0, &visible, &a).half_width_frames, 1);
+  // Clean markers (noise below min_noise_mm, 0.05 mm by default) are left as they are.
+  Eigen::MatrixXd clean = xyz;
+  const MarkerFilterStats cs = FilterMarkerTracks({}, 60.0, &visible, &clean);
+  EXPECT_LT(cs.noise_mm, 0.05);
+  EXPECT_EQ(cs.half_width_frames, 0);
+  EXPECT_EQ(clean, xyz);
   MarkerFilterOptions off;
   off.half_width_frames = 0;
   Eigen::MatrixXd b = xyz;
@@ -177,13 +189,14 @@ TEST(MarkerFilterTest, HalfWidthScalesWithFrameRateAndZeroIsOff) {
 TEST(MarkerFilterTest, BadOptionsAndSizesAreInputErrors) {
   Eigen::MatrixXd xyz = Eigen::MatrixXd::Zero(10, 6);
   VisibilityMask visible = VisibilityMask::Constant(10, 2, true);
-  for (const char* field :
-       {"half_width_frames", "robust_iterations", "robust_min_mm", "fill_gaps_frames"}) {
+  for (const char* field : {"half_width_frames", "robust_iterations", "robust_min_mm",
+                            "fill_gaps_frames", "min_noise_mm"}) {
     MarkerFilterOptions o;
     if (std::string(field) == "half_width_frames") o.half_width_frames = -1;
     if (std::string(field) == "robust_iterations") o.robust_iterations = -1;
     if (std::string(field) == "robust_min_mm") o.robust_min_mm = 0;
     if (std::string(field) == "fill_gaps_frames") o.fill_gaps_frames = -2;
+    if (std::string(field) == "min_noise_mm") o.min_noise_mm = -1;
     try {
       FilterMarkerTracks(o, 60.0, &visible, &xyz);
       ADD_FAILURE() << "expected InputError for " << field;
