@@ -305,11 +305,7 @@ Json FacsSolveSummary::ToJson() const {
   j["markers"] = markers;
   j["shapes"] = shapes;
   j["mean_marker_residual_mm"] = mean_marker_residual_mm();
-  j["marker_filter"] = {{"noise_mm", marker_filter.noise_mm},
-                        {"change_rms_mm", marker_filter.change_rms_mm},
-                        {"replaced_samples", marker_filter.replaced_samples},
-                        {"filled_samples", marker_filter.filled_samples},
-                        {"half_width_frames", marker_filter.half_width_frames}};
+  j["marker_filter"] = marker_filter.ToJson();
   j["timing_s"] = {{"total", total_s}};
   Json fr = Json::array();
   for (int f = 0; f < int(marker_residual_mm.size()); ++f)

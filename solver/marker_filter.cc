@@ -45,6 +45,14 @@ void MarkerFilterOptions::Check() const {
   }
 }
 
+Json MarkerFilterStats::ToJson() const {
+  return {{"noise_mm", noise_mm},
+          {"change_rms_mm", change_rms_mm},
+          {"replaced_samples", replaced_samples},
+          {"filled_samples", filled_samples},
+          {"half_width_frames", half_width_frames}};
+}
+
 double EstimateMarkerNoise(const Eigen::MatrixXd& xyz, const VisibilityMask& visible) {
   std::vector<double> d;
   const int F = int(visible.rows()), M = int(visible.cols());

@@ -14,6 +14,7 @@
 
 #include <Eigen/Core>
 
+#include "core/json.h"
 #include "solver/pseudo_inverse.h"  // VisibilityMask
 
 namespace sinew {
@@ -53,6 +54,7 @@ struct MarkerFilterStats {
   // Missing samples filled (MarkerFilterOptions::fill_gaps_frames).
   int filled_samples = 0;
   int half_width_frames = 0;  // the half-width used, after scaling by the frame rate
+  Json ToJson() const;        // solve_report.json's summary.marker_filter
 };
 
 // Noise estimate alone (MarkerFilterStats::noise_mm) of F × 3M samples with an F × M mask.

@@ -190,11 +190,7 @@ Json SolveSummary::ToJson() const {
   j["solve_vertices"] = solve_vertices;
   j["pose_vertices"] = pose_vertices;
   j["rejected_marker_samples"] = rejected_samples;
-  j["marker_filter"] = {{"noise_mm", marker_filter.noise_mm},
-                        {"change_rms_mm", marker_filter.change_rms_mm},
-                        {"replaced_samples", marker_filter.replaced_samples},
-                        {"filled_samples", marker_filter.filled_samples},
-                        {"half_width_frames", marker_filter.half_width_frames}};
+  j["marker_filter"] = marker_filter.ToJson();
   j["strain_smoothness_weight"] = strain_smoothness_weight;
   j["mean_marker_residual_mm"] = mean_marker_residual_mm();
   double ts = 0;
