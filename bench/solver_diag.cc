@@ -185,6 +185,12 @@ int Main(int argc, char** argv) {
   SolveOptions options;
   std::string generator_actor, dataset_dir;
   bool quick = false;  // quick=1: the solve and the targets only (paper scale)
+  // fae=/fiters=/falt=/fverts=/fbound=: the rig-floor fit-mesh row's AE prior weight, strain
+  // iterations, alternations, fit vertices, and its strain bounds scaled about 0 by this factor.
+  FitMeshOptions fit_options;
+  fit_options.threads = 1;
+  double fit_bound_scale = 1;
+  bool linear_floors = true;  // lin=0: with --dataset, leave out the linear floors
   // noise=/dropout=/outliers=/swaps=/cseed=: the truth markers corrupted as solver_bench does.
   bool corrupt = false;
   Corruption corruption;
@@ -262,6 +268,18 @@ int Main(int argc, char** argv) {
     else if (k == "tstart")
       options.pose_start_from_targets = v != 0;
     else if (k == "pridge") options.pose.projection_ridge = v;
+    else if (k == "fae")
+      fit_options.strain.autoencoder_weight = v;
+    else if (k == "fiters")
+      fit_options.strain.max_iterations = int(v);
+    else if (k == "falt")
+      fit_options.alternations = int(v);
+    else if (k == "fverts")
+      fit_options.max_fit_vertices = int(v);
+    else if (k == "fbound")
+      fit_bound_scale = v;
+    else if (k == "lin")
+      linear_floors = v != 0;
     else { std::fprintf(stderr, "unknown option %s\n", k.c_str()); return 2; }
   }
   const MarkerLayout layout = ReadMarkerLayout(shot.Path(shot.markers), int(puppet.faces.rows()));
@@ -305,9 +323,10 @@ int Main(int argc, char** argv) {
                 fl.max_mm);
     // The same with the pose free: each truth frame fitted by fit-mesh (its projected pose step
     // minimises over θ the fit of any g), the floor then taken at fit-mesh's pose.
-    FitMeshOptions fo;
-    fo.threads = 1;
-    const FitMeshModel fm = MakeFitMeshModel(puppet, fo);
+    const FitMeshOptions& fo = fit_options;
+    FitMeshModel fm = MakeFitMeshModel(puppet, fo);
+    fm.strain_lower *= fit_bound_scale;
+    fm.strain_upper *= fit_bound_scale;
     std::vector<PoseParameters> theta_mesh(F);
     std::vector<Eigen::VectorXd> gamma_mesh(F);
     ParallelFor(0, F, options.threads, [&](int f) {
@@ -324,7 +343,7 @@ int Main(int argc, char** argv) {
           }));
   }
   if (!dataset_dir.empty()) {
-    PrintLinearFloors(puppet, dataset_dir, theta, truth, options.threads);
+    if (linear_floors) PrintLinearFloors(puppet, dataset_dir, theta, truth, options.threads);
     if (quick) return 0;
   }
   const std::vector<int> ids = SolveVertexIds(puppet, markers, options.max_solve_vertices);

@@ -299,6 +299,9 @@ void AddSolveCommand(CLI::App& app) {
   cmd->add_option("--pose-target-weight", a->options.pose.target_weight,
                   "pose step weight of the pseudo-inverse targets (0: markers alone)")
       ->capture_default_str();
+  cmd->add_option("--strain-target-weight", a->options.strain.target_weight,
+                  "strain step weight of the pseudo-inverse targets against the markers")
+      ->capture_default_str();
   cmd->add_option("--strain-marker-weight", a->options.strain.marker_weight,
                   "strain step weight of the markers against the targets (0: targets alone)")
       ->capture_default_str();

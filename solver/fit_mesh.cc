@@ -324,6 +324,10 @@ FitMeshOptions::FitMeshOptions() {
   pose.target_weight = 1.0;
   // One frame: no temporal terms.
   strain.smoothness_weight = 0.0;
+  // The target is the only data term: its weight sets the scale of the AE prior and the ridge
+  // (the shot solve's, 0.1 and 0.01, weigh the targets against the markers).
+  strain.target_weight = 1.0;
+  strain.autoencoder_weight = 0.1;
   strain.max_iterations = 8;
   // One target to fit as well as the rig can: its own stops (strain_precision_mm), not the shot's
   // tolerance. A 0.3% stop saved 1.6 of 8 sweeps on the paper-scale puppet's held-out frames but

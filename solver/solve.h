@@ -102,15 +102,23 @@ struct PoseStepOptions {
 
 struct StrainStepOptions {
   // Data term ‖E AE'(γ,θ) − y‖² in unposed space, divided by the number of solve vertices (mm²).
-  double target_weight = 1.0;
+  // A tenth of the markers' weight: the targets are a linear reading of the markers through the
+  // training prior (0.036–0.040 mm from truth on the benchmark shots, above the solve itself), so
+  // they fill in between the markers and the markers decide. Chosen with autoencoder_weight on
+  // two validation shots (seeds 505, 606; not the benchmark's), 1 / 0.1 → 0.1 / 0.01: every
+  // marker set lower, triangulated 0.0267 / 0.0242 → 0.0208 / 0.0207 mm, 0.2 mm 3D markers
+  // 0.0324 / 0.0290 → 0.0292 / 0.0284, 20% dropouts 0.0349 / 0.0315 → 0.0325 / 0.0310.
+  double target_weight = 0.1;
   // Markers directly, in unposed space at the solved pose, in the same units (per-marker mean):
   // w_m/M Σ_k ‖E_k AE'(γ, θ) − y_k‖², E_k the marker's blended rows and y_k its inverse-skinned
   // observation (minus its offset) less T + B_P(θ); the pseudo-inverse's outliers left out. The
   // targets interpolate between markers with the training prior; the markers are the
   // measurement. 0: targets only.
   double marker_weight = 1.0;
-  // AE prior w‖AE'(γ, θ) − γ‖² (γ unitless).
-  double autoencoder_weight = 0.1;
+  // AE prior w‖AE'(γ, θ) − γ‖² (γ unitless). The rig's forward model is AE' already; the prior
+  // only keeps γ near the strains AE' reproduces. 0.1 held the truth-mesh fit of the benchmark
+  // shots at 0.019–0.023 mm against 0.011–0.012 without it (docs/benchmarks.md).
+  double autoencoder_weight = 0.01;
   // Velocity smoothness w‖γ_t − γ_{t−1}‖² (at 60 fps, scaled by (fps/60)²), for markers whose
   // noise (MarkerFilterStats::noise_mm, estimated from the raw markers) is at most
   // smoothness_noise_mm; noisier markers get w·(σ̂ / smoothness_noise_mm)²: the data term is in
