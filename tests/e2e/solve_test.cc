@@ -130,15 +130,16 @@ TEST(SolveEndToEnd, AccuracyThreadsAndSeams) {
   // float32 meshes vs meshes evaluated from the curves.
   EXPECT_NEAR(e2["solve_vertex_error"]["mean_mm"].get<double>(), solve_mm, 1e-3);
   // Measured (2000 vertices, 400 dataset frames, AE 60 epochs, 60-frame shot, window 30/8):
-  // solve 0.150 mm (max 5.34), pseudo-inverse targets 0.087 mm (max 4.73); jitter solve 0.031,
-  // truth 0.0074 mm/frame²; marker residual 0.183 mm (0.157 mm, jitter 0.028, residual 0.189
-  // before the marker filter and the noise-scaled smoothness). The solve does not beat the targets
+  // solve 0.142 mm (max 5.23), pseudo-inverse targets 0.087 mm (max 4.73); jitter solve 0.026,
+  // truth 0.0074 mm/frame²; marker residual 0.175 mm (0.150 mm, jitter 0.031, residual 0.183
+  // with the strain step's targets at weight 1 and its AE prior at 0.1; 0.157 mm before the
+  // marker filter and the noise-scaled smoothness). The solve does not beat the targets
   // here: this small puppet's own floor (truth pose, best strains) is 0.185 mm (bench/solver_diag),
   // so the bound is 3× the targets.
   EXPECT_LT(solve_mm, 0.35);
   EXPECT_LT(solve_mm, 3.0 * target_mm);  // the solve does not beat the targets yet (docs/solver.md)
   // The pose start from fit-mesh's pose on the targets against the plain pose step on the markers
-  // (measured: 0.165 against 0.183 mm; on the demo shot 0.040 against 0.093 mm).
+  // (measured: 0.142 against 0.163 mm; on the demo shot 0.040 against 0.093 mm).
   const std::string out3 = JoinPath(d.root, "solve_plain_start");
   ASSERT_EQ(RunCommand(
                 SolveCommand(d, out3, "--threads 2 --window 30 --overlap 8 --no-target-pose-start"),
@@ -155,6 +156,25 @@ TEST(SolveEndToEnd, AccuracyThreadsAndSeams) {
   std::printf("pose start from the targets %.4f mm, from the markers %.4f mm\n", solve_mm,
               plain_mm);
   EXPECT_LT(solve_mm, 0.95 * plain_mm);
+  // The strain step's weighting (targets at 0.1 of the markers, AE prior 0.01) against the
+  // earlier 1 and 0.1 (measured: 0.142 against 0.150 mm).
+  const std::string out4 = JoinPath(d.root, "solve_target_weighted");
+  ASSERT_EQ(RunCommand(SolveCommand(d, out4,
+                                    "--threads 2 --window 30 --overlap 8 --strain-target-weight 1 "
+                                    "--ae-weight 0.1"),
+                       &log),
+            0)
+      << log;
+  std::string json4;
+  ASSERT_EQ(RunCommand(SinewBinary() + " eval --json --solve " + out4 + " --shot " + d.shot_dir +
+                           " --puppet " + d.puppet_dir + " 2>/dev/null",
+                       &json4),
+            0)
+      << json4;
+  const double weighted_mm = Json::parse(json4)["solve_vertex_error"]["mean_mm"].get<double>();
+  std::printf("strain step weights: defaults %.4f mm, targets 1 and AE prior 0.1 %.4f mm\n",
+              solve_mm, weighted_mm);
+  EXPECT_LT(solve_mm, weighted_mm);
 
   // Window seams: in the blend regions, the frame-to-frame change of the curves stays within
   // the variation seen elsewhere in the shot.
@@ -169,7 +189,8 @@ TEST(SolveEndToEnd, AccuracyThreadsAndSeams) {
     if (blended[f] || blended[f + 1]) inside = std::max(inside, step); else outside = std::max(outside, step);
   }
   std::printf("max frame-to-frame curve step: blend regions %.4f, elsewhere %.4f\n", inside, outside);
-  // Measured: blend regions 0.079, elsewhere 0.280 (norm of the per-frame change of all channels).
+  // Measured: blend regions 0.368, elsewhere 0.467 (norm of the per-frame change of all
+  // channels; 0.079 and 0.280 with the AE prior at 0.1, which holds the strains closer together).
   EXPECT_LE(inside, 1.5 * outside + 1e-9);
 }
 
@@ -278,6 +299,9 @@ TEST(SolveEndToEnd, BadInput) {
   EXPECT_NE(log.find("--fill-gaps"), std::string::npos) << log;
   EXPECT_EQ(RunCommand(SolveCommand(d, out, "--strain-smoothness-noise -0.1"), &log), 2) << log;
   EXPECT_NE(log.find("smoothness_noise_mm"), std::string::npos) << log;
+  // The targets' weight sets the scale of the strain step's other terms: 0 is refused.
+  EXPECT_EQ(RunCommand(SolveCommand(d, out, "--strain-target-weight 0"), &log), 2) << log;
+  EXPECT_NE(log.find("strain.target_weight"), std::string::npos) << log;
   EXPECT_FALSE(FileExists(out));
 }
 
