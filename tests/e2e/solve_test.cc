@@ -83,6 +83,23 @@ std::string SolveCommand(const SolveData& d, const std::string& out, const std::
   return SinewBinary() + " solve --puppet " + d.puppet_dir + " --shot " + d.shot_dir + " --out " + out + " " + extra;
 }
 
+// Solves into `out` with the extra flags and returns sinew eval's mean vertex error (mm); a
+// failed solve or eval fails the calling test and returns infinity.
+double SolveVertexErrorMm(const SolveData& d, const std::string& out, const std::string& extra) {
+  std::string log;
+  if (RunCommand(SolveCommand(d, out, extra), &log) != 0) {
+    ADD_FAILURE() << log;
+    return std::numeric_limits<double>::infinity();
+  }
+  if (RunCommand(SinewBinary() + " eval --json --solve " + out + " --shot " + d.shot_dir +
+                     " --puppet " + d.puppet_dir + " 2>/dev/null",
+                 &log) != 0) {
+    ADD_FAILURE() << log;
+    return std::numeric_limits<double>::infinity();
+  }
+  return Json::parse(log)["solve_vertex_error"]["mean_mm"].get<double>();
+}
+
 TEST(SolveEndToEnd, AccuracyThreadsAndSeams) {
   const SolveData& d = SolveData::Get();
   const std::string out1 = JoinPath(d.root, "solve_t1"), out2 = JoinPath(d.root, "solve_t2");
@@ -140,38 +157,17 @@ TEST(SolveEndToEnd, AccuracyThreadsAndSeams) {
   EXPECT_LT(solve_mm, 3.0 * target_mm);  // the solve does not beat the targets yet (docs/solver.md)
   // The pose start from fit-mesh's pose on the targets against the plain pose step on the markers
   // (measured: 0.142 against 0.163 mm; on the demo shot 0.040 against 0.093 mm).
-  const std::string out3 = JoinPath(d.root, "solve_plain_start");
-  ASSERT_EQ(RunCommand(
-                SolveCommand(d, out3, "--threads 2 --window 30 --overlap 8 --no-target-pose-start"),
-                &log),
-            0)
-      << log;
-  std::string json3;
-  ASSERT_EQ(RunCommand(SinewBinary() + " eval --json --solve " + out3 + " --shot " + d.shot_dir +
-                           " --puppet " + d.puppet_dir + " 2>/dev/null",
-                       &json3),
-            0)
-      << json3;
-  const double plain_mm = Json::parse(json3)["solve_vertex_error"]["mean_mm"].get<double>();
+  const double plain_mm =
+      SolveVertexErrorMm(d, JoinPath(d.root, "solve_plain_start"),
+                         "--threads 2 --window 30 --overlap 8 --no-target-pose-start");
   std::printf("pose start from the targets %.4f mm, from the markers %.4f mm\n", solve_mm,
               plain_mm);
   EXPECT_LT(solve_mm, 0.95 * plain_mm);
   // The strain step's weighting (targets at 0.1 of the markers, AE prior 0.01) against the
   // earlier 1 and 0.1 (measured: 0.142 against 0.150 mm).
-  const std::string out4 = JoinPath(d.root, "solve_target_weighted");
-  ASSERT_EQ(RunCommand(SolveCommand(d, out4,
-                                    "--threads 2 --window 30 --overlap 8 --strain-target-weight 1 "
-                                    "--ae-weight 0.1"),
-                       &log),
-            0)
-      << log;
-  std::string json4;
-  ASSERT_EQ(RunCommand(SinewBinary() + " eval --json --solve " + out4 + " --shot " + d.shot_dir +
-                           " --puppet " + d.puppet_dir + " 2>/dev/null",
-                       &json4),
-            0)
-      << json4;
-  const double weighted_mm = Json::parse(json4)["solve_vertex_error"]["mean_mm"].get<double>();
+  const double weighted_mm = SolveVertexErrorMm(
+      d, JoinPath(d.root, "solve_target_weighted"),
+      "--threads 2 --window 30 --overlap 8 --strain-target-weight 1 --ae-weight 0.1");
   std::printf("strain step weights: defaults %.4f mm, targets 1 and AE prior 0.1 %.4f mm\n",
               solve_mm, weighted_mm);
   EXPECT_LT(solve_mm, weighted_mm);
