@@ -249,7 +249,10 @@ void RunSolve(const SolveArgs& a) {
         "filled %d; strain smoothness %.3g\n",
         s.marker_filter.noise_mm, s.marker_filter.change_rms_mm, s.marker_filter.replaced_samples,
         s.marker_filter.filled_samples, s.strain_smoothness_weight);
-  std::printf("mean marker residual %.3f mm; wrote %s\n", s.mean_marker_residual_mm(), a.out_dir.c_str());
+  std::printf(
+      "mean marker residual %.3f mm; strains %.1f%% from what the rig's autoencoders reproduce; "
+      "wrote %s\n",
+      s.mean_marker_residual_mm(), 100.0 * s.mean_ae_change(), a.out_dir.c_str());
 }
 
 }  // namespace

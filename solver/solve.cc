@@ -183,6 +183,12 @@ double SolveSummary::mean_marker_residual_mm() const {
   return n ? s / n : -1.0;
 }
 
+double SolveSummary::mean_ae_change() const {
+  double s = 0;
+  for (double c : ae_change) s += c;
+  return ae_change.empty() ? 0.0 : s / double(ae_change.size());
+}
+
 Json SolveSummary::ToJson() const {
   Json j;
   j["frames"] = frames;
@@ -204,10 +210,14 @@ Json SolveSummary::ToJson() const {
                    {"windows", windows_s},
                    {"total", total_s}};
   j["pose_start_iterations"] = pose_start_iterations;
+  j["mean_ae_change"] = mean_ae_change();
   Json fr = Json::array();
   for (int f = 0; f < int(marker_residual_mm.size()); ++f) {
-    fr.push_back({{"frame", f}, {"marker_residual_mm", marker_residual_mm[f]},
-                  {"target_marker_residual_mm", f < int(target_marker_residual_mm.size()) ? target_marker_residual_mm[f] : -1.0}});
+    fr.push_back({{"frame", f},
+                  {"marker_residual_mm", marker_residual_mm[f]},
+                  {"target_marker_residual_mm",
+                   f < int(target_marker_residual_mm.size()) ? target_marker_residual_mm[f] : -1.0},
+                  {"ae_change", f < int(ae_change.size()) ? ae_change[f] : 0.0}});
   }
   j["per_frame"] = fr;
   Json wj = Json::array();
@@ -672,8 +682,9 @@ SolveResult Solve(const Puppet& puppet,
   result.gamma = result.values.leftCols(S);
   for (int f = 0; f < F; ++f) result.theta[f] = ThetaFromValues(result.values, f, S);
 
-  // Marker residuals of the blended solve.
+  // Marker residuals and AE plausibility of the blended solve.
   summary.marker_residual_mm.assign(F, -1.0);
+  summary.ae_change.assign(F, 0.0);
   const PuppetRows marker_rows = puppet.Rows(pose_model.rows.vertex_ids);
   ParallelFor(0, F, options.threads, [&](int f) {
     const Eigen::VectorXd x = puppet.Evaluate(marker_rows, result.theta[f], result.gamma.row(f).transpose());
@@ -688,6 +699,10 @@ SolveResult Solve(const Puppet& puppet,
       ++n;
     }
     if (n) summary.marker_residual_mm[f] = s / n;
+    const Eigen::VectorXd gamma = result.gamma.row(f).transpose();
+    const double norm = gamma.norm();
+    if (S > 0 && norm > 0)
+      summary.ae_change[f] = (puppet.ProjectStrains(gamma, result.theta[f]) - gamma).norm() / norm;
   });
   summary.total_s = Seconds(t_start);
   return result;

@@ -252,6 +252,12 @@ struct SolveSummary {
   // Per frame: mean distance (mm) of visible markers to the solved model's markers; −1 when none.
   std::vector<double> marker_residual_mm;
   std::vector<double> target_marker_residual_mm;  // the same for the pseudo-inverse targets
+  // Per frame: ‖AE'(γ_t, θ_t) − γ_t‖ / ‖γ_t‖ (0 at γ_t = 0), how far the solved strain curves are
+  // from the strains the rig's autoencoders reproduce from them (DESIGN §4's AE plausibility;
+  // the training report's "plausible: mean relative change" is the same measure on held-out
+  // training strains). The strain step's AE prior (StrainStepOptions::autoencoder_weight) keeps
+  // it small.
+  std::vector<double> ae_change;
   std::vector<WindowSolveSummary> windows;
   // The pose step's start (SolveOptions::pose_start_from_targets), fitted for every frame of the
   // solved windows before them, in parallel over frames: wall seconds and Gauss–Newton iterations.
@@ -259,6 +265,7 @@ struct SolveSummary {
   long pose_start_iterations = 0;
   double marker_filter_s = 0, pseudo_inverse_s = 0, windows_s = 0, total_s = 0;
   double mean_marker_residual_mm() const;
+  double mean_ae_change() const;
   Json ToJson() const;  // solve_report.json body (format added by the caller)
 };
 

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -171,6 +172,21 @@ TEST(SolveEndToEnd, AccuracyThreadsAndSeams) {
   std::printf("strain step weights: defaults %.4f mm, targets 1 and AE prior 0.1 %.4f mm\n",
               solve_mm, weighted_mm);
   EXPECT_LT(solve_mm, weighted_mm);
+  // The report's AE plausibility per frame, and the heavier AE prior keeps the strains closer to
+  // what the autoencoders reproduce (measured: 0.386 at 0.01, 0.282 at 0.1; this small puppet's
+  // autoencoders over-fit, docs/model.md).
+  const Json weighted_report =
+      ReadJson(JoinPath(d.root, "solve_target_weighted/solve_report.json"));
+  ASSERT_EQ(report["summary"]["per_frame"].size(), 60u);
+  for (const Json& f : report["summary"]["per_frame"]) {
+    const double c = f["ae_change"].get<double>();
+    EXPECT_TRUE(std::isfinite(c) && c >= 0) << f.dump();
+  }
+  const double ae_change = report["summary"]["mean_ae_change"].get<double>();
+  const double weighted_ae_change = weighted_report["summary"]["mean_ae_change"].get<double>();
+  std::printf("mean AE change: AE prior 0.01 %.4f, 0.1 %.4f\n", ae_change, weighted_ae_change);
+  EXPECT_GT(ae_change, 0.0);
+  EXPECT_LT(weighted_ae_change, ae_change);
 
   // Window seams: in the blend regions, the frame-to-frame change of the curves stays within
   // the variation seen elsewhere in the shot.
