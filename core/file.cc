@@ -13,6 +13,9 @@ namespace fs = std::filesystem;
 namespace sinew {
 
 std::string ReadFileToString(const std::string& path) {
+  // A directory opens as a stream on Linux and reports a nonsense size.
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) SINEW_THROW_INPUT() << path << ": is a directory, expected a file";
   std::ifstream in(path, std::ios::binary | std::ios::ate);
   if (!in) SINEW_THROW_INPUT() << path << ": cannot open file for reading";
   // One read into a buffer of the file's size: a string stream would grow by doubling and copy

@@ -133,6 +133,12 @@ TEST(File, StagedDirectoryLeavesNothingOnFailure) {
   EXPECT_THROW(StagedDirectory(out, /*replace=*/false), InputError);
 }
 
+TEST(File, ReadingADirectoryIsAnInputError) {
+  testing::TempDir tmp;
+  EXPECT_INPUT_ERROR(ReadFileToString(tmp.path()), "is a directory, expected a file");
+  EXPECT_INPUT_ERROR(ReadFileToString(tmp.File("missing")), "cannot open file for reading");
+}
+
 TEST(Parallel, IndependentOfThreadCount) {
   std::vector<double> a(1000), b(1000);
   ParallelFor(0, 1000, 1, [&](int i) { a[i] = std::sin(i); });
