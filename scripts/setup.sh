@@ -9,6 +9,8 @@ packages=(
   colmap opencv-doc
   # The glTF round-trip test (tests/e2e/blender_test.cc): Blender and the numpy its glTF add-on needs.
   blender python3-numpy
+  # sinew farm and its tests (tests/farm/): Slurm and its authentication, for scripts/slurm-local.sh.
+  slurm-wlm munge
 )
 missing=()
 for p in "${packages[@]}"; do
