@@ -36,6 +36,7 @@ void AddActorCommand(CLI::App& app);
 void AddDatasetCommand(CLI::App& app);
 void AddFitMeshCommand(CLI::App& app);
 void AddShotCommand(CLI::App& app);
+void AddFarmCommand(CLI::App& app);
 
 inline void AddAllCommands(CLI::App& app) {
   AddInfoCommand(app);
@@ -54,6 +55,7 @@ inline void AddAllCommands(CLI::App& app) {
   AddActorCommand(app);
   AddDatasetCommand(app);
   AddFitMeshCommand(app);
+  AddFarmCommand(app);
 }
 
 }  // namespace sinew::cli

@@ -1,0 +1,1 @@
+sinew_library(sinew_farm DEPS sinew_solver)
