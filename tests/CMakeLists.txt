@@ -11,7 +11,7 @@ target_compile_definitions(sinew_testing PUBLIC
   SINEW_SOURCE_ROOT="${SINEW_SOURCE_DIR}")
 
 # One test binary per library folder: tests/<folder>/*_test.cc.
-foreach(folder core calibration capture model solver review export synth e2e)
+foreach(folder core calibration capture model solver review export synth farm e2e)
   file(GLOB test_srcs CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cc")
   if(test_srcs)
     add_executable(${folder}_tests ${test_srcs})
@@ -25,7 +25,11 @@ foreach(folder core calibration capture model solver review export synth e2e)
     target_link_libraries(${folder}_tests PRIVATE ${lib} sinew_testing)
     # Command-line tests run the built binary: build it with every suite.
     add_dependencies(${folder}_tests sinew)
-    gtest_discover_tests(${folder}_tests DISCOVERY_TIMEOUT 60
-                         PROPERTIES ENVIRONMENT "SINEW_TEST_TMP=${CMAKE_BINARY_DIR}/test_tmp")
+    set(props ENVIRONMENT "SINEW_TEST_TMP=${CMAKE_BINARY_DIR}/test_tmp")
+    # The farm tests share one Slurm cluster (scripts/slurm-local.sh): one at a time.
+    if(folder STREQUAL "farm")
+      list(APPEND props RESOURCE_LOCK slurm_cluster)
+    endif()
+    gtest_discover_tests(${folder}_tests DISCOVERY_TIMEOUT 60 PROPERTIES ${props})
   endif()
 endforeach()
