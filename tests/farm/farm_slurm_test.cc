@@ -163,11 +163,11 @@ class FarmSlurm : public ::testing::Test {
 TEST_F(FarmSlurm, CurvesBitIdenticalToLocalSolve) {
   const std::string out = tmp_.File("farm");
   std::string log;
-  ASSERT_EQ(RunCommand(FarmSolve(out, "--eval --mem 1G"), &log), 0) << log;
+  ASSERT_EQ(RunCommand(FarmSolve(out, "--eval --facs --mem 1G"), &log), 0) << log;
   EXPECT_NE(log.find("shot sh010: 4 window(s)"), std::string::npos) << log;
   EXPECT_NE(log.find("window(s) 0 1 2 3: job array "), std::string::npos) << log;
   EXPECT_NE(log.find("(afterok:"), std::string::npos) << log;
-  for (const char* script : {"windows.sbatch", "blend.sbatch", "eval.sbatch"})
+  for (const char* script : {"windows.sbatch", "blend.sbatch", "facs.sbatch", "eval.sbatch"})
     EXPECT_TRUE(FileExists(out + "/farm/sh010/" + script)) << script;
   ASSERT_TRUE(WaitForFarm(out));
   int code = -1;
@@ -175,11 +175,15 @@ TEST_F(FarmSlurm, CurvesBitIdenticalToLocalSolve) {
   EXPECT_EQ(code, 0) << s.dump(1);
   EXPECT_TRUE(s["complete"].get<bool>()) << s.dump(1);
   ExpectIdenticalToLocal(out);
-  const Json eval = ReadJson(out + "/eval/sh010.json");
-  EXPECT_GT(eval["solve_vertex_error"]["mean_mm"].get<double>(), 0.0);
+  // The eval job's reports of the solve and of the FACS baseline's.
+  for (const char* report : {"sh010.json", "sh010.facs.json"}) {
+    const Json eval = ReadJson(out + "/eval/" + report);
+    EXPECT_GT(eval["solve_vertex_error"]["mean_mm"].get<double>(), 0.0) << report;
+  }
+  EXPECT_TRUE(FileExists(out + "/facs/sh010/curves.json"));
 
   // A rerun of a complete farm submits nothing.
-  ASSERT_EQ(RunCommand(FarmSolve(out, "--eval --mem 1G"), &log), 0) << log;
+  ASSERT_EQ(RunCommand(FarmSolve(out, "--eval --facs --mem 1G"), &log), 0) << log;
   EXPECT_NE(log.find("complete (4 window checkpoints and the curves); nothing submitted"),
             std::string::npos)
       << log;
