@@ -2,6 +2,7 @@
 // (farm/farm.h; docs/farm.md).
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <map>
 #include <memory>
@@ -31,10 +32,28 @@ std::string List(const std::vector<int>& v) {
   return s;
 }
 
+// The options after -- parsed as `sinew solve` parses them (its own command definition, with a
+// callback that does nothing), so a misspelt option or a bad value fails here, not in every task.
+void CheckSolveArgs(const FarmSolveOptions& o) {
+  CLI::App app;
+  AddSolveCommand(app);
+  app.get_subcommand("solve")->callback([] {});
+  std::vector<std::string> args = {"solve", "--puppet", o.puppet_dir, "--shot", o.shot_dirs.front(),
+                                   "--out", o.out_dir};
+  args.insert(args.end(), o.solve_args.begin(), o.solve_args.end());
+  std::reverse(args.begin(), args.end());  // CLI11 takes the arguments last first
+  try {
+    app.parse(args);
+  } catch (const CLI::ParseError& e) {
+    SINEW_THROW_INPUT() << "sinew solve options after --: " << e.what();
+  }
+}
+
 void RunFarmSolve(FarmSolveOptions o) {
   const SlurmClient slurm = FindSlurm();
   if (o.sinew_command.empty()) o.sinew_command = SelfPath();
   o.Check();
+  CheckSolveArgs(o);
   CheckSlurmController(slurm);
   const FarmSubmission r = SubmitFarmSolve(o, slurm);
   for (const FarmShotSubmission& s : r.shots) {

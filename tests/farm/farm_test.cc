@@ -191,6 +191,18 @@ TEST(FarmCli, BadInputExitsTwoNamingIt) {
   if (!FindOnPath("sbatch").empty()) {
     EXPECT_NE(out.find("--window-index is set by the farm"), std::string::npos) << out;
   }
+  // A sinew solve option that does not exist, or a bad value, fails at submission.
+  for (const char* bad : {"--no-such-option", "--ae-weight abc"}) {
+    EXPECT_EQ(RunCommand(SinewBinary() + " farm solve --puppet " + tmp.path() + " --shot " +
+                             tmp.path() + " --out " + tmp.File("o") + " -- " + bad,
+                         &out),
+              2)
+        << out;
+    if (!FindOnPath("sbatch").empty()) {
+      EXPECT_NE(out.find("sinew solve options after --: "), std::string::npos) << out;
+    }
+  }
+  EXPECT_FALSE(FileExists(tmp.File("o")));
   EXPECT_EQ(RunCommand(SinewBinary() + " farm status --out " + tmp.path(), &out), 2) << out;
   EXPECT_NE(out.find("farm.json: no farm here"), std::string::npos) << out;
 }
