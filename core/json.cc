@@ -1,10 +1,27 @@
 #include "core/json.h"
 
 #include <cmath>
+#include <cstdint>
+#include <limits>
 
 #include "core/file.h"
 
 namespace sinew {
+
+bool JsonToInt(const Json& j, int* out) {
+  // get<int>() would wrap 4294967297 to 1: integers outside int are not integers here.
+  if (j.is_number_unsigned()) {
+    const uint64_t u = j.get<uint64_t>();
+    if (u > uint64_t(std::numeric_limits<int>::max())) return false;
+    *out = int(u);
+    return true;
+  }
+  if (!j.is_number_integer()) return false;
+  const int64_t v = j.get<int64_t>();
+  if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max()) return false;
+  *out = int(v);
+  return true;
+}
 
 Json ReadJson(const std::string& path) {
   const std::string text = ReadFileToString(path);
@@ -39,10 +56,10 @@ void CheckJsonFormat(const Json& j, const std::string& format, int max_version,
     SINEW_THROW_INPUT() << name << ": field 'format' is \"" << got << "\", expected \"" << format
                         << "\"";
   }
-  if (!j.contains("version") || !j["version"].is_number_integer()) {
+  int version = 0;
+  if (!j.contains("version") || !JsonToInt(j["version"], &version)) {
     SINEW_THROW_INPUT() << name << ": missing integer field 'version'";
   }
-  const int version = j["version"].get<int>();
   if (version < 1 || version > max_version) {
     SINEW_THROW_INPUT() << name << ": " << format << " version " << version
                         << " is not supported (this sinew reads versions 1.." << max_version
@@ -121,8 +138,9 @@ double JsonReader::Double(const std::string& key, double fallback) const {
 
 int JsonReader::Int(const std::string& key) const {
   const JsonReader r = At(key);
-  if (!r.json().is_number_integer()) Fail(r.where(), "an integer");
-  return r.json().get<int>();
+  int v = 0;
+  if (!JsonToInt(r.json(), &v)) Fail(r.where(), "an integer");
+  return v;
 }
 int JsonReader::Int(const std::string& key, int fallback) const {
   return Has(key) ? Int(key) : fallback;
@@ -157,8 +175,9 @@ std::vector<int> JsonReader::Ints(const std::string& key, int expected_size) con
   }
   std::vector<int> v;
   for (size_t i = 0; i < r.json().size(); ++i) {
-    if (!r.json()[i].is_number_integer()) Fail(r.where() + "[" + std::to_string(i) + "]", "an integer");
-    v.push_back(r.json()[i].get<int>());
+    int x = 0;
+    if (!JsonToInt(r.json()[i], &x)) Fail(r.where() + "[" + std::to_string(i) + "]", "an integer");
+    v.push_back(x);
   }
   return v;
 }

@@ -26,6 +26,9 @@ std::string JsonFormat(const Json& j);
 void WriteJson(const std::string& path, const Json& j, int indent = 1);
 // A document skeleton {"format": format, "version": version}.
 Json MakeJsonDocument(const std::string& format, int version);
+// Stores an integer number that fits an int in *out; false for other values (2^32 + 1, 1.5,
+// "3"), which nlohmann's get<int>() would wrap or truncate.
+bool JsonToInt(const Json& j, int* out);
 
 // A view on a JSON object that remembers where it came from ("actor.json: muscles[3].points"),
 // so every error names the file and the field.

@@ -70,5 +70,22 @@ TEST(Json, OutOfRangeNumberIsInputError) {
   WriteFileAtomic(tmp.File("big.json"), "{\"x\": 1e999}");
   EXPECT_THROW(ReadJson(tmp.File("big.json")), InputError);
 }
+
+// Integers beyond int used to wrap (4294967297 read as frame_count 1, version 2^32 + 1 as 1).
+TEST(Json, IntegersOutsideIntAreRejectedNotWrapped) {
+  const Json j = Json::parse(
+      R"({"a": 4294967297, "b": -2147483649, "c": 2147483647, "d": -2147483648,
+          "e": 18446744073709551615, "v": [1, 4294967296]})");
+  JsonReader r(j, "f.json");
+  EXPECT_EQ(ErrorOf([&] { r.Int("a"); }), "f.json.a: expected an integer");
+  EXPECT_EQ(ErrorOf([&] { r.Int("b"); }), "f.json.b: expected an integer");
+  EXPECT_EQ(ErrorOf([&] { r.Int("e"); }), "f.json.e: expected an integer");
+  EXPECT_EQ(r.Int("c"), 2147483647);
+  EXPECT_EQ(r.Int("d"), -2147483648);
+  EXPECT_EQ(ErrorOf([&] { r.Ints("v"); }), "f.json.v[1]: expected an integer");
+  EXPECT_EQ(ErrorOf([&] { CheckJsonFormat(Json::parse(R"({"format": "x", "version": 4294967297})"),
+                                          "x", 1, "g.json"); }),
+            "g.json: missing integer field 'version'");
+}
 }  // namespace
 }  // namespace sinew
