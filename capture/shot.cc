@@ -1,6 +1,8 @@
 #include "capture/shot.h"
 
-#include <cstdio>
+#include <cctype>
+#include <cstdint>
+#include <cstdlib>
 
 #include "core/error.h"
 #include "core/file.h"
@@ -10,12 +12,56 @@ namespace sinew {
 
 std::string ShotInfo::Path(const std::string& relative) const { return JoinPath(dir, relative); }
 
+namespace {
+
+// Expands the one integer conversion of a plate pattern (%d, %Nd or %0Nd, N at most 2 digits;
+// %% is a percent sign) into *out. False for any other '%' or a count of conversions other than
+// one. The pattern never reaches printf: a shot.json from elsewhere may hold %s or %n.
+bool ExpandFramePattern(const std::string& pattern, int frame, std::string* out) {
+  out->clear();
+  int conversions = 0;
+  for (size_t i = 0; i < pattern.size(); ++i) {
+    if (pattern[i] != '%') {
+      out->push_back(pattern[i]);
+      continue;
+    }
+    if (i + 1 < pattern.size() && pattern[i + 1] == '%') {
+      out->push_back('%');
+      ++i;
+      continue;
+    }
+    size_t k = i + 1;
+    const bool zero_pad = k < pattern.size() && pattern[k] == '0';
+    size_t width = 0;
+    while (k < pattern.size() && k - i <= 2 && std::isdigit(static_cast<unsigned char>(pattern[k]))) {
+      width = 10 * width + size_t(pattern[k] - '0');
+      ++k;
+    }
+    if (k >= pattern.size() || pattern[k] != 'd' || ++conversions > 1) return false;
+    const std::string digits = std::to_string(std::abs(int64_t(frame)));
+    const size_t sign = frame < 0 ? 1 : 0;
+    const size_t pad = width > digits.size() + sign ? width - digits.size() - sign : 0;
+    if (!zero_pad) out->append(pad, ' ');
+    if (sign) out->push_back('-');
+    if (zero_pad) out->append(pad, '0');
+    out->append(digits);
+    i = k;
+  }
+  return conversions == 1;
+}
+
+}  // namespace
+
 std::string ShotInfo::PlatePath(const std::string& camera, int frame) const {
   auto it = plates.find(camera);
   if (it == plates.end()) SINEW_THROW_INPUT() << Path("shot.json") << ": no plates for camera '" << camera << "'";
-  char buf[1024];
-  std::snprintf(buf, sizeof(buf), it->second.c_str(), frame);
-  return Path(buf);
+  std::string name;
+  if (!ExpandFramePattern(it->second, frame, &name)) {
+    SINEW_THROW_INPUT() << Path("shot.json") << ".plates." << camera << ": '" << it->second
+                        << "': expected a file pattern with one frame number conversion (%d, %04d; "
+                           "%% for a percent sign), e.g. plates/cam/%06d.png";
+  }
+  return Path(name);
 }
 
 ShotInfo ReadShot(const std::string& dir) {
@@ -43,6 +89,7 @@ ShotInfo ReadShot(const std::string& dir) {
       (std::string(key) == "tracks2d" ? s.tracks2d : s.plates)[it.key()] = it.value().get<std::string>();
     }
   }
+  for (const auto& [camera, pattern] : s.plates) s.PlatePath(camera, s.first_frame);  // checks it
   for (const auto& [camera, file] : s.tracks2d) {
     if (!FileExists(s.Path(file))) {
       SINEW_THROW_INPUT() << path << ".tracks2d." << camera << ": file " << s.Path(file) << " does not exist";
