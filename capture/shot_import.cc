@@ -875,15 +875,18 @@ LayoutAndNeutral ReadLayoutAndNeutral(const std::string& given) {
   return out;
 }
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return -1;
+// A checked number, or null when it was not checked.
+Json OptionalJson(const std::optional<double>& v) { return v ? Json(*v) : Json(nullptr); }
+
+std::optional<double> Median(std::vector<double> v) {
+  if (v.empty()) return std::nullopt;
   std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
   return v[v.size() / 2];
 }
 
 // Median over frames of the RMS distance of the valid markers from their centroid, divided by
-// the same on the neutral; -1 when no frame has 3 valid markers.
-double ScaleRatio(const Tracks3d& t, const Eigen::MatrixX3d& neutral) {
+// the same on the neutral; none when no frame has 3 valid markers.
+std::optional<double> ScaleRatio(const Tracks3d& t, const Eigen::MatrixX3d& neutral) {
   std::vector<double> ratios;
   for (int f = 0; f < t.num_frames(); ++f) {
     std::vector<int> valid;
@@ -1093,10 +1096,10 @@ MarkerImportSummary ImportMarkers(const MarkerImportOptions& options) {
       }
     }
     summary.scale_ratio = ScaleRatio(rig, neutral_rows);
-    if (summary.scale_ratio > 0 && (summary.scale_ratio > options.max_scale_ratio ||
-                                    summary.scale_ratio < 1.0 / options.max_scale_ratio)) {
+    if (summary.scale_ratio && (*summary.scale_ratio > options.max_scale_ratio ||
+                                *summary.scale_ratio < 1.0 / options.max_scale_ratio)) {
       char ratio[32];
-      std::snprintf(ratio, sizeof(ratio), "%.4g", summary.scale_ratio);
+      std::snprintf(ratio, sizeof(ratio), "%.4g", *summary.scale_ratio);
       SINEW_THROW_INPUT() << path << ": read as " << summary.units << ", the markers spread "
                           << ratio << " times as wide as on the actor's neutral (" << layout.path
                           << "): the units are wrong (" << where_units << ": "
@@ -1139,9 +1142,9 @@ MarkerImportSummary ImportMarkers(const MarkerImportOptions& options) {
       SINEW_THROW_INPUT() << path << ": no frame has 3 valid stable markers (" << Join(stable_names)
                           << "): nothing to stabilise on";
     }
-    if (summary.median_stable_rms_mm > options.max_stable_rms_mm) {
+    if (*summary.median_stable_rms_mm > options.max_stable_rms_mm) {
       SINEW_THROW_INPUT() << path << ": after stabilisation the stable markers sit "
-                          << summary.median_stable_rms_mm
+                          << *summary.median_stable_rms_mm
                           << " mm (median RMS) from their neutral positions, over "
                           << options.max_stable_rms_mm << " mm: check --axes " << options.axes
                           << (summary.mirrored ? " (it mirrors the data)" : "")
@@ -1162,10 +1165,10 @@ MarkerImportSummary ImportMarkers(const MarkerImportOptions& options) {
     }
     summary.stable_markers = int(stable_rows.size());
     summary.median_stable_rms_mm = Median(rms);
-    if (summary.median_stable_rms_mm > options.max_stable_rms_mm) {
+    if (summary.median_stable_rms_mm && *summary.median_stable_rms_mm > options.max_stable_rms_mm) {
       SINEW_THROW_INPUT()
           << "--space head: the stable markers (" << Join(stable_names) << ") sit "
-          << summary.median_stable_rms_mm << " mm (median RMS) from their neutral positions on "
+          << *summary.median_stable_rms_mm << " mm (median RMS) from their neutral positions on "
           << "the actor, over " << options.max_stable_rms_mm
           << " mm: the markers are not in the actor's head space (use --space rig, or check "
              "--axes and the name map)";
@@ -1222,9 +1225,9 @@ MarkerImportSummary ImportMarkers(const MarkerImportOptions& options) {
   report["labels_without_samples"] = ListJson(summary.labels_without_samples);
   report["layout_markers_not_mapped"] = ListJson(summary.layout_markers_not_mapped);
   report["checks"] = {{"neutral_found", summary.neutral_found},
-                      {"scale_ratio", summary.scale_ratio},
+                      {"scale_ratio", OptionalJson(summary.scale_ratio)},
                       {"stable_markers", summary.stable_markers},
-                      {"median_stable_rms_mm", summary.median_stable_rms_mm}};
+                      {"median_stable_rms_mm", OptionalJson(summary.median_stable_rms_mm)}};
   if (summary.stabilized) {
     report["stabilization"] = {{"frames_failed", summary.frames_failed},
                                {"smoothing_frames", options.smoothing_frames}};

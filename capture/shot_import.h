@@ -215,10 +215,13 @@ struct MarkerImportSummary {
   std::vector<std::string> labels_without_samples;           // mapped, present, never valid
   std::vector<std::string> layout_markers_not_mapped;        // no label maps onto them
   bool neutral_found = false;
-  double scale_ratio = -1.0;  // spread / neutral spread (median over frames); -1 unchecked
+  // Spread / neutral spread (median over frames); absent when unchecked (no neutral, or no frame
+  // with 3 valid markers).
+  std::optional<double> scale_ratio;
   bool stabilized = false;
   int stable_markers = 0, frames_failed = 0;
-  double median_stable_rms_mm = -1.0;
+  // Median RMS of the stable markers from their neutral positions; absent when unchecked.
+  std::optional<double> median_stable_rms_mm;
 };
 
 // Reads and validates everything, then writes the shot.

@@ -103,13 +103,13 @@ void RunMarkers(const ShotImportArgs& a) {
   PrintList("missing labels (mapped, not in the file)", missing);
   PrintList("ignored labels", s.ignored_labels);
   PrintList("labels without a valid sample", s.labels_without_samples);
-  if (s.scale_ratio > 0) std::printf("spread against the actor's neutral: %.3f\n", s.scale_ratio);
+  if (s.scale_ratio) std::printf("spread against the actor's neutral: %.3f\n", *s.scale_ratio);
   if (s.stabilized) {
     std::printf("stabilised on %d stable markers: median rms %.3f mm, %d frames failed\n",
-                s.stable_markers, s.median_stable_rms_mm, s.frames_failed);
-  } else if (s.median_stable_rms_mm >= 0) {
+                s.stable_markers, s.median_stable_rms_mm.value_or(0.0), s.frames_failed);
+  } else if (s.median_stable_rms_mm) {
     std::printf("head space: the %d stable markers sit %.3f mm (median rms) from the neutral\n",
-                s.stable_markers, s.median_stable_rms_mm);
+                s.stable_markers, *s.median_stable_rms_mm);
   }
   std::printf("wrote %s (report: shot_import_report.json)\n", s.out_dir.c_str());
 }

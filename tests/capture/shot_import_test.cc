@@ -208,8 +208,10 @@ TEST(ShotImport, NominalC3dWithForeignLabels) {
   EXPECT_TRUE(s.unmapped_labels.empty());
   EXPECT_TRUE(s.missing.empty());
   EXPECT_TRUE(s.stabilized);
-  EXPECT_LT(s.median_stable_rms_mm, 1e-3);
-  EXPECT_NEAR(s.scale_ratio, 1.0, 0.05);
+  ASSERT_TRUE(s.median_stable_rms_mm.has_value());
+  EXPECT_LT(*s.median_stable_rms_mm, 1e-3);
+  ASSERT_TRUE(s.scale_ratio.has_value());
+  EXPECT_NEAR(*s.scale_ratio, 1.0, 0.05);
 
   // The shot: what sinew solve reads.
   const ShotInfo shot = ReadShot(tmp.File("shot"));
@@ -325,7 +327,8 @@ TEST(ShotImport, UnitsAndRateMustAgreeWithTheFile) {
     m.force_units = true;
     const MarkerImportSummary s = ImportMarkers(m);
     EXPECT_EQ(s.units, "mm");
-    EXPECT_NEAR(s.scale_ratio, 1.0, 0.05);
+    ASSERT_TRUE(s.scale_ratio.has_value());
+    EXPECT_NEAR(*s.scale_ratio, 1.0, 0.05);
   }
   // Rate.
   o = Options(tmp.File("shot2"), tmp.File("mm.c3d"), tmp.File("map.json"), actor);
@@ -426,7 +429,15 @@ TEST(ShotImport, SpaceAxesAndFrames) {
   o.layout_path = tmp.File("bare/markers.json");
   EXPECT_INPUT_ERROR(ImportMarkers(o), "has no actor.json");
   o.space = MarkerSpace::kHead;
-  EXPECT_FALSE(ImportMarkers(o).neutral_found);
+  const MarkerImportSummary bare = ImportMarkers(o);
+  EXPECT_FALSE(bare.neutral_found);
+  // Without the neutral nothing is checked against it: absent in the summary, null in the report
+  // (never a sentinel -1).
+  EXPECT_FALSE(bare.scale_ratio.has_value());
+  EXPECT_FALSE(bare.median_stable_rms_mm.has_value());
+  const Json report = ReadJson(tmp.File("shot4/shot_import_report.json"));
+  EXPECT_TRUE(report["checks"]["scale_ratio"].is_null()) << report["checks"];
+  EXPECT_TRUE(report["checks"]["median_stable_rms_mm"].is_null()) << report["checks"];
 }
 
 TEST(ShotImport, AxesParse) {
