@@ -85,12 +85,14 @@ ObjFile ReadObjFile(const std::string& path, double scale) {
         if (next == q) SINEW_THROW_INPUT() << path << ":" << line << ": expected 'v x y z', got '" << s << "'";
         q = next;
       }
-      const Eigen::Vector3d v(xyz[0], xyz[1], xyz[2]);
+      // Checked after the unit scale: 1e308 cm is no finite number of millimetres.
+      const Eigen::Vector3d v = Eigen::Vector3d(xyz[0], xyz[1], xyz[2]) * scale;
       if (!v.allFinite()) {
         SINEW_THROW_INPUT() << path << ":" << line << ": vertex " << vertices.size()
-                            << " is not finite (NaN or Inf): '" << s << "'";
+                            << " is not finite (NaN or Inf" << (scale != 1.0 ? " once in mm" : "")
+                            << "): '" << s << "'";
       }
-      vertices.push_back(v * scale);
+      vertices.push_back(v);
       obj.vertex_lines.push_back(line);
     } else if (StartsWithWord(s, "f")) {
       poly.clear();
