@@ -723,9 +723,10 @@ Puppet ReadPuppet(const std::string& dir) {
   p.lbs_weights = ReadMatrix(file("lbs_weights"), N, kNumJoints);
   p.pose_correctives = ReadMatrix(file("pose_correctives"), 3 * N, kNumPoseFeatures);
   p.strain_basis = ReadMatrix(file("strain_basis"), 3 * N, S);
-  if (!files.json().at("ae_lower").is_null()) p.ae_lower = StrainAutoencoder::Load(dir, "ae_lower");
-  if (!files.json().at("ae_upper").is_null()) p.ae_upper = StrainAutoencoder::Load(dir, "ae_upper");
-  if (!files.json().at("jaw_rbf").is_null()) p.jaw_rbf = JawRbf::Load(dir, "jaw_rbf");
+  // At() throws InputError naming the field when it is missing (null: the puppet has none).
+  if (!files.At("ae_lower").json().is_null()) p.ae_lower = StrainAutoencoder::Load(dir, "ae_lower");
+  if (!files.At("ae_upper").json().is_null()) p.ae_upper = StrainAutoencoder::Load(dir, "ae_upper");
+  if (!files.At("jaw_rbf").json().is_null()) p.jaw_rbf = JawRbf::Load(dir, "jaw_rbf");
   const int rank = r.At("prior").Int("rank");
   if (rank > 0) {
     p.prior.mean = ReadVector(file("prior_mean"), 3 * N);

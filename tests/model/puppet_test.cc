@@ -6,6 +6,7 @@
 
 #include "core/error.h"
 #include "core/file.h"
+#include "core/json.h"
 #include "core/random.h"
 #include "tests/testing/test_puppet.h"
 #include "tests/testing/testing.h"
@@ -263,6 +264,23 @@ TEST(Puppet, ReadRejectsModifiedAndBadFiles) {
   bad.strain_basis(0, 0) = std::nan("");
   testing::TempDir tmp3;
   EXPECT_THROW(WritePuppet(tmp3.path(), &bad), InputError);
+}
+
+// A manifest whose files lack the autoencoder or jaw RBF entry (rather than naming null) used to
+// escape as nlohmann's out_of_range, an internal error (exit 3); it is an InputError naming it.
+TEST(Puppet, ManifestWithoutAFileEntryNamesIt) {
+  testing::TempDir tmp;
+  Puppet p = MakeTestPuppet();
+  WritePuppet(tmp.path(), &p);
+  for (const char* key : {"ae_lower", "ae_upper", "jaw_rbf"}) {
+    Json j = ReadJson(tmp.File("puppet.json"));
+    j["files"].erase(key);
+    WriteJson(tmp.File("puppet.json"), j);
+    EXPECT_INPUT_ERROR(ReadPuppet(tmp.path()), std::string("puppet.json.files.") + key + ": missing field");
+    j["files"][key] = std::string(key) + ".json";
+    WriteJson(tmp.File("puppet.json"), j);
+  }
+  EXPECT_NO_THROW(ReadPuppet(tmp.path()));
 }
 
 TEST(Puppet, BadInputThrows) {
