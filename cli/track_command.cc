@@ -113,6 +113,20 @@ void RunTrack(const TrackArgs& args) {
         "%ld measured at the projection\n",
         s.points, s.added, s.replaced, s.removed, s.measured);
   }
+  // No silent failure: a camera with no labelled dot on any frame (wrong plates, calibration or
+  // detection settings) is an error naming it, not an empty track file; nothing is written.
+  std::string empty_cameras;
+  for (size_t i = 0; i < cameras.size(); ++i) {
+    if ((tracks[i].weight.array() > 0).any()) continue;
+    empty_cameras += (empty_cameras.empty() ? "" : ", ") + cameras[i] + " (" +
+                     std::to_string(summaries[i].detections) + " dots detected)";
+  }
+  if (!empty_cameras.empty()) {
+    SINEW_THROW_INPUT() << "track: no dot labelled on any of the " << count << " frames " << first
+                        << ":" << first + count << " of camera(s) " << empty_cameras
+                        << ": check the plates, the calibration and the detection options, or "
+                           "leave the camera out with --cameras";
+  }
   // Everything is tracked: now write. Each CSV goes to a temporary file and is renamed into
   // place; an existing file is kept as <file>.bak.
   MakeDirectories(shot.Path(args.out_dir));
@@ -129,11 +143,13 @@ void RunTrack(const TrackArgs& args) {
     const DotTrackerSummary& s = summaries[i];
     // Samples written: the tracker's, after the check across the cameras.
     const long written = long((tracks[i].weight.array() > 0).count());
+    const long frames_without_dots =
+        long((!(tracks[i].weight.array() > 0).rowwise().any()).count());
     std::printf(
         "%s: %d frames, %ld samples (%d labelled on frame %d, %ld tracked, %ld dropped, %ld "
-        "re-acquired) -> %s\n",
+        "re-acquired), %ld frames without a labelled dot -> %s\n",
         cameras[i].c_str(), s.frames, written, s.labelled_first_frame, first, s.tracked, s.dropped,
-        s.reacquired, rel.c_str());
+        s.reacquired, frames_without_dots, rel.c_str());
   }
   WriteShot(shot.dir, shot);
 }

@@ -410,6 +410,8 @@ SolveResult Solve(const Puppet& puppet,
     for (int k = 0; k < M; ++k)
       if (markers.visible(f, k) && !markers.xyz.row(f).segment<3>(3 * k).allFinite())
         SINEW_THROW_INPUT() << "solve: marker " << markers.names[k] << " at frame " << f << " is visible but not finite";
+  if (!markers.visible.any())
+    SINEW_THROW_INPUT() << "solve: no marker is visible on any of the " << F << " frames: nothing to solve from";
 
   SolveResult result;
   result.channels = SolveChannels(puppet);

@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <map>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <set>
 
@@ -643,6 +644,38 @@ TEST(TrackCli, CommandsAndBadInput) {
   EXPECT_EQ(testing::RunCommand(bin + "tracks convert " + shot + "/markers3d.c3d " + tmp.File("x.xyz"), &out), 2)
       << out;
   EXPECT_FALSE(FileExists(tmp.File("x.xyz")));
+}
+
+// No silent failure: a camera whose plates show no dot on any tracked frame stops the command
+// with exit code 2, naming the camera, and writes no track file; the others' frames without a
+// dot are counted in the printed summary.
+TEST(TrackCli, ACameraWithNoDotOnAnyFrameExitsTwo) {
+  const TrackingData& data = TrackingData::Get();
+  testing::TempDir tmp;
+  const std::string shot = tmp.File("shot");
+  std::filesystem::copy(data.plates_shot, shot, std::filesystem::copy_options::recursive);
+  const ShotInfo info = ReadShot(shot);
+  for (int f = 0; f < 2; ++f) {
+    const std::string path = info.PlatePath("cam_upper_left", info.first_frame + f);
+    const cv::Mat plate = cv::imread(path, cv::IMREAD_UNCHANGED);
+    ASSERT_FALSE(plate.empty()) << path;
+    ASSERT_TRUE(cv::imwrite(path, cv::Mat::zeros(plate.size(), plate.type())));
+  }
+  const std::string csv = shot + "/tracks2d/cam_upper_left.csv";
+  const std::string before = ReadFileToString(csv);
+  const std::string bin = testing::SinewBinary() + " -q ";
+  std::string out;
+  EXPECT_EQ(testing::RunCommand(bin + "track --shot " + shot + " --actor " + data.actor_dir +
+                                    " --cameras cam_upper_left --frames 0:2",
+                                &out), 2) << out;
+  EXPECT_NE(out.find("no dot labelled on any of the 2 frames 0:2 of camera(s) cam_upper_left (0 dots "
+                     "detected)"), std::string::npos) << out;
+  EXPECT_EQ(ReadFileToString(csv), before);
+  EXPECT_FALSE(FileExists(csv + ".bak"));
+  EXPECT_EQ(testing::RunCommand(bin + "track --shot " + shot + " --actor " + data.actor_dir +
+                                    " --cameras cam_upper_right --frames 0:2",
+                                &out), 0) << out;
+  EXPECT_NE(out.find(", 0 frames without a labelled dot"), std::string::npos) << out;
 }
 
 }  // namespace
