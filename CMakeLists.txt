@@ -12,6 +12,16 @@ endif()
 option(SINEW_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(SINEW_BUILD_BENCH "Build the benchmarks" ON)
 option(SINEW_FUZZ "Build libFuzzer targets (needs clang)" OFF)
+# Sanitizers for every target, e.g. -DSINEW_SANITIZE=address,undefined in a build tree of its own
+# (scripts/sanitize.sh uses build-asan/). Undefined behaviour aborts, so a test that meets it fails.
+set(SINEW_SANITIZE "" CACHE STRING "comma-separated -fsanitize= list (empty: none)")
+if(SINEW_SANITIZE)
+  add_compile_options(-fsanitize=${SINEW_SANITIZE} -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${SINEW_SANITIZE})
+  if(SINEW_SANITIZE MATCHES "undefined")
+    add_compile_options(-fno-sanitize-recover=undefined)
+  endif()
+endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
