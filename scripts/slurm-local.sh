@@ -71,11 +71,13 @@ SelectType=select/cons_tres
 SelectTypeParameters=CR_CPU_Memory
 # Schedule as soon as a job is submitted or ends (no backfill pass to wait for).
 SchedulerType=sched/builtin
-SchedulerParameters=batch_sched_delay=0,sched_min_interval=0
+SchedulerParameters=batch_sched_delay=0
 JobAcctGatherType=jobacct_gather/none
 AccountingStorageType=accounting_storage/none
 JobCompType=jobcomp/none
 ReturnToService=2
+# No mail from jobs.
+MailProg=/bin/true
 # Finished jobs stay visible to squeue/scontrol for 10 minutes.
 MinJobAge=600
 KillWait=5
@@ -133,8 +135,10 @@ start() {
       echo "slurm-local: running (node $node, $(nproc) CPUs, partition sinew; $conf, logs in $state_dir)"
       return 0
     fi
-    # A node left DOWN by an earlier run comes back here.
-    scontrol update nodename="$node" state=resume > /dev/null 2>&1 || true
+    # A node left down or drained by an earlier run comes back here.
+    case "$(sinfo -h -n "$node" -o %t 2> /dev/null | head -n1)" in
+      down* | drain*) scontrol update nodename="$node" state=resume > /dev/null 2>&1 || true ;;
+    esac
     sleep 0.2
   done
   sinfo -N -l >&2 || true
