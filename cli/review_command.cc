@@ -2,6 +2,7 @@
 // sheet and report.html (DESIGN §5.11; review/review.h); jaw keys from the command line or an
 // interactive viewer (solver/jaw_keys.h).
 #include <cstdio>
+#include <filesystem>
 #include <cstdlib>
 #include <memory>
 
@@ -30,6 +31,7 @@ namespace {
 
 struct ReviewArgs {
   std::string actor_dir, shot_dir, puppet_dir, solve_dir, frames, layers = "mesh,teeth,eyes,markers,hud";
+  std::string compare_dir, compare_puppet_dir;  // the page's second solve (A/B)
   bool truth = false, interactive = false, fail_on_flags = false;
   std::string jaw_keys_in, jaw_keys_out;
   std::vector<std::string> keys;
@@ -47,28 +49,37 @@ struct LoadedReview {
   Curves curves;
   std::vector<int> columns;  // SolveChannels -> curves column
   JawKeys keys;
+  // The comparison solve (--compare) and its puppet (the first one unless --compare-puppet).
+  std::unique_ptr<Puppet> compare_puppet;
+  Curves compare_curves;
+  std::vector<int> compare_columns;
   // Truth.
   ClipMeshes truth_meshes;
   PoseTrack truth_poses;
   ReviewInputs inputs;
 
-  // θ, γ of a frame of the solve (jaw keys applied).
-  void SolvedParameters(int frame, PoseParameters* theta, Eigen::VectorXd* gamma) const {
-    const int S = puppet->num_strains();
-    const int row = frame - curves.first_frame;
-    Eigen::VectorXd v(columns.size());
-    for (size_t c = 0; c < columns.size(); ++c) v[c] = curves.values(row, columns[c]);
+  // θ, γ of a frame of the solve (jaw keys applied) or of the comparison solve.
+  void SolvedParameters(int frame, PoseParameters* theta, Eigen::VectorXd* gamma, bool compare = false) const {
+    const Curves& cv = compare ? compare_curves : curves;
+    const std::vector<int>& cols = compare ? compare_columns : columns;
+    const int S = (compare ? compare_puppet : puppet)->num_strains();
+    const int row = frame - cv.first_frame;
+    Eigen::VectorXd v(cols.size());
+    for (size_t c = 0; c < cols.size(); ++c) v[c] = cv.values(row, cols[c]);
     *gamma = v.head(S);
     *theta = v.segment<kNumPoseParameters>(S);
+    if (compare) return;
     if (const JawKey* k = keys.Find(frame)) theta->segment<3>(kThetaJaw) = k->jaw_controls;
   }
 
-  ReviewFrame SolveFrame(int frame, const PoseParameters& theta, const Eigen::VectorXd& gamma) const {
+  ReviewFrame SolveFrame(int frame, const PoseParameters& theta, const Eigen::VectorXd& gamma,
+                         bool compare = false) const {
+    const Puppet& p = *(compare ? compare_puppet : puppet);
     ReviewFrame r;
     r.frame = frame;
-    r.skin_in_head = puppet->EvaluateMesh(theta, gamma);
-    for (const RigidPart& p : inputs.scene.parts) r.part_from_rest.push_back(puppet->PartTransform(p, theta));
-    r.markers_in_head = layout.Evaluate(r.skin_in_head, puppet->faces);
+    r.skin_in_head = p.EvaluateMesh(theta, gamma);
+    for (const RigidPart& part : inputs.scene.parts) r.part_from_rest.push_back(p.PartTransform(part, theta));
+    r.markers_in_head = layout.Evaluate(r.skin_in_head, p.faces);
     r.head_from_rig = HeadFromRig(frame);
     return r;
   }
@@ -105,6 +116,60 @@ struct LoadedReview {
   }
 };
 
+// The last component of a directory path (the page's solve labels).
+std::string DirName(const std::string& dir) {
+  std::filesystem::path p(dir);
+  if (p.filename().empty()) p = p.parent_path();
+  return p.filename().string();
+}
+
+// A solve's curves.json with the columns of the puppet's SolveChannels.
+Curves ReadSolveCurves(const std::string& path, const Puppet& puppet, std::vector<int>* columns) {
+  Curves curves = ReadCurvesJson(path);
+  columns->clear();
+  for (const std::string& ch : SolveChannels(puppet)) {
+    const int col = curves.ChannelIndex(ch);
+    if (col < 0) SINEW_THROW_INPUT() << path << ": lacks channel " << ch << " of the puppet";
+    columns->push_back(col);
+  }
+  return curves;
+}
+
+// --compare DIR: the page's second solve, over frames f0..f1 of the first.
+void LoadCompare(const ReviewArgs& a, LoadedReview* L, int f0, int f1) {
+  const std::string puppet_dir = a.compare_puppet_dir.empty() ? a.puppet_dir : a.compare_puppet_dir;
+  L->compare_puppet = std::make_unique<Puppet>(ReadPuppet(puppet_dir));
+  const Puppet& p = *L->compare_puppet;
+  if (p.num_vertices() != L->puppet->num_vertices() || p.faces.rows() != L->puppet->faces.rows())
+    SINEW_THROW_INPUT() << puppet_dir << ": the comparison puppet has " << p.num_vertices() << " vertices, the solve's "
+                        << L->puppet->num_vertices() << " (not the same actor)";
+  const std::string path = JoinPath(a.compare_dir, "curves.json");
+  L->compare_curves = ReadSolveCurves(path, p, &L->compare_columns);
+  if (L->compare_curves.first_frame > f0 || L->compare_curves.last_frame() < f1)
+    SINEW_THROW_INPUT() << path << ": frames " << L->compare_curves.first_frame << ".." << L->compare_curves.last_frame()
+                        << " do not cover the solve's " << f0 << ".." << f1;
+  ReviewInputs& in = L->inputs;
+  in.label = "A: " + DirName(a.solve_dir);
+  in.compare_label = "B: " + DirName(a.compare_dir);
+  const LoadedReview* self = L;
+  in.compare_frame_source = [self](int frame) {
+    PoseParameters theta;
+    Eigen::VectorXd gamma;
+    self->SolvedParameters(frame, &theta, &gamma, true);
+    return self->SolveFrame(frame, theta, gamma, true);
+  };
+  in.compare_jaw.resize(3);
+  for (int k = 0; k < 3; ++k) in.compare_jaw[k].name = p.jaw_controls[k].name;
+  in.compare_eye = {{"left yaw", {}}, {"left pitch", {}}, {"right yaw", {}}, {"right pitch", {}}};
+  for (int f = f0; f <= f1; ++f) {
+    PoseParameters theta;
+    Eigen::VectorXd gamma;
+    L->SolvedParameters(f, &theta, &gamma, true);
+    for (int k = 0; k < 3; ++k) in.compare_jaw[k].values.push_back(theta[kThetaJaw + k]);
+    for (int k = 0; k < 4; ++k) in.compare_eye[k].values.push_back(theta[kThetaEyeLeft + k] * 180 / M_PI);
+  }
+}
+
 std::unique_ptr<LoadedReview> Load(const ReviewArgs& a) {
   auto L = std::make_unique<LoadedReview>();
   L->actor = ReadActor(a.actor_dir);
@@ -112,6 +177,8 @@ std::unique_ptr<LoadedReview> Load(const ReviewArgs& a) {
   const ShotInfo& shot = L->shot;
   const Calibration calibration = ReadCalibration(shot.Path(shot.calibration));
   const int N = L->actor.num_vertices();
+  if (!a.compare_dir.empty() && a.truth)
+    SINEW_THROW_INPUT() << "--compare: compares two solves; give it with --solve, not --truth";
   if (a.truth == !a.solve_dir.empty()) {
     SINEW_THROW_INPUT() << "review: give either --solve DIR (with --puppet) or --truth (the shot's ground truth)";
   }
@@ -120,6 +187,8 @@ std::unique_ptr<LoadedReview> Load(const ReviewArgs& a) {
   ReviewInputs& in = L->inputs;
   in.scene = ReviewScene::FromActor(L->actor);
   in.scene.marker_names = L->layout.Names();
+  in.face_mask = L->actor.face_mask;
+  in.label = a.truth ? "truth" : "A: " + DirName(a.solve_dir);
   in.shot_name = shot.name.empty() ? "shot" : shot.name;
   in.fps = shot.fps;
   in.calibration = calibration;
@@ -160,13 +229,7 @@ std::unique_ptr<LoadedReview> Load(const ReviewArgs& a) {
       SINEW_THROW_INPUT() << a.puppet_dir << ": the puppet has " << puppet.num_vertices() << " vertices, the actor "
                           << a.actor_dir << " has " << N << " (not the same actor)";
     const std::string curves_path = JoinPath(a.solve_dir, "curves.json");
-    L->curves = ReadCurvesJson(curves_path);
-    const std::vector<std::string> channels = SolveChannels(puppet);
-    for (const std::string& ch : channels) {
-      const int col = L->curves.ChannelIndex(ch);
-      if (col < 0) SINEW_THROW_INPUT() << curves_path << ": lacks channel " << ch << " of the puppet";
-      L->columns.push_back(col);
-    }
+    L->curves = ReadSolveCurves(curves_path, puppet, &L->columns);
     // Frames both the solve and the shot have.
     const int f0 = std::max(L->curves.first_frame, shot.first_frame);
     const int f1 = std::min(L->curves.last_frame(), shot.first_frame + shot.frame_count - 1);
@@ -186,6 +249,7 @@ std::unique_ptr<LoadedReview> Load(const ReviewArgs& a) {
       self->SolvedParameters(frame, &theta, &gamma);
       return self->SolveFrame(frame, theta, gamma);
     };
+    if (!a.compare_dir.empty()) LoadCompare(a, L.get(), f0, f1);
     const int S = puppet.num_strains();
     for (int f = f0; f <= f1; ++f) {
       PoseParameters theta;
@@ -383,6 +447,9 @@ void RunReviewCommand(ReviewArgs& a) {
               s.images, s.seconds, s.images_per_second, s.flagged, s.flagged == 1 ? "" : "s");
   if (a.options.video && !s.video_written) std::printf("%s\n", s.video_note.c_str());
   std::printf("report: %s\n", s.report_path.c_str());
+  if (!s.page_path.empty())
+    std::printf("interactive page: %s (%.1f MB, plates %.1f MB)\n", s.page_path.c_str(), s.page_bytes / 1e6,
+                s.page_plate_bytes / 1e6);
   if (a.fail_on_flags && s.flagged > 0) throw ExitCode{1};
 }
 
@@ -414,6 +481,12 @@ void AddReviewCommand(CLI::App& app) {
   cmd->add_option("--jaw-keys", a->jaw_keys_in, "jaw_keys.json to apply to the solve before drawing");
   cmd->add_option("--jaw-keys-out", a->jaw_keys_out, "jaw_keys.json to write (keys are added to an existing file)");
   cmd->add_option("--key", a->keys, "jaw key FRAME:open,lateral,protrusion (repeatable; needs --jaw-keys-out)");
+  cmd->add_flag("--page,!--no-page", o.page,
+                "write review.html, the interactive page (every frame, downscaled plates; default: on)");
+  cmd->add_option("--page-scale", o.page_plate_scale, "the page's plates: scale of the camera size (JPEG)")
+      ->capture_default_str();
+  cmd->add_option("--compare", a->compare_dir, "a second solve directory shown beside --solve on the page (A/B)");
+  cmd->add_option("--compare-puppet", a->compare_puppet_dir, "the puppet of --compare (default: --puppet)");
   cmd->add_flag("--interactive", a->interactive, "OpenCV viewer: scrub frames, toggle layers, nudge jaw controls, save keys");
   cmd->callback([a] { RunReviewCommand(*a); });
 }

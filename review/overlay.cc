@@ -269,6 +269,19 @@ ProjectedFrame ProjectFrame(const ReviewScene& scene,
       out.skin_visible.push_back(Visible(&out.depth, pm, z, options.visibility_tolerance_mm));
     }
   }
+  if (!options.skin_points.empty() && frame.skin_in_head.rows() > 0) {
+    out.skin_points.assign(options.skin_points.size(), kNaN2);
+    out.skin_point_visible.assign(options.skin_points.size(), 0);
+    for (size_t k = 0; k < options.skin_points.size(); ++k) {
+      const int v = options.skin_points[k];
+      SINEW_CHECK(v >= 0 && v < frame.skin_in_head.rows()) << "skin point " << v << " out of range";
+      Eigen::Vector2d px;
+      double z;
+      if (!project(frame.skin_in_head.row(v).transpose(), &px, &z)) continue;
+      out.skin_points[k] = px;
+      out.skin_point_visible[k] = Visible(&out.depth, px, z, options.visibility_tolerance_mm);
+    }
+  }
   // Teeth silhouettes: edges between a face turned to the camera and one turned away (or borders).
   for (int s = 0; s < 2; ++s) {
     const int t = scene.teeth[s];

@@ -89,6 +89,9 @@ struct ProjectOptions {
   double silhouette_tolerance_mm = 2.0;
   // Compute skin edges (the `mesh` layer).
   bool skin_edges = true;
+  // Skin vertices to project with their visibility (ProjectedFrame::skin_points): the review
+  // page's wireframe (review/page.h).
+  std::vector<int> skin_points;
 };
 
 // One frame seen by one camera.
@@ -99,6 +102,9 @@ struct ProjectedFrame {
   // Skin edges as segments a -> b with visibility of their midpoints.
   std::vector<Eigen::Vector2d> skin_a, skin_b;
   std::vector<uint8_t> skin_visible;
+  // ProjectOptions::skin_points projected (NaN behind the camera) and their visibility.
+  std::vector<Eigen::Vector2d> skin_points;
+  std::vector<uint8_t> skin_point_visible;
   // Teeth silhouette edges (upper, lower) as subdivided 2-point... n-point polylines.
   std::vector<Polyline2d> teeth_silhouette[2];
   // Iris and pupil contours (left, right); empty when the eye looks away from the camera.

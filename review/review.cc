@@ -20,6 +20,7 @@
 #include "core/progress.h"
 #include "review/draw.h"
 #include "review/image_io.h"
+#include "review/page.h"
 
 namespace sinew {
 namespace {
@@ -93,6 +94,11 @@ void ReviewOptions::Check() const {
   if (contact_columns < 1) SINEW_THROW_INPUT() << "--contact-columns: expected >= 1, got " << contact_columns;
   if (contact_width_px < 16) SINEW_THROW_INPUT() << "contact_width_px: expected >= 16, got " << contact_width_px;
   if (threads < 0) SINEW_THROW_INPUT() << "--threads: expected >= 0, got " << threads;
+  if (!(page_plate_scale > 0 && page_plate_scale <= 1))
+    SINEW_THROW_INPUT() << "--page-scale: expected a plate scale in (0, 1], got " << page_plate_scale;
+  if (page_plate_quality < 1 || page_plate_quality > 100)
+    SINEW_THROW_INPUT() << "page_plate_quality: expected 1..100, got " << page_plate_quality;
+  if (page_wire_vertices < 0) SINEW_THROW_INPUT() << "page_wire_vertices: expected >= 0, got " << page_wire_vertices;
   thresholds.Check();
 }
 
@@ -247,6 +253,28 @@ ReviewSummary RunReview(const ReviewOptions& options, const ReviewInputs& inputs
   std::mutex thumbs_mutex;
 
   std::vector<std::vector<FrameErrors>> errors(C, std::vector<FrameErrors>(F));
+  // The interactive page: every frame's overlays as vectors (review/page.h), for the solve and
+  // the comparison solve, and downscaled plates.
+  const bool page = options.page, ab = page && bool(inputs.compare_frame_source);
+  PageData page_data;
+  std::vector<PageSolve> page_solves(ab ? 2 : page ? 1 : 0);
+  ProjectOptions page_projection = options.projection;
+  page_projection.skin_edges = false;
+  page_projection.circle_samples = 64;
+  page_projection.edge_step_px = 6.0;
+  std::atomic<long long> page_plate_bytes{0};
+  if (page) {
+    const ReviewFrame first = inputs.frame_source(frames[0]);
+    page_data.wire = MakePageWire(first.skin_in_head, inputs.scene.skin_faces, inputs.face_mask,
+                                  options.page_wire_vertices);
+    page_projection.skin_points = page_data.wire.vertex_ids;
+    for (PageSolve& ps : page_solves) {
+      ps.records.assign(C, std::vector<std::vector<int16_t>>(F));
+      ps.errors.assign(C, std::vector<FrameErrors>(F));
+    }
+    for (int c = 0; c < C; ++c)
+      if (has_plates[c]) MakeDirectories(JoinPath(out.path(), "page", cameras[c]->name));
+  }
   std::vector<uint8_t> flagged(F, 0), drawn(F, 0);
   std::vector<FlaggedFrame> flags(F);
   std::atomic<int> images{0};
@@ -271,6 +299,34 @@ ReviewSummary RunReview(const ReviewOptions& options, const ReviewInputs& inputs
       }
       flagged[i] = FlagFrame(frame, camera_names, frame_errors, options.thresholds, &flags[i]);
       const bool draw = (i % options.every) == 0 || flagged[i];
+      std::vector<cv::Mat> plates(C);
+      for (int c = 0; c < C; ++c)
+        if (has_plates[c] && (draw || page)) plates[c] = LoadPlateRgb(inputs.plate_path(cameras[c]->name, frame), *cameras[c]);
+      if (page) {
+        const ReviewFrame compare = ab ? inputs.compare_frame_source(frame) : ReviewFrame();
+        for (int c = 0; c < C; ++c) {
+          const Camera& cam = *cameras[c];
+          page_solves[0].records[c][i] = EncodePageRecord(ProjectFrame(inputs.scene, state, cam, page_projection), obs[c]);
+          page_solves[0].errors[c][i] = frame_errors[c];
+          if (ab) {
+            page_solves[1].records[c][i] =
+                EncodePageRecord(ProjectFrame(inputs.scene, compare, cam, page_projection), obs[c]);
+            page_solves[1].errors[c][i] = ComputeErrors(ProjectLandmarks(inputs.scene, compare, cam), obs[c]);
+          }
+          if (!has_plates[c]) continue;
+          cv::Mat small;
+          cv::resize(plates[c], small,
+                     cv::Size(std::max(1, int(std::lround(cam.width * options.page_plate_scale))),
+                              std::max(1, int(std::lround(cam.height * options.page_plate_scale)))),
+                     0, 0, cv::INTER_AREA);
+          std::vector<uint8_t> bytes;
+          if (!cv::imencode(".jpg", ToBgr8(small), bytes, {cv::IMWRITE_JPEG_QUALITY, options.page_plate_quality}))
+            SINEW_THROW_INPUT() << "review: cannot encode a page plate";
+          WriteFileAtomic(JoinPath(out.path(), "page", cam.name + "/" + FrameName(frame, "jpg")),
+                          std::string(bytes.begin(), bytes.end()));
+          page_plate_bytes += (long long)bytes.size();
+        }
+      }
       if (!draw) {
         progress.Advance();
         return;
@@ -279,7 +335,7 @@ ReviewSummary RunReview(const ReviewOptions& options, const ReviewInputs& inputs
       for (int c = 0; c < C; ++c) {
         const Camera& cam = *cameras[c];
         const ProjectedFrame projected = ProjectFrame(inputs.scene, state, cam, options.projection);
-        cv::Mat image = has_plates[c] ? LoadPlateRgb(inputs.plate_path(cam.name, frame), cam)
+        cv::Mat image = has_plates[c] ? plates[c]
                                       : cv::Mat(cam.height, cam.width, CV_32FC3, cv::Scalar(0.02, 0.02, 0.025));
         DrawOverlay(projected, obs[c], options.style, HeadsUpLine(inputs.shot_name, cam.name, frame, frame_errors[c]),
                     &image);
@@ -375,6 +431,32 @@ ReviewSummary RunReview(const ReviewOptions& options, const ReviewInputs& inputs
     }
   }
   WriteFileAtomic(JoinPath(out.path(), "report.html"), ReportHtml(report));
+  if (page) {
+    page_data.shot = inputs.shot_name;
+    page_data.fps = inputs.fps;
+    page_data.frames = frames;
+    page_data.cameras = camera_names;
+    for (const Camera* c : cameras) page_data.camera_sizes.push_back({c->width, c->height});
+    page_data.markers = int(inputs.scene.marker_names.size());
+    page_data.marker_names = inputs.scene.marker_names;
+    if (any_plates) page_data.plate_pattern = "page/{camera}/{frame}.jpg";
+    page_data.thresholds = options.thresholds;
+    page_data.flagged = report.flagged;
+    page_solves[0].label = inputs.label;
+    page_solves[0].jaw = report.jaw;
+    page_solves[0].eye = report.eye;
+    if (ab) {
+      page_solves[1].label = inputs.compare_label;
+      page_solves[1].jaw = slice(inputs.compare_jaw);
+      page_solves[1].eye = slice(inputs.compare_eye);
+    }
+    page_data.solves = std::move(page_solves);
+    const std::string html = ReviewPageHtml(page_data);
+    WriteFileAtomic(JoinPath(out.path(), "review.html"), html);
+    summary.page_path = JoinPath(options.out_dir, "review.html");
+    summary.page_bytes = double(html.size());
+    summary.page_plate_bytes = double(page_plate_bytes.load());
+  }
 
   summary.frames = F;
   summary.images = images;
@@ -395,6 +477,9 @@ ReviewSummary RunReview(const ReviewOptions& options, const ReviewInputs& inputs
                      {"teeth_px", options.thresholds.teeth_px}};
   j["images"] = summary.images;
   j["images_per_second"] = summary.images_per_second;
+  j["page"] = page ? Json({{"path", "review.html"}, {"bytes", summary.page_bytes},
+                           {"plate_bytes", summary.page_plate_bytes}, {"ab", ab}})
+                   : Json(nullptr);
   j["video"] = summary.video_written;
   if (!summary.video_note.empty()) j["video_note"] = summary.video_note;
   j["flagged"] = Json::array();

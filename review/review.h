@@ -8,6 +8,8 @@
 //   contact_sheet.png                               cameras x sampled frames
 //   review.json                                     per-frame errors, flags, thresholds, timing
 //   report.html
+//   review.html, page/<camera>/<frame %06d>.jpg      the interactive page (review/page.h) and its
+//                                                   downscaled plates
 
 #include <functional>
 #include <map>
@@ -41,6 +43,13 @@ struct ReviewOptions {
   // Thumbnail width in the contact sheet, px.
   int contact_width_px = 240;
   int threads = 0;  // 0: all cores
+  // The interactive page (review.html, review/page.h): every frame of the range, whatever
+  // `every` is, with the plates downscaled by page_plate_scale into JPEGs of page_plate_quality.
+  bool page = true;
+  double page_plate_scale = 0.5;
+  int page_plate_quality = 85;
+  // Skin vertices of the page's wireframe.
+  int page_wire_vertices = 400;
 
   static constexpr int kUnset = -2147483647;
   void Check() const;  // Throws InputError naming the bad field.
@@ -62,6 +71,15 @@ struct ReviewInputs {
   std::function<std::string(const std::string& camera, int frame)> plate_path;
   // Curves for the report (one value per frame of [first_frame, first_frame + frame_count)).
   std::vector<ReportCurve> strain, jaw, eye;
+  // The skin's face mask (vertex ids; empty: every vertex), where the page's wireframe goes.
+  std::vector<int> face_mask;
+  // Page label of the solve ("A: solve").
+  std::string label = "A";
+  // A second solve of the same frames for the page's side-by-side comparison (A/B); none when
+  // compare_frame_source is empty. Its errors are computed against the same observations.
+  std::function<ReviewFrame(int frame)> compare_frame_source;
+  std::string compare_label = "B";
+  std::vector<ReportCurve> compare_jaw, compare_eye;
 };
 
 struct ReviewSummary {
@@ -74,6 +92,9 @@ struct ReviewSummary {
   bool video_written = false;
   std::string video_note;  // why no video, when asked for and not written
   std::string report_path;
+  std::string page_path;   // review.html ("" without the page)
+  double page_bytes = 0;   // its size, and the size of its plates
+  double page_plate_bytes = 0;
 };
 
 // Checks the inputs against the options (cameras, frame range, plates present with the right

@@ -71,6 +71,10 @@ TEST(ReviewCli, TruthOfASyntheticShotInOneCommand) {
   EXPECT_TRUE(FileExists(tmp.File("review/contact_sheet.png")));
   EXPECT_TRUE(FileExists(tmp.File("review/overlays/cam_left/000009.jpg")));
   EXPECT_FALSE(FileExists(tmp.File("review/overlays/cam_left/000001.jpg")));
+  // The interactive page has every frame's plate, whatever --every is (tests/browser/ drives it).
+  EXPECT_TRUE(FileExists(tmp.File("review/review.html")));
+  EXPECT_TRUE(FileExists(tmp.File("review/page/cam_left/000001.jpg")));
+  EXPECT_NE(out.find("interactive page: "), std::string::npos) << out;
   // The MP4 either exists or the run said why not.
   const bool mp4 = FileExists(tmp.File("review/video/cam_left.mp4"));
   EXPECT_TRUE(mp4 || out.find("MP4 video not written") != std::string::npos) << out;
@@ -104,6 +108,10 @@ TEST(ReviewCli, BadInputsGiveExitCode2AndNameTheProblem) {
   EXPECT_NE(out.find("--frames"), std::string::npos) << out;
   EXPECT_EQ(RunCommand(Base() + " --out " + tmp.File("c"), &out), 2);
   EXPECT_NE(out.find("--solve"), std::string::npos) << out;
+  EXPECT_EQ(RunCommand(Base() + " --truth --compare " + tmp.File("x") + " --out " + tmp.File("e"), &out), 2);
+  EXPECT_NE(out.find("--compare: compares two solves"), std::string::npos) << out;
+  EXPECT_EQ(RunCommand(Base() + " --truth --page-scale 0 --out " + tmp.File("f"), &out), 2);
+  EXPECT_NE(out.find("--page-scale"), std::string::npos) << out;
   // A copy of the shot with one plate missing.
   const std::string shot = tmp.File("shot");
   std::filesystem::copy(d.shot_dir, shot, std::filesystem::copy_options::recursive);
