@@ -11,6 +11,8 @@ packages=(
   blender python3-numpy
   # sinew farm and its tests (tests/farm/): Slurm and its authentication, for scripts/slurm-local.sh.
   slurm-wlm munge
+  # The Python module (python/) and its tests; the review page's browser tests (tests/browser/).
+  pybind11-dev python3-dev python3-pytest chromium chromium-driver
 )
 missing=()
 for p in "${packages[@]}"; do

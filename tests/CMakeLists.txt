@@ -33,3 +33,32 @@ foreach(folder core calibration capture model solver review export synth farm e2
     gtest_discover_tests(${folder}_tests DISCOVERY_TIMEOUT 60 PROPERTIES ${props})
   endif()
 endforeach()
+
+# Python: the module's pytest tests (python/tests/) and the review page in headless Chromium
+# (tests/browser/), both on one small pipeline the CLI builds once (python_fixture).
+if(SINEW_PYTHON_EXECUTABLE)
+  set(py_fixture "${CMAKE_BINARY_DIR}/test_tmp/python_fixture")
+  add_test(NAME python_fixture
+           COMMAND ${SINEW_PYTHON_EXECUTABLE} ${SINEW_SOURCE_DIR}/python/tests/make_fixture.py
+                   ${CMAKE_BINARY_DIR}/sinew ${py_fixture})
+  set_tests_properties(python_fixture PROPERTIES FIXTURES_SETUP sinew_python_fixture TIMEOUT 600)
+  set(py_env "SINEW_FIXTURE=${py_fixture}" "SINEW_BINARY=${CMAKE_BINARY_DIR}/sinew"
+             "SINEW_PYTHON_DIR=${CMAKE_BINARY_DIR}/python" "SINEW_TEST_TMP=${CMAKE_BINARY_DIR}/test_tmp"
+             "SINEW_SCREENSHOT=${CMAKE_BINARY_DIR}/test_tmp/review_page.png")
+  if(SINEW_PYTHON_MODULE)
+    add_test(NAME python_module
+             COMMAND ${SINEW_PYTHON_EXECUTABLE} -m pytest -q -s -p no:cacheprovider ${SINEW_SOURCE_DIR}/python/tests)
+    set_tests_properties(python_module PROPERTIES FIXTURES_REQUIRED sinew_python_fixture ENVIRONMENT "${py_env}"
+                                                  RUN_SERIAL TRUE TIMEOUT 600)
+  endif()
+  find_program(SINEW_CHROMIUM chromium)
+  find_program(SINEW_CHROMEDRIVER chromedriver)
+  if(SINEW_CHROMIUM AND SINEW_CHROMEDRIVER)
+    add_test(NAME browser_review_page
+             COMMAND ${SINEW_PYTHON_EXECUTABLE} -m pytest -q -s -p no:cacheprovider ${SINEW_SOURCE_DIR}/tests/browser)
+    set_tests_properties(browser_review_page PROPERTIES FIXTURES_REQUIRED sinew_python_fixture
+                                                        ENVIRONMENT "${py_env}" TIMEOUT 600)
+  else()
+    message(STATUS "sinew: chromium or chromedriver not found; the review page's browser tests are not registered")
+  endif()
+endif()
