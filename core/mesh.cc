@@ -3,7 +3,9 @@
 #include <OpenMesh/Core/IO/MeshIO.hh>
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 #include <OpenMesh/Core/System/omstream.hh>
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <unistd.h>
 
@@ -36,6 +38,56 @@ std::string Extension(const std::string& path) {
   return ext;
 }
 
+// Checks the 'v' and 'f' records of an OBJ before OpenMesh reads it: OpenMesh drops faces that
+// name a missing vertex (the error is then "no faces"), and aborts on an assertion for a face
+// corner without a vertex index ("f /1 2 3"). Throws InputError naming the line.
+void CheckObjRecords(const std::string& path) {
+  const std::string text = ReadFileToString(path);
+  long vertices = 0;
+  int line = 0;
+  size_t begin = 0;
+  while (begin < text.size()) {
+    size_t end = text.find('\n', begin);
+    if (end == std::string::npos) end = text.size();
+    const std::string s = text.substr(begin, end - begin);
+    begin = end + 1;
+    ++line;
+    if (s.size() < 2 || (s[1] != ' ' && s[1] != '\t')) continue;
+    if (s[0] == 'v') {
+      const char* q = s.c_str() + 2;
+      for (int k = 0; k < 3; ++k) {
+        char* next = nullptr;
+        const double x = std::strtod(q, &next);
+        if (next == q || !std::isfinite(x)) {
+          SINEW_THROW_INPUT() << path << ":" << line << ": expected 'v x y z' with finite numbers, got '"
+                              << s << "'";
+        }
+        q = next;
+      }
+      ++vertices;
+    } else if (s[0] == 'f') {
+      const char* q = s.c_str() + 2;
+      int corners = 0;
+      while (*q) {
+        while (*q == ' ' || *q == '\t' || *q == '\r') ++q;
+        if (!*q) break;
+        char* next = nullptr;
+        const long id = std::strtol(q, &next, 10);
+        const long v = id > 0 ? id - 1 : vertices + id;
+        if (next == q || id == 0 || v < 0 || v >= vertices) {
+          SINEW_THROW_INPUT() << path << ":" << line << ": face corner " << corners + 1
+                              << " needs a vertex index 1.." << vertices << " (or -1..-" << vertices
+                              << "), got '" << s << "'";
+        }
+        q = next;
+        while (*q && *q != ' ' && *q != '\t' && *q != '\r') ++q;  // /vt/vn
+        ++corners;
+      }
+      if (corners < 3) SINEW_THROW_INPUT() << path << ":" << line << ": a face needs at least 3 vertices";
+    }
+  }
+}
+
 }  // namespace
 
 TriMesh ReadMesh(const std::string& path) {
@@ -45,6 +97,7 @@ TriMesh ReadMesh(const std::string& path) {
     SINEW_THROW_INPUT() << path << ": unsupported mesh format '" << ext << "' (expected .obj or .ply)";
   }
   if (!FileExists(path)) SINEW_THROW_INPUT() << path << ": file not found";
+  if (ext == ".obj") CheckObjRecords(path);
   OmMesh om;
   OpenMesh::IO::Options opt;
   if (!OpenMesh::IO::read_mesh(om, path, opt)) {

@@ -99,6 +99,26 @@ TEST(Mesh, BadFiles) {
   }
 }
 
+// OpenMesh's OBJ reader aborted the process on an assertion for a face corner without a vertex
+// index (found by tests/fuzz/obj_fuzz.cc), and read a face naming a missing vertex or a NaN
+// vertex as "no faces". sinew checks the records first and names the line.
+TEST(Mesh, MalformedObjRecordsNameTheLine) {
+  testing::TempDir tmp;
+  const std::string head = "# a triangle\nv 0 0 0\nv 1 0 0\nv 0 1 0\n";
+  WriteFileAtomic(tmp.File("corner.obj"), head + "f /1/1 2//1 3//1\n");
+  EXPECT_INPUT_ERROR(ReadMesh(tmp.File("corner.obj")),
+                     "corner.obj:5: face corner 1 needs a vertex index 1..3 (or -1..-3), got 'f /1/1 2//1 3//1'");
+  WriteFileAtomic(tmp.File("missing.obj"), head + "f 1 2 4\n");
+  EXPECT_INPUT_ERROR(ReadMesh(tmp.File("missing.obj")), "missing.obj:5: face corner 3 needs a vertex index 1..3");
+  WriteFileAtomic(tmp.File("nan.obj"), head + "v nan 0 0\nf 1 2 3\n");
+  EXPECT_INPUT_ERROR(ReadMesh(tmp.File("nan.obj")), "nan.obj:5: expected 'v x y z' with finite numbers");
+  WriteFileAtomic(tmp.File("two.obj"), head + "f 1 2\n");
+  EXPECT_INPUT_ERROR(ReadMesh(tmp.File("two.obj")), "two.obj:5: a face needs at least 3 vertices");
+  // Relative indices, texture and normal indices and CRLF line ends still read.
+  WriteFileAtomic(tmp.File("ok.obj"), "v 0 0 0\r\nv 1 0 0\r\nv 0 1 0\r\nvt 0 0\r\nvn 0 0 1\r\nf -3/1/1 -2/1/1 -1/1/1\r\n");
+  EXPECT_EQ(ReadMesh(tmp.File("ok.obj")).faces.rows(), 1);
+}
+
 TEST(Mesh, SurfacePointFollowsNormal) {
   const TriMesh m = Tetra();
   const Eigen::MatrixX3d n = VertexNormals(m.vertices, m.faces);
