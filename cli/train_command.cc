@@ -16,6 +16,11 @@ void AddTrainCommand(CLI::App& app) {
   cmd->add_option("--holdout-clips", o->holdout_clips, "clips held out for validation")->capture_default_str();
   cmd->add_option("--threads", o->num_threads, "worker threads (0: all cores)")->capture_default_str();
   cmd->add_option("--ae-epochs", o->autoencoder.epochs, "autoencoder training epochs")->capture_default_str();
+  cmd->add_option("--strain-mapping", o->strain_mapping,
+                  "how the puppet's strains reach the strain basis: linear (E γ) or autoencoder (E AE'(γ))")
+      ->transform(CLI::CheckedTransformer(std::map<std::string, StrainMapping>{
+                      {"linear", StrainMapping::kLinear}, {"autoencoder", StrainMapping::kAutoencoder}}))
+      ->capture_default_str();
   cmd->add_option("--ae-latent-fraction", o->ae_latent_fraction,
                   "autoencoder latent width as a fraction of each partition's muscles")
       ->capture_default_str();

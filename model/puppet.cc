@@ -209,7 +209,7 @@ const std::vector<std::string>& ArrayStems() {
   static const std::vector<std::string> stems = {
       "neutral", "faces", "face_mask", "lbs_weights", "pose_correctives", "strain_basis",
       "ae_lower", "ae_upper", "jaw_rbf", "prior_mean", "prior_basis", "prior_variances",
-      "facs_shapes"};
+      "facs_shapes", "strain_prior"};
   return stems;
 }
 
@@ -295,6 +295,10 @@ void Puppet::Validate(const std::string& where) const {
     check(prior.basis, 3 * N, prior.rank(), "prior_basis");
     if (!prior.variances.allFinite() || (prior.variances.array() < 0).any()) fail("prior_variances", "finite, >= 0");
   }
+  if (!strain_prior.empty()) {
+    if (strain_prior.mean.size() != S || !strain_prior.mean.allFinite()) fail("strain_prior_mean", "S finite values");
+    check(strain_prior.covariance, S, S, "strain_prior_covariance");
+  }
   if (facs_shapes.size() > 0 && facs_shapes.rows() != 3 * N) fail("facs_shapes", "3N rows");
   if (!facs_shapes.allFinite()) fail("facs_shapes", "finite values");
 }
@@ -375,6 +379,18 @@ Rigid3d Puppet::PartTransform(const RigidPart& part, const PoseParameters& theta
   return JointTransforms(theta)[int(part.joint)];
 }
 
+Eigen::Vector2d Puppet::CoupledJaw(double open, Eigen::Vector2d* d_open) const {
+  const Eigen::Vector3d basis(1.0, open, open * open);
+  if (d_open) *d_open = jaw_coupling.col(1) + 2.0 * open * jaw_coupling.col(2);
+  return jaw_coupling * basis;
+}
+
+const StrainAutoencoder* Puppet::MappingAutoencoder(MuscleRegion region) const {
+  if (strain_mapping == StrainMapping::kLinear) return nullptr;
+  const StrainAutoencoder& ae = region == MuscleRegion::kLower ? ae_lower : ae_upper;
+  return ae.empty() ? nullptr : &ae;
+}
+
 Eigen::VectorXd Puppet::ProjectStrains(const Eigen::VectorXd& gamma,
                                        const PoseParameters& theta,
                                        Eigen::MatrixXd* d_gamma,
@@ -386,8 +402,9 @@ Eigen::VectorXd Puppet::ProjectStrains(const Eigen::VectorXd& gamma,
   if (d_theta) *d_theta = Eigen::MatrixXd::Zero(S, kNumPoseParameters);
   for (int part = 0; part < 2; ++part) {
     const bool lower = part == 0;
-    const StrainAutoencoder& ae = lower ? ae_lower : ae_upper;
-    if (ae.empty()) continue;  // identity on this partition
+    const StrainAutoencoder* mapped = MappingAutoencoder(lower ? MuscleRegion::kLower : MuscleRegion::kUpper);
+    if (mapped == nullptr) continue;  // identity on this partition
+    const StrainAutoencoder& ae = *mapped;
     const std::vector<int> ids = PartitionIndices(lower ? MuscleRegion::kLower : MuscleRegion::kUpper);
     if (ids.empty()) continue;
     const Eigen::VectorXd cond = lower ? Eigen::VectorXd(theta.segment<3>(kThetaJaw))
@@ -418,7 +435,8 @@ bool Puppet::ProjectStrainsJacobianFactors(const Eigen::VectorXd& gamma,
   const int S = num_strains();
   if (gamma.size() != S)
     SINEW_THROW_INPUT() << "puppet: expected " << S << " strains, got " << gamma.size();
-  if (ae_lower.empty() || ae_upper.empty()) return false;
+  if (MappingAutoencoder(MuscleRegion::kLower) == nullptr || MappingAutoencoder(MuscleRegion::kUpper) == nullptr)
+    return false;
   std::array<std::vector<int>, 2> ids = {PartitionIndices(MuscleRegion::kLower),
                                          PartitionIndices(MuscleRegion::kUpper)};
   if (ids[0].empty() || ids[1].empty() || int(ids[0].size() + ids[1].size()) != S) return false;
@@ -444,8 +462,9 @@ Eigen::VectorXd Puppet::ProjectStrainsVjp(const Eigen::VectorXd& gamma,
   Eigen::VectorXd out = v;  // identity where a partition has no autoencoder
   for (int part = 0; part < 2; ++part) {
     const bool lower = part == 0;
-    const StrainAutoencoder& ae = lower ? ae_lower : ae_upper;
-    if (ae.empty()) continue;
+    const StrainAutoencoder* mapped = MappingAutoencoder(lower ? MuscleRegion::kLower : MuscleRegion::kUpper);
+    if (mapped == nullptr) continue;
+    const StrainAutoencoder& ae = *mapped;
     const std::vector<int> ids =
         PartitionIndices(lower ? MuscleRegion::kLower : MuscleRegion::kUpper);
     if (ids.empty()) continue;
@@ -566,6 +585,8 @@ void WritePuppet(const std::string& dir, Puppet* puppet) {
   for (const ControlRange& c : p.jaw_controls) jaw.push_back(RangeJson(c));
   j["jaw_controls"] = jaw;
   j["rest_jaw_controls"] = ToJson(p.rest_jaw_controls);
+  j["jaw_coupling"] = {{p.jaw_coupling(0, 0), p.jaw_coupling(0, 1), p.jaw_coupling(0, 2)},
+                       {p.jaw_coupling(1, 0), p.jaw_coupling(1, 1), p.jaw_coupling(1, 2)}};
   j["pupil_distance_mm"] = {p.pupil_distance_mm[0], p.pupil_distance_mm[1]};
   if (p.has_incisor(0) && p.has_incisor(1))
     j["incisors_mm"] = {ToJson(p.incisor_mm[0]), ToJson(p.incisor_mm[1])};
@@ -608,6 +629,7 @@ void WritePuppet(const std::string& dir, Puppet* puppet) {
     p.jaw_rbf.Save(dir, "jaw_rbf");
     files["jaw_rbf"] = "jaw_rbf.json";
   }
+  j["strain_mapping"] = p.strain_mapping == StrainMapping::kLinear ? "linear" : "autoencoder";
   j["prior"] = {{"rank", p.prior.rank()}};
   if (p.prior.rank() > 0) {
     WriteNpy(JoinPath(dir, "prior_mean.npy"), VectorToNpy(p.prior.mean, NpyDtype::kFloat32));
@@ -616,6 +638,14 @@ void WritePuppet(const std::string& dir, Puppet* puppet) {
     files["prior_mean"] = "prior_mean.npy";
     files["prior_basis"] = "prior_basis.npy";
     files["prior_variances"] = "prior_variances.npy";
+  }
+  files["strain_prior_mean"] = nullptr;
+  files["strain_prior_covariance"] = nullptr;
+  if (!p.strain_prior.empty()) {
+    WriteNpy(JoinPath(dir, "strain_prior_mean.npy"), VectorToNpy(p.strain_prior.mean, NpyDtype::kFloat64));
+    WriteNpy(JoinPath(dir, "strain_prior_covariance.npy"), MatrixToNpy(p.strain_prior.covariance, NpyDtype::kFloat64));
+    files["strain_prior_mean"] = "strain_prior_mean.npy";
+    files["strain_prior_covariance"] = "strain_prior_covariance.npy";
   }
   j["facs_shapes"] = int(p.facs_shapes.cols());
   if (p.facs_shapes.cols() > 0) {
@@ -671,6 +701,19 @@ Puppet ReadPuppet(const std::string& dir) {
   if (jaw.Size() != kNumJawControls) r.Fail("jaw_controls", "3 controls");
   for (size_t k = 0; k < jaw.Size(); ++k) p.jaw_controls.push_back(ReadRange(jaw.At(k)));
   p.rest_jaw_controls = r.Vector3("rest_jaw_controls");
+  p.jaw_coupling.col(0) = p.rest_jaw_controls.tail<2>();
+  if (j.contains("jaw_coupling")) {
+    const Json& c = j.at("jaw_coupling");
+    if (!c.is_array() || c.size() != 2 || !c[0].is_array() || c[0].size() != 3 || !c[1].is_array() ||
+        c[1].size() != 3)
+      r.Fail("jaw_coupling", "two rows of three numbers (lateral, protrusion: a, b, c)");
+    for (int q = 0; q < 2; ++q)
+      for (int k = 0; k < 3; ++k) {
+        if (!c[q][k].is_number()) r.Fail("jaw_coupling", "numbers");
+        p.jaw_coupling(q, k) = c[q][k].get<double>();
+      }
+    if (!p.jaw_coupling.allFinite()) r.Fail("jaw_coupling", "finite numbers");
+  }
   if (r.Has("pupil_distance_mm")) {  // optional: older puppets have none
     const std::vector<double> d = r.Doubles("pupil_distance_mm", 2);
     for (int s = 0; s < 2; ++s) {
@@ -727,11 +770,21 @@ Puppet ReadPuppet(const std::string& dir) {
   if (!files.At("ae_lower").json().is_null()) p.ae_lower = StrainAutoencoder::Load(dir, "ae_lower");
   if (!files.At("ae_upper").json().is_null()) p.ae_upper = StrainAutoencoder::Load(dir, "ae_upper");
   if (!files.At("jaw_rbf").json().is_null()) p.jaw_rbf = JawRbf::Load(dir, "jaw_rbf");
+  {
+    const std::string mapping = r.String("strain_mapping", "autoencoder");
+    if (mapping == "linear") p.strain_mapping = StrainMapping::kLinear;
+    else if (mapping != "autoencoder") r.Fail("strain_mapping", "\"linear\" or \"autoencoder\"");
+  }
   const int rank = r.At("prior").Int("rank");
   if (rank > 0) {
     p.prior.mean = ReadVector(file("prior_mean"), 3 * N);
     p.prior.basis = ReadMatrix(file("prior_basis"), 3 * N, rank);
     p.prior.variances = ReadVector(file("prior_variances"), rank);
+  }
+  // Optional (puppets trained before the strain prior have no such entry).
+  if (files.json().contains("strain_prior_mean") && !files.json().at("strain_prior_mean").is_null()) {
+    p.strain_prior.mean = ReadVector(file("strain_prior_mean"), S);
+    p.strain_prior.covariance = ReadMatrix(file("strain_prior_covariance"), S, S);
   }
   const int K = r.Int("facs_shapes");
   if (K > 0) p.facs_shapes = ReadMatrix(file("facs_shapes"), 3 * N, K);

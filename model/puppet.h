@@ -59,6 +59,15 @@ struct PcaPrior {
   int rank() const { return int(variances.size()); }
 };
 
+// The strains of the training frames as a Gaussian, γ ~ N(mean, covariance): the refined strains
+// of §5.3, which the strain basis was fitted with. The strain step's MAP prior (docs/solver.md,
+// "The strain prior"); empty for a puppet trained without it.
+struct StrainPrior {
+  Eigen::VectorXd mean;        // S
+  Eigen::MatrixXd covariance;  // S x S
+  bool empty() const { return mean.size() == 0; }
+};
+
 // Ranges seen in training (for solver bounds and plausibility).
 struct TrainingRanges {
   Eigen::VectorXd strain_min, strain_max;  // S
@@ -124,6 +133,13 @@ class Puppet {
   std::vector<ControlRange> jaw_controls;  // 3
   ControlRange eye_yaw{"yaw", -0.6, 0.6}, eye_pitch{"pitch", -0.5, 0.4};
   Eigen::Vector3d rest_jaw_controls = Eigen::Vector3d::Zero();  // c*
+  // The lateral and protrusion controls the training poses show at each opening o, as
+  // quadratics a + b·o + c·o² (rows lateral, protrusion; columns a, b, c): a jaw's condyles slide
+  // forward as it opens, so "no protrusion" is not the rest value once the mouth is open. The pose
+  // step's jaw prior is centred here. Zero with a = c* when unknown (puppet.json "jaw_coupling").
+  Eigen::Matrix<double, 2, 3> jaw_coupling = Eigen::Matrix<double, 2, 3>::Zero();
+  // The coupled lateral and protrusion at opening `open`, and their derivative in it.
+  Eigen::Vector2d CoupledJaw(double open, Eigen::Vector2d* d_open = nullptr) const;
   // Distance (mm) from each eye's centre to its pupil centre along the gaze (+Z at rest), for the
   // pose step's 2D pupil terms; 0 when unknown (then pupil tracks are not used). [left, right].
   double pupil_distance_mm[2] = {0.0, 0.0};
@@ -138,8 +154,16 @@ class Puppet {
   Eigen::MatrixXd pose_correctives;  // 3N x 30
   Eigen::MatrixXd strain_basis;      // 3N x S
   StrainAutoencoder ae_lower, ae_upper;  // may be empty: AE' is then the identity
+  // How the rig's γ reaches E: g = γ (kLinear) or g = AE'(γ, θ) (kAutoencoder, paper §5.4).
+  // With kLinear, AE' is the identity everywhere (ProjectStrains and its derivatives) and the
+  // autoencoders stay in the puppet, unused by M(θ, γ). puppet.json "strain_mapping"; a puppet
+  // without the entry maps through its autoencoders. docs/model.md, "Strain mapping".
+  StrainMapping strain_mapping = StrainMapping::kAutoencoder;
+  // The autoencoder of a partition that M(θ, γ) applies, or null (identity).
+  const StrainAutoencoder* MappingAutoencoder(MuscleRegion region) const;
   JawRbf jaw_rbf;
   PcaPrior prior;
+  StrainPrior strain_prior;
   Eigen::MatrixXd facs_shapes;  // 3N x K head-space delta shapes V − T of training frames (§5.9)
   std::string content_hash;     // set by WritePuppet / ReadPuppet
 

@@ -211,6 +211,27 @@ Eigen::MatrixXd GatherCols(const Eigen::MatrixXd& m, const std::vector<int>& col
   return out;
 }
 
+// The training poses' lateral and protrusion controls as quadratics in the opening (least
+// squares, a small ridge on the slope and curvature; Puppet::jaw_coupling).
+Eigen::Matrix<double, 2, 3> FitJawCoupling(const std::vector<ClipData>& clips) {
+  Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+  Eigen::Matrix<double, 3, 2> b = Eigen::Matrix<double, 3, 2>::Zero();
+  for (const ClipData& c : clips) {
+    if (c.holdout) continue;
+    for (const FramePose& f : c.poses.frames) {
+      const double o = f.jaw_controls[0];
+      const Eigen::Vector3d x(1.0, o, o * o);
+      A += x * x.transpose();
+      b += x * f.jaw_controls.tail<2>().transpose();
+    }
+  }
+  if (A(0, 0) < 1) return Eigen::Matrix<double, 2, 3>::Zero();
+  const double ridge = 1e-6 * A(0, 0);
+  A(1, 1) += ridge;
+  A(2, 2) += ridge;
+  return A.ldlt().solve(b).transpose();
+}
+
 class Trainer {
  public:
   Trainer(const TrainOptions& options, Puppet* puppet) : o_(options), p_(*puppet) {
@@ -426,6 +447,7 @@ void Trainer::LoadAndValidate() {
       tr.eye_max = tr.eye_max.cwiseMax(e);
     }
   }
+  p_.jaw_coupling = FitJawCoupling(clips_);
 }
 
 // §6 step 1, and the measured strains of every frame (§5.1).
@@ -746,6 +768,16 @@ void Trainer::StageStrainBasis() {
 }
 
 // §6 step 4, with plausibility checks.
+// The training frames' refined strains (rows) as a Gaussian: their mean and sample covariance.
+StrainPrior StrainPriorOf(const Eigen::MatrixXd& strains) {
+  StrainPrior prior;
+  if (strains.rows() < 2) return prior;
+  prior.mean = strains.colwise().mean().transpose();
+  const Eigen::MatrixXd centred = strains.rowwise() - prior.mean.transpose();
+  prior.covariance = centred.transpose() * centred / double(strains.rows() - 1);
+  return prior;
+}
+
 void Trainer::StageAutoencoder() {
   const auto start = Clock::now();
   StageReport& stage = NewStage("autoencoder");
@@ -769,6 +801,7 @@ void Trainer::StageAutoencoder() {
   Eigen::MatrixXd G, C3, C4, Gv, C3v, C4v;
   collect(false, &G, &C3, &C4);
   collect(true, &Gv, &C3v, &C4v);
+  p_.strain_prior = StrainPriorOf(G);
   const bool use_val = Gv.rows() > 0;
   Json plausibility;
   for (int part = 0; part < 2; ++part) {
@@ -1066,6 +1099,7 @@ TrainSummary Trainer::Run() {
   StageFullModel();
   LogStage(*summary_.Find("full_model"));
   LogStage(*summary_.Find("full_model_linear"));
+  p_.strain_mapping = o_.strain_mapping;  // after the report's AE' and E-alone comparison
   p_.Validate("trained puppet");
   summary_.train_frames = train_frames_;
   summary_.holdout_frames = holdout_frames_;
@@ -1077,6 +1111,7 @@ TrainSummary Trainer::Run() {
   report["vertices"] = N_;
   report["face_mask_vertices"] = int(p_.face_mask.size());
   report["strains"] = S_;
+  report["strain_mapping"] = o_.strain_mapping == StrainMapping::kLinear ? "linear" : "autoencoder";
   report["train_clips"] = summary_.train_clips;
   report["holdout_clips"] = summary_.holdout_clips;
   report["train_frames"] = train_frames_;

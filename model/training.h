@@ -55,12 +55,12 @@ struct TrainOptions {
   // Stage 3. Penalty on E_{v,i}: ḡ (ridge + locality_weight (dist(v, curve_i) / radius)²),
   // ḡ = trace(ΓᵀΓ) / S; entries beyond locality_cutoff × radius are zero. The penalty grows
   // with the distance from the curve over the whole radius, so a small radius also damps E near
-  // the curve. 80 mm is the radius with the lowest held-out full-model error on the demo actor
-  // (40 / 60 / 80 / 120 / 1000 mm measured: docs/model.md); each column keeps > 99% of its energy
-  // within 40 mm of its curve, as it did at 40 mm.
+  // the curve. 1000 mm, in effect no locality on a face: on the real-face world (ICT) E's span
+  // of held-out expressions, and the solve, improve monotonically with the radius
+  // (80 / 200 / 400 / 1000 mm: solve 0.207 / 0.200 / 0.178 / 0.143 mm; docs/model.md).
   double strain_ridge = 1e-4;
   double locality_weight = 1.0;
-  double locality_radius_mm = 80.0;
+  double locality_radius_mm = 1000.0;
   double locality_cutoff = 3.0;
   // Number of E solves: the first against the measured strains, each next one after a per-frame
   // refinement γ_t = argmin ‖E γ − y_t‖² + μ ‖γ − γ̂_t‖², μ = strain_refine_weight × trace(EᵀE)/S.
@@ -76,6 +76,9 @@ struct TrainOptions {
   // paper's "about two times smaller"; autoencoder.layout.latent_size, when set, wins).
   AutoencoderTrainOptions autoencoder;
   double ae_latent_fraction = 0.5;
+  // How the trained puppet maps γ to E (Puppet::strain_mapping). Linear: on the real-face world
+  // the autoencoders in M(θ, γ) cost 2.3× the error of E alone (docs/model.md, "Strain mapping").
+  StrainMapping strain_mapping = StrainMapping::kLinear;
   // Stage 5 (at most rbf_max_samples evenly strided training frames).
   JawRbfOptions jaw_rbf;
   int rbf_max_samples = 1500;
