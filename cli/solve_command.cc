@@ -81,6 +81,23 @@ void AddSolveCommand(CLI::App& app) {
          "marker noise (mm) above which the strain smoothness grows as (noise / this)^2 (0: fixed)")
       ->capture_default_str();
   cmd->add_option("--strain-ridge", a->solve.strain.ridge_weight, "strain ridge weight")->capture_default_str();
+  cmd->add_option_function<double>(
+         "--target-noise",
+         [a](double v) {
+           a->solve.pseudo_inverse.noise_mm = v;
+           a->solve.target_noise_from_markers = false;
+         },
+         "marker noise (mm) the pseudo-inverse targets assume (default: 0.6 × the markers' estimated noise, "
+         "at least 0.1)");
+  cmd->add_option("--strain-prior", a->solve.strain.prior_weight,
+                  "weight of the puppet's strain prior, in units of its MAP weight (0: off)")
+      ->capture_default_str();
+  cmd->add_option("--strain-prior-noise", a->solve.strain.prior_noise_floor_mm,
+                  "least marker noise (mm) the strain prior's weight assumes")
+      ->capture_default_str();
+  cmd->add_option("--strain-prior-floor", a->solve.strain.prior_floor,
+                  "variance added to the strain prior, as a fraction of its mean strain variance")
+      ->capture_default_str();
   cmd->add_option("--strain-iterations", a->solve.strain.max_iterations, "strain step sweeps")->capture_default_str();
   cmd->add_flag("--pose-only", [a](int64_t) { a->solve.solve_strains = false; }, "skip the strain step (γ = 0)");
   cmd->add_option("--jaw-acceleration", a->solve.pose.jaw_acceleration_weight, "jaw acceleration penalty")->capture_default_str();

@@ -620,22 +620,29 @@ class EyePriorCost : public ceres::SizedCostFunction<4, kNumPoseParameters> {
 ceres::CostFunction* MakeEyePriorCost(double w) { return new EyePriorCost(w); }
 
 // sqrt(w) · (c − c*) for the lateral and protrusion controls (2 residuals).
+// w_q (c_{1+q} − m_q(c_0)): the lateral and protrusion controls about what the training poses
+// show at this opening (Puppet::CoupledJaw).
 class JawPriorCost : public ceres::SizedCostFunction<2, kNumPoseParameters> {
  public:
-  JawPriorCost(const Eigen::Vector2d& w, const Eigen::Vector3d& rest) : w_(w), rest_(rest) {}
+  JawPriorCost(const Eigen::Vector2d& w, const Puppet* puppet) : w_(w), puppet_(puppet) {}
   bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
-    for (int q = 0; q < 2; ++q) residuals[q] = w_[q] * (p[0][kThetaJaw + 1 + q] - rest_[1 + q]);
+    Eigen::Vector2d d_open;
+    const Eigen::Vector2d m = puppet_->CoupledJaw(p[0][kThetaJaw], &d_open);
+    for (int q = 0; q < 2; ++q) residuals[q] = w_[q] * (p[0][kThetaJaw + 1 + q] - m[q]);
     if (jacobians && jacobians[0]) {
       Eigen::Map<Eigen::Matrix<double, 2, kNumPoseParameters, Eigen::RowMajor>> J(jacobians[0]);
       J.setZero();
-      for (int q = 0; q < 2; ++q) J(q, kThetaJaw + 1 + q) = w_[q];
+      for (int q = 0; q < 2; ++q) {
+        J(q, kThetaJaw + 1 + q) = w_[q];
+        J(q, kThetaJaw) = -w_[q] * d_open[q];
+      }
     }
     return true;
   }
 
  private:
   Eigen::Vector2d w_;
-  Eigen::Vector3d rest_;
+  const Puppet* puppet_;
 };
 
 constexpr size_t kMaxIntrinsics = 16;  // 4 + the longest distortion (OpenCV rational, 8)
@@ -922,7 +929,7 @@ PoseWindowResult SolvePoseWindow(const PoseStepModel& model,
         if (!(range > 0)) range = puppet.jaw_controls[1 + q].max - puppet.jaw_controls[1 + q].min;
         w[q] = std::sqrt(options.jaw_prior_weight) / std::max(1e-6, range / 4.0);
       }
-      problem.AddResidualBlock(new JawPriorCost(w, puppet.rest_jaw_controls), nullptr, p);
+      problem.AddResidualBlock(new JawPriorCost(w, &puppet), nullptr, p);
     }
     if (options.eye_prior_weight > 0) {
       problem.AddResidualBlock(MakeEyePriorCost(std::sqrt(options.eye_prior_weight)), nullptr, p);

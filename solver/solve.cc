@@ -63,6 +63,9 @@ void StrainStepOptions::Check() const {
   RequireFiniteNonNegative(smoothness_noise_mm, "strain.smoothness_noise_mm");
   RequireFiniteNonNegative(ridge_weight, "strain.ridge_weight");
   RequireFiniteNonNegative(bound_margin, "strain.bound_margin");
+  RequireFiniteNonNegative(prior_weight, "strain.prior_weight");
+  RequireFiniteNonNegative(prior_noise_floor_mm, "strain.prior_noise_floor_mm");
+  RequireFiniteNonNegative(prior_floor, "strain.prior_floor");
   RequireFiniteNonNegative(function_tolerance, "strain.function_tolerance");
   if (target_weight <= 0) SINEW_THROW_INPUT() << "solve options: strain.target_weight must be > 0";
   if (max_iterations < 0) SINEW_THROW_INPUT() << "solve options: strain.max_iterations must be >= 0";
@@ -74,6 +77,9 @@ void SolveOptions::Check() const {
   window.Check();
   marker_filter.Check();
   pseudo_inverse.Check();
+  RequireFiniteNonNegative(target_noise_floor_mm, "target_noise_floor_mm");
+  if (target_noise_from_markers && !(target_noise_floor_mm > 0))
+    SINEW_THROW_INPUT() << "solve options: target_noise_floor_mm must be > 0";
   pose.Check();
   strain.Check();
   if (alternations < 0) SINEW_THROW_INPUT() << "solve options: alternations must be >= 0";
@@ -199,6 +205,8 @@ Json SolveSummary::ToJson() const {
   j["rejected_marker_samples"] = rejected_samples;
   j["marker_filter"] = marker_filter.ToJson();
   j["strain_smoothness_weight"] = strain_smoothness_weight;
+  j["strain_prior_weight"] = strain_prior_weight;
+  j["target_noise_mm"] = target_noise_mm;
   j["mean_marker_residual_mm"] = MeasuredOrNull(mean_marker_residual_mm());
   double ts = 0;
   int tn = 0;
@@ -292,6 +300,8 @@ std::string SolveSignature(const Puppet& puppet,
                    double(o.marker_filter.fill_gaps_frames),
                    o.marker_filter.min_noise_mm,
                    o.pseudo_inverse.noise_mm,
+                   double(o.target_noise_from_markers),
+                   o.target_noise_floor_mm,
                    double(o.pseudo_inverse.outlier_passes),
                    o.pseudo_inverse.outlier_min_mm,
                    o.pseudo_inverse.outlier_mad_factor,
@@ -319,6 +329,10 @@ std::string SolveSignature(const Puppet& puppet,
                    o.strain.smoothness_weight,
                    o.strain.smoothness_noise_mm,
                    o.strain.ridge_weight,
+                   o.strain.bound_margin,
+                   o.strain.prior_weight,
+                   o.strain.prior_noise_floor_mm,
+                   o.strain.prior_floor,
                    double(o.strain.max_iterations),
                    double(o.strain.hessian_interval),
                    double(o.strain.single_precision_hessian),
@@ -427,6 +441,9 @@ SolveResult Solve(const Puppet& puppet,
   auto t0 = std::chrono::steady_clock::now();
   PseudoInverseOptions pio = options.pseudo_inverse;
   pio.threads = options.threads;
+  if (options.target_noise_from_markers)
+    pio.noise_mm = std::max(kFilteredNoiseFraction * summary.marker_filter.noise_mm, options.target_noise_floor_mm);
+  summary.target_noise_mm = pio.noise_mm;
   const PseudoInverse pinv = MakePseudoInverse(puppet, markers, pio);
   const PseudoInverseResult coeffs = pinv.Solve(markers.xyz, markers.visible);
   // Markers the pseudo-inverse rejected as outliers are left out of every later step.
@@ -449,6 +466,11 @@ SolveResult Solve(const Puppet& puppet,
   // Shared models.
   // Without a target weight the pose step sees the markers alone: no target rows to evaluate.
   const std::vector<int> pose_target_ids = options.pose.target_weight > 0 ? solve_ids : std::vector<int>();
+  // The strain prior at its MAP weight σ² / M (StrainStepOptions::prior_weight), scaled per step.
+  const double sigma = std::max(summary.marker_filter.noise_mm, options.strain.prior_noise_floor_mm);
+  const StrainPriorTerm strain_prior =
+      MakeStrainPriorTerm(puppet, M > 0 ? sigma * sigma / M : 0.0, options.strain.prior_floor);
+  summary.strain_prior_weight = options.strain.prior_weight * strain_prior.weight;
   const PoseStepModel pose_model =
       MakePoseStepModel(puppet, pose_target_ids, markers.embeddings, options.pose.pose_sensitive_min_weight);
   summary.pose_vertices = int(pose_model.target_rows.size());
@@ -470,6 +492,7 @@ SolveResult Solve(const Puppet& puppet,
   if (noise_scale > 0 && noise > noise_scale)
     summary.strain_smoothness_weight *= (noise / noise_scale) * (noise / noise_scale);
   sw.smoothness = summary.strain_smoothness_weight * rate;
+  strain_prior.Apply(options.strain.prior_weight, &sw);
   Eigen::VectorXd lower = puppet.training_ranges.strain_min, upper = puppet.training_ranges.strain_max;
   if (lower.size() != S || upper.size() != S) {
     lower = Eigen::VectorXd::Constant(S, -std::numeric_limits<double>::infinity());

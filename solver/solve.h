@@ -32,6 +32,10 @@
 
 namespace sinew {
 
+// The share of white noise the marker filter keeps (solver/marker_filter.h: a local quadratic
+// over ±3 frames keeps about 0.6 of the standard deviation).
+inline constexpr double kFilteredNoiseFraction = 0.6;
+
 struct PoseStepOptions {
   // Weight of a target-vertex coordinate residual (per mm) on pose-sensitive solve vertices;
   // the sum is normalised by the number of those vertices, so this is a per-vertex mean.
@@ -50,11 +54,13 @@ struct PoseStepOptions {
   // Pull of the eye angles towards straight ahead (per rad², normalised like the targets). Without
   // pupil tracks the eyes are seen only through the lids, which expressions move as well.
   double eye_prior_weight = 0.0;
-  // Gaussian prior on the lateral and protrusion jaw controls around rest, with the spread seen
-  // in training (σ = range / 4): w ((c − c*) / σ)², w in mm² against the mean squared target
-  // error, i.e. the target noise variance the prior is weighed against. Lips pushed forward or
-  // sideways by muscles look like a protruded or shifted jaw to a pose fitted at γ = 0.
-  double jaw_prior_weight = 0.02;
+  // Gaussian prior on the lateral and protrusion jaw controls around what the training poses show
+  // at the frame's opening (Puppet::CoupledJaw), with the spread seen in training (σ = range /
+  // 4): w ((c − m(c_open)) / σ)², w in mm² against the mean squared marker error. Lips pushed
+  // forward or sideways by muscles look like a protruded or shifted jaw. ICT world (1,200
+  // frames, two 400-frame shots): 0.02 / 0.1 / 0.3 / 1 → 0.151 / 0.138 / 0.141 / 0.143 mm and
+  // 0.191 / 0.168 / 0.166 / 0.171 mm; at 0.3 the opening's error is 0.030 rad rms (0.051 at 0.02).
+  double jaw_prior_weight = 0.3;
   // 2D pupil terms (when the shot has pupils2d/ and the puppet knows its pupils): weight per
   // pixel of reprojection error, and the Huber scale (px) beyond which a detection pulls linearly.
   double pupil_weight = 1.0;
@@ -129,6 +135,15 @@ struct StrainStepOptions {
   double smoothness_noise_mm = 0.08;
   // Ridge w‖γ‖², keeps the reduced system well posed where solve rows do not see a muscle.
   double ridge_weight = 1e-5;
+  // The strain prior (Puppet::strain_prior, the training strains as a Gaussian N(μ, Σ)):
+  // w_p (γ − μ)ᵀ(Σ + εI)⁻¹(γ − μ) with w_p = prior_weight · σ² / M, the maximum a posteriori
+  // weight of M markers of noise σ against the prior (σ the markers' estimated noise, at least
+  // prior_noise_floor_mm, for the model error a marker also carries); ε = prior_floor × the mean
+  // strain variance keeps directions the training never moved from being frozen. 0: off (also
+  // for a puppet without one).
+  double prior_weight = 0.1;
+  double prior_noise_floor_mm = 0.1;
+  double prior_floor = 0.01;
   // The strain bounds: the training range widened by this fraction of its width on each side.
   // A dataset samples the actor's range of motion; a performance combines its actions, and a
   // curve that two actions both stretch goes past either one's range (on the ICT world held to
@@ -163,7 +178,13 @@ struct SolveOptions {
   // The markers are filtered in time before anything reads them (solver/marker_filter.h: robust
   // local quadratic over ±3 frames at 60 fps; half_width_frames 0 turns it off).
   MarkerFilterOptions marker_filter;
-  PseudoInverseOptions pseudo_inverse;  // σ_n 0.5 mm
+  PseudoInverseOptions pseudo_inverse;
+  // The targets' σ_n from the markers: kFilteredNoiseFraction (the share of white noise the
+  // marker filter keeps) × the markers' estimated noise, at least target_noise_floor_mm, instead
+  // of pseudo_inverse.noise_mm. A fixed 0.5 mm over-smoothed the ICT world's targets, whose
+  // markers carry 0.2 mm (solve 0.172 → 0.143 mm at σ_n 0.2; docs/solver.md).
+  bool target_noise_from_markers = true;
+  double target_noise_floor_mm = 0.1;
   PoseStepOptions pose;
   StrainStepOptions strain;
   // Face-mask vertices kept as solve vertices (evenly strided); marker-triangle vertices are
@@ -255,6 +276,8 @@ struct SolveSummary {
   MarkerFilterStats marker_filter;
   // The strain step's smoothness weight after scaling by that noise (StrainStepOptions).
   double strain_smoothness_weight = 0;
+  double strain_prior_weight = 0;  // w_p (0: no strain prior)
+  double target_noise_mm = 0;       // the pseudo-inverse's σ_n
   // Per frame: mean distance (mm) of visible markers to the solved model's markers; −1 when none.
   std::vector<double> marker_residual_mm;
   std::vector<double> target_marker_residual_mm;  // the same for the pseudo-inverse targets

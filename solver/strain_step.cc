@@ -233,21 +233,31 @@ double StrainFrameCost(const Puppet& puppet,
       puppet.ProjectStrains(gamma, frame.theta, hessian && !latent ? &A : nullptr);
   const Eigen::VectorXd Gg = gram * g;
   const Eigen::VectorXd dev = g - gamma;
-  const double cost = w.data * (g.dot(Gg) - 2.0 * g.dot(frame.b) + frame.yy) + w.autoencoder * dev.squaredNorm() +
-                      w.ridge * gamma.squaredNorm();
+  double cost = w.data * (g.dot(Gg) - 2.0 * g.dot(frame.b) + frame.yy) + w.autoencoder * dev.squaredNorm() +
+                w.ridge * gamma.squaredNorm();
+  Eigen::VectorXd prior_gradient;  // ∂/∂γ of the prior term, 2 w_p P (γ − μ)
+  if (w.has_prior()) {
+    const Eigen::VectorXd d = gamma - *w.prior_mean;
+    const Eigen::VectorXd Pd = *w.prior_precision * d;
+    cost += w.prior * d.dot(Pd);
+    prior_gradient = 2.0 * w.prior * Pd;
+  }
   if (latent) {
     if (gradient) *gradient = StrainFrameGradient(puppet, gram, frame, w, gamma, g);
     LatentHessian(gram, factors, w, hessian);
     hessian->diagonal().array() += 2.0 * w.ridge;
+    if (w.has_prior()) *hessian += 2.0 * w.prior * *w.prior_precision;
   } else if (hessian) {
     Eigen::MatrixXd AmI = A;
     AmI.diagonal().array() -= 1.0;
     if (gradient) {
       *gradient = 2.0 * (w.data * (A.transpose() * (Gg - frame.b)) + w.autoencoder * (AmI.transpose() * dev) +
                          w.ridge * gamma);
+      if (w.has_prior()) *gradient += prior_gradient;
     }
     BlockHessian(puppet, gram, A, AmI, w, single_precision_hessian, hessian);
     hessian->diagonal().array() += 2.0 * w.ridge;
+    if (w.has_prior()) *hessian += 2.0 * w.prior * *w.prior_precision;
   } else if (gradient) {
     *gradient = StrainFrameGradient(puppet, gram, frame, w, gamma, g);
   }
@@ -264,8 +274,31 @@ Eigen::VectorXd StrainFrameGradient(const Puppet& puppet,
   const Eigen::MatrixXd& gram = frame.gram.size() > 0 ? frame.gram : shared_gram;
   const Eigen::VectorXd dev = projected - gamma;
   const Eigen::VectorXd v = w.data * (gram * projected - frame.b) + w.autoencoder * dev;
-  return 2.0 *
-         (puppet.ProjectStrainsVjp(gamma, frame.theta, v) - w.autoencoder * dev + w.ridge * gamma);
+  Eigen::VectorXd gradient =
+      2.0 * (puppet.ProjectStrainsVjp(gamma, frame.theta, v) - w.autoencoder * dev + w.ridge * gamma);
+  if (w.has_prior()) gradient += 2.0 * w.prior * (*w.prior_precision * (gamma - *w.prior_mean));
+  return gradient;
+}
+
+StrainPriorTerm MakeStrainPriorTerm(const Puppet& puppet, double weight, double floor) {
+  StrainPriorTerm term;
+  const StrainPrior& prior = puppet.strain_prior;
+  if (weight <= 0 || prior.empty()) return term;
+  const int S = int(prior.mean.size());
+  Eigen::MatrixXd C = prior.covariance;
+  const double eps = floor * std::max(C.diagonal().mean(), 1e-12);
+  C.diagonal().array() += eps;
+  term.precision = C.llt().solve(Eigen::MatrixXd::Identity(S, S));
+  term.precision = 0.5 * (term.precision + term.precision.transpose()).eval();
+  term.mean = prior.mean;
+  term.weight = weight;
+  return term;
+}
+
+void StrainPriorTerm::Apply(double scale, StrainWeights* w) const {
+  w->prior = scale * weight;
+  w->prior_precision = w->prior > 0 ? &precision : nullptr;
+  w->prior_mean = w->prior > 0 ? &mean : nullptr;
 }
 
 StrainWindowResult SolveStrainWindow(const Puppet& puppet,
@@ -286,10 +319,15 @@ StrainWindowResult SolveStrainWindow(const Puppet& puppet,
     result.gamma = initial->cwiseMax(lower.transpose().replicate(n, 1)).cwiseMin(upper.transpose().replicate(n, 1));
   } else if (n > 0 && S > 0) {
     Eigen::MatrixXd H = w.data * gram;
+    Eigen::VectorXd prior_rhs = Eigen::VectorXd::Zero(S);
+    if (w.has_prior()) {
+      H += w.prior * *w.prior_precision;
+      prior_rhs = w.prior * (*w.prior_precision * *w.prior_mean);
+    }
     H.diagonal().array() += w.ridge + 1e-12 * (1.0 + H.diagonal().cwiseAbs().maxCoeff());
     const Eigen::LLT<Eigen::MatrixXd> llt(H);
     for (int t = 0; t < n; ++t) {
-      const Eigen::VectorXd g = llt.solve(w.data * frames[t].b);
+      const Eigen::VectorXd g = llt.solve(w.data * frames[t].b + prior_rhs);
       result.gamma.row(t) = g.cwiseMax(lower).cwiseMin(upper).transpose();
     }
   }

@@ -2,7 +2,8 @@
 // Strain step (DESIGN §5.7, paper §B.3): θ_t fixed, unknowns γ_t, in unposed space through the
 // reduced normal equations, so an iteration costs O(S²)–O(S³) per frame, independent of N:
 //
-//   f_t(γ) = w_d/n (gᵀ G g − 2 gᵀ b_t + yᵀy) + w_a ‖g − γ‖² + w_r ‖γ‖²,   g = AE'(γ, θ_t)
+//   f_t(γ) = w_d/n (gᵀ G g − 2 gᵀ b_t + yᵀy) + w_a ‖g − γ‖² + w_r ‖γ‖² + w_p (γ − μ)ᵀP(γ − μ),
+//   g = AE'(γ, θ_t)
 //   F(γ_1…γ_n) = Σ_t f_t(γ_t) + w_s Σ_t ‖γ_t − γ_{t−1}‖²,   γ ∈ [strain_min, strain_max]
 //
 // G = EᵀE over the n solve rows (StrainGram), b_t = Eᵀ y_t with y_t the inverse-skinned target
@@ -36,6 +37,12 @@ struct StrainFrameData {
 struct StrainWeights {
   double data = 1;  // w_d / n (already divided by the number of solve vertices)
   double autoencoder = 1, ridge = 0, smoothness = 0;
+  // The strain prior w_p (γ − μ)ᵀ P (γ − μ), P the inverse of the training strains' covariance
+  // (Puppet::strain_prior); off while `prior_precision` is null.
+  double prior = 0;
+  const Eigen::MatrixXd* prior_precision = nullptr;
+  const Eigen::VectorXd* prior_mean = nullptr;
+  bool has_prior() const { return prior > 0 && prior_precision != nullptr && prior_mean != nullptr; }
 };
 
 // f_t at γ (without the smoothness term); gradient and Gauss–Newton Hessian on request (its
@@ -78,6 +85,17 @@ Eigen::VectorXd BoundedNewtonStep(const Eigen::MatrixXd& H,
                                   const Eigen::VectorXd& lower,
                                   const Eigen::VectorXd& upper);
 
+// The puppet's strain prior as StrainWeights reads it: P = (Σ + εI)⁻¹ with ε = `floor` × the
+// mean of Σ's diagonal, and μ. Empty (no prior) when the puppet has none or `weight` is 0.
+struct StrainPriorTerm {
+  double weight = 0;
+  Eigen::MatrixXd precision;
+  Eigen::VectorXd mean;
+  // Points `w` at this term, which must outlive it, at `scale` times its weight.
+  void Apply(double scale, StrainWeights* w) const;
+};
+StrainPriorTerm MakeStrainPriorTerm(const Puppet& puppet, double weight, double floor);
+
 struct StrainWindowResult {
   Eigen::MatrixXd gamma;  // n × S
   int iterations = 0;
@@ -85,7 +103,7 @@ struct StrainWindowResult {
 };
 
 // Starts from `initial` (n × S) when given, else from the linear solution of each frame,
-// γ_t = clamp((w_d G + w_r I)⁻¹ w_d b_t) (AE'(γ) ≈ γ on the manifold; one factorisation of the
+// γ_t = clamp((w_d G + w_r I + w_p P)⁻¹ (w_d b_t + w_p P μ)) (AE'(γ) ≈ γ on the manifold; one factorisation of the
 // shared G for the whole window, also for frames with a G of their own, which differs from it
 // only by a few missing markers), which leaves Gauss–Newton only the AE's curvature to fix.
 StrainWindowResult SolveStrainWindow(const Puppet& puppet,
