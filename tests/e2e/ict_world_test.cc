@@ -74,12 +74,12 @@ TEST(IctWorldEndToEnd, DeliveryImportTrainSolveEval) {
   const double f = facs["solve_vertex_error"]["mean_mm"].get<double>();
   const double t = sinew["target_vertex_error"]["mean_mm"].get<double>();
   std::printf("ICT world, 60 frames: sinew %.3f mm, FACS %.3f mm, pseudo-inverse targets %.3f mm\n", s, f, t);
-  // The pipeline's own soundness: the import, training and solve reach a sub-millimetre face
-  // from 0.2 mm markers. sinew does not beat the FACS baseline on this world yet
-  // (docs/benchmarks.md); the bound here guards the pipeline, not the claim.
-  EXPECT_LT(s, 1.0);
+  // On a held-out shot of the real-face world sinew beats the FACS baseline and its own
+  // pseudo-inverse targets (0.159 against 0.171 and 0.252 mm when this was written; with the
+  // autoencoder in M(θ, γ), the 80 mm locality radius and σ_n 0.5 it was 2.2–2.5× FACS).
+  EXPECT_LT(s, f);
+  EXPECT_LT(s, t);
   EXPECT_LT(f, 1.0);
-  EXPECT_LT(t, 1.0);
   std::filesystem::remove_all(root);
 }
 
