@@ -216,9 +216,10 @@ TEST(SolveEndToEnd, AccuracyThreadsAndSeams) {
                                              "--threads 2 --window 30 --overlap 8 --strain-bound-margin 0");
   std::printf("strain bounds: margin 0.5 %.4f mm, the training range %.4f mm\n", solve_mm, range_mm);
   EXPECT_LT(solve_mm, range_mm);
-  // The report's AE plausibility per frame, and the heavier AE prior keeps the strains closer to
-  // what the autoencoders reproduce (measured: 0.386 at 0.01, 0.282 at 0.1; this small puppet's
-  // autoencoders over-fit, docs/model.md).
+  // The report's AE plausibility per frame. The puppet maps strains linearly (the default
+  // strain mapping), so AE' is the identity in M and the solve's strains are unchanged by it
+  // (with the autoencoder mapping a heavier AE prior kept them closer to what the autoencoders
+  // reproduce: 0.386 at 0.01, 0.282 at 0.1).
   const Json weighted_report =
       ReadJson(JoinPath(d.root, "solve_target_weighted/solve_report.json"));
   ASSERT_EQ(report["summary"]["per_frame"].size(), 60u);
@@ -229,8 +230,9 @@ TEST(SolveEndToEnd, AccuracyThreadsAndSeams) {
   const double ae_change = report["summary"]["mean_ae_change"].get<double>();
   const double weighted_ae_change = weighted_report["summary"]["mean_ae_change"].get<double>();
   std::printf("mean AE change: AE prior 0.01 %.4f, 0.1 %.4f\n", ae_change, weighted_ae_change);
-  EXPECT_GT(ae_change, 0.0);
-  EXPECT_LT(weighted_ae_change, ae_change);
+  ASSERT_EQ(puppet.strain_mapping, StrainMapping::kLinear);
+  EXPECT_EQ(ae_change, 0.0);
+  EXPECT_EQ(weighted_ae_change, 0.0);
 
   // Window seams: in the blend regions, the frame-to-frame change of the curves stays within
   // the variation seen elsewhere in the shot.

@@ -57,8 +57,9 @@ TEST(TrainEndToEnd, SyntheticActor) {
   EXPECT_GT(locality["min"].get<double>(), 0.8);
 
   // The strain fine-tuning (10 E solves, refinement weight 0.01) against 3 solves at 0.1: the
-  // strains fitted to held-out meshes (what a solve can reach) fit better, the measured strains
-  // themselves worse.
+  // strains fitted to held-out meshes (what a solve can reach) fit better. (With the 80 mm
+  // locality penalty the measured strains themselves fitted worse; without it they fit better
+  // too: 0.109 against 0.116 mm.)
   TrainOptions light = o;
   light.out_dir = JoinPath(tmp.path(), "puppet_light");
   light.strain_alternations = 3;
@@ -69,7 +70,6 @@ TEST(TrainEndToEnd, SyntheticActor) {
   const double refined_light = l.Find("strain_basis_refined")->holdout.mean_mm();
   EXPECT_LT(refined, 0.03);
   EXPECT_LT(refined, 0.9 * refined_light);
-  EXPECT_GT(strain->holdout.mean_mm(), l.Find("strain_basis")->holdout.mean_mm());
 }
 
 }  // namespace

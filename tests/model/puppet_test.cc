@@ -220,6 +220,56 @@ TEST(Puppet, RoundTrip) {
   EXPECT_EQ(r.content_hash, p.content_hash);
 }
 
+// The strain mapping, strain prior and jaw coupling survive the round trip; with the linear
+// mapping AE' is the identity although the autoencoders are still there.
+TEST(Puppet, StrainMappingPriorAndJawCouplingRoundTrip) {
+  Puppet p = MakeTestPuppet();
+  const int S = p.num_strains();
+  Random rng(21);
+  const PoseParameters th = RandomTheta(&rng);
+  const Eigen::VectorXd g = RandomGamma(S, &rng);
+  ASSERT_GT((p.ProjectStrains(g, th) - g).norm(), 1e-6);  // the test puppet's AE moves strains
+  p.strain_mapping = StrainMapping::kLinear;
+  p.strain_prior.mean = Eigen::VectorXd::LinSpaced(S, -0.1, 0.1);
+  const Eigen::MatrixXd L = Eigen::MatrixXd::Random(S, S);
+  p.strain_prior.covariance = L * L.transpose() / S;
+  p.jaw_coupling << 0.0, 0.01, -0.02, 0.1, -4.0, 20.0;
+  testing::TempDir tmp;
+  WritePuppet(tmp.path(), &p);
+  const Puppet q = ReadPuppet(tmp.path());
+  EXPECT_EQ(q.strain_mapping, StrainMapping::kLinear);
+  EXPECT_FALSE(q.ae_lower.empty());
+  Eigen::MatrixXd A;
+  EXPECT_EQ(q.ProjectStrains(g, th, &A), g);
+  EXPECT_EQ(A, Eigen::MatrixXd::Identity(S, S));
+  EXPECT_EQ(q.ProjectStrainsVjp(g, th, g), g);
+  EXPECT_EQ(q.strain_prior.mean, p.strain_prior.mean);  // float64 on disk
+  EXPECT_EQ(q.strain_prior.covariance, p.strain_prior.covariance);
+  EXPECT_EQ(q.jaw_coupling, p.jaw_coupling);
+  // CoupledJaw is the quadratic, its derivative the analytic one.
+  Eigen::Vector2d d;
+  const Eigen::Vector2d m = q.CoupledJaw(0.3, &d);
+  EXPECT_NEAR(m[1], 0.1 - 4.0 * 0.3 + 20.0 * 0.09, 1e-12);
+  const double h = 1e-6;
+  EXPECT_LT(((q.CoupledJaw(0.3 + h) - q.CoupledJaw(0.3 - h)) / (2 * h) - d).norm(), 1e-6);
+  // A puppet.json without the new entries (an older puppet) maps through its autoencoders.
+  Puppet old = MakeTestPuppet();
+  testing::TempDir tmp2;
+  WritePuppet(tmp2.path(), &old);
+  {
+    Json j = ReadJson(JoinPath(tmp2.path(), "puppet.json"));
+    j.erase("strain_mapping");
+    j.erase("jaw_coupling");
+    j["files"].erase("strain_prior_mean");
+    j["files"].erase("strain_prior_covariance");
+    WriteJson(JoinPath(tmp2.path(), "puppet.json"), j);
+  }
+  const Puppet r = ReadPuppet(tmp2.path());
+  EXPECT_EQ(r.strain_mapping, StrainMapping::kAutoencoder);
+  EXPECT_TRUE(r.strain_prior.empty());
+  EXPECT_EQ(r.CoupledJaw(0.4), r.rest_jaw_controls.tail<2>());
+}
+
 // The incisors (for the pose step's teeth terms) and pupil distances survive the round trip; a
 // puppet written without incisors reads back without them.
 TEST(Puppet, IncisorsAndPupilsRoundTrip) {

@@ -532,6 +532,56 @@ TEST(StrainStep, GradientMatchesFiniteDifferences) {
   EXPECT_FALSE(half.ProjectStrainsJacobianFactors(gamma, frame.theta, &factors));
 }
 
+// The strain prior's term in the cost, gradient and Gauss–Newton matrix.
+TEST(StrainStep, StrainPriorMatchesFiniteDifferences) {
+  Puppet p = MakeTestPuppet();
+  const int S = p.num_strains();
+  Random rng(6);
+  p.strain_prior.mean = RandomGamma(S, &rng);
+  const Eigen::MatrixXd L = Eigen::MatrixXd::Random(S, S);
+  p.strain_prior.covariance = L * L.transpose() / S;
+  const StrainPriorTerm term = MakeStrainPriorTerm(p, 0.5, 0.01);
+  ASSERT_EQ(term.precision.rows(), S);
+  Eigen::MatrixXd C = p.strain_prior.covariance;
+  C.diagonal().array() += 0.01 * C.diagonal().mean();
+  EXPECT_LT((term.precision * C - Eigen::MatrixXd::Identity(S, S)).norm(), 1e-8);
+  std::vector<int> ids;
+  for (int v = 0; v < p.num_vertices(); ++v) ids.push_back(v);
+  const PuppetRows rows = p.Rows(ids);
+  const Eigen::MatrixXd G = StrainGram(rows);
+  StrainFrameData frame;
+  frame.theta = RandomTheta(&rng);
+  const Eigen::VectorXd y = Eigen::VectorXd::Random(3 * rows.size());
+  frame.b = rows.strain_basis.transpose() * y;
+  frame.yy = y.squaredNorm();
+  StrainWeights w, w0;
+  w.data = w0.data = 0.1;
+  w.autoencoder = w0.autoencoder = 1.0;
+  term.Apply(2.0, &w);
+  EXPECT_EQ(w.prior, 1.0);
+  const Eigen::VectorXd gamma = RandomGamma(S, &rng);
+  Eigen::VectorXd grad, grad0;
+  Eigen::MatrixXd H, H0;
+  const double c = StrainFrameCost(p, G, frame, w, gamma, &grad, &H);
+  const double c0 = StrainFrameCost(p, G, frame, w0, gamma, &grad0, &H0);
+  const Eigen::VectorXd d = gamma - p.strain_prior.mean;
+  EXPECT_NEAR(c - c0, d.dot(term.precision * d), 1e-9 * (1 + c));
+  EXPECT_LT((H - H0 - 2.0 * term.precision).norm(), 1e-9 * (1 + H.norm()));
+  const double h = 1e-6;
+  for (int i = 0; i < S; ++i) {
+    Eigen::VectorXd gp = gamma, gm = gamma;
+    gp[i] += h;
+    gm[i] -= h;
+    const double fd = (StrainFrameCost(p, G, frame, w, gp) - StrainFrameCost(p, G, frame, w, gm)) / (2 * h);
+    EXPECT_NEAR(fd, grad[i], 1e-5 * (1 + std::abs(fd))) << i;
+  }
+  EXPECT_LT((StrainFrameGradient(p, G, frame, w, gamma, p.ProjectStrains(gamma, frame.theta)) - grad).norm(),
+            1e-10 * (1 + grad.norm()));
+  // No prior without a puppet prior or without weight.
+  EXPECT_EQ(MakeStrainPriorTerm(MakeTestPuppet(), 0.5, 0.01).weight, 0.0);
+  EXPECT_EQ(MakeStrainPriorTerm(p, 0.0, 0.01).weight, 0.0);
+}
+
 TEST(StrainStep, WindowRecoversStrainsOfTheLinearModel) {
   // Without autoencoders AE' is the identity: the window solve must recover γ used to build y.
   const Puppet p = LinearTestPuppet();
