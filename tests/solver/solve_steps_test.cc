@@ -461,6 +461,20 @@ TEST(PoseStep, AccelerationCostIsLinear) {
   EXPECT_LT((J1 + 4.0 * Eigen::Matrix<double, 7, 7>::Identity()).norm(), 1e-12);
 }
 
+// Central differences of StrainFrameCost in every strain against `grad`.
+void ExpectStrainGradientMatchesFiniteDifferences(const Puppet& p, const Eigen::MatrixXd& G,
+                                                  const StrainFrameData& frame, const StrainWeights& w,
+                                                  const Eigen::VectorXd& gamma, const Eigen::VectorXd& grad) {
+  const double h = 1e-6;
+  for (int i = 0; i < int(gamma.size()); ++i) {
+    Eigen::VectorXd gp = gamma, gm = gamma;
+    gp[i] += h;
+    gm[i] -= h;
+    const double fd = (StrainFrameCost(p, G, frame, w, gp) - StrainFrameCost(p, G, frame, w, gm)) / (2 * h);
+    EXPECT_NEAR(fd, grad[i], 1e-5 * (1 + std::abs(fd))) << i;
+  }
+}
+
 TEST(StrainStep, GradientMatchesFiniteDifferences) {
   const Puppet p = MakeTestPuppet();
   Random rng(5);
@@ -487,14 +501,7 @@ TEST(StrainStep, GradientMatchesFiniteDifferences) {
   const double full = w.data * (rows.strain_basis * g - y).squaredNorm() + w.autoencoder * (g - gamma).squaredNorm() +
                       w.ridge * gamma.squaredNorm();
   EXPECT_NEAR(c, full, 1e-8 * (1 + full));
-  const double h = 1e-6;
-  for (int i = 0; i < S; ++i) {
-    Eigen::VectorXd gp = gamma, gm = gamma;
-    gp[i] += h;
-    gm[i] -= h;
-    const double fd = (StrainFrameCost(p, G, frame, w, gp) - StrainFrameCost(p, G, frame, w, gm)) / (2 * h);
-    EXPECT_NEAR(fd, grad[i], 1e-5 * (1 + std::abs(fd))) << i;
-  }
+  ExpectStrainGradientMatchesFiniteDifferences(p, G, frame, w, gamma, grad);
   // Without the Hessian the gradient comes from one backward pass (no Jacobian): the same.
   Eigen::VectorXd grad_only, projected;
   EXPECT_NEAR(StrainFrameCost(p, G, frame, w, gamma, &grad_only, nullptr, &projected), c,
@@ -567,14 +574,7 @@ TEST(StrainStep, StrainPriorMatchesFiniteDifferences) {
   const Eigen::VectorXd d = gamma - p.strain_prior.mean;
   EXPECT_NEAR(c - c0, d.dot(term.precision * d), 1e-9 * (1 + c));
   EXPECT_LT((H - H0 - 2.0 * term.precision).norm(), 1e-9 * (1 + H.norm()));
-  const double h = 1e-6;
-  for (int i = 0; i < S; ++i) {
-    Eigen::VectorXd gp = gamma, gm = gamma;
-    gp[i] += h;
-    gm[i] -= h;
-    const double fd = (StrainFrameCost(p, G, frame, w, gp) - StrainFrameCost(p, G, frame, w, gm)) / (2 * h);
-    EXPECT_NEAR(fd, grad[i], 1e-5 * (1 + std::abs(fd))) << i;
-  }
+  ExpectStrainGradientMatchesFiniteDifferences(p, G, frame, w, gamma, grad);
   EXPECT_LT((StrainFrameGradient(p, G, frame, w, gamma, p.ProjectStrains(gamma, frame.theta)) - grad).norm(),
             1e-10 * (1 + grad.norm()));
   // No prior without a puppet prior or without weight.
