@@ -461,6 +461,21 @@ TEST(PoseStep, AccelerationCostIsLinear) {
   EXPECT_LT((J1 + 4.0 * Eigen::Matrix<double, 7, 7>::Identity()).norm(), 1e-12);
 }
 
+// Every vertex of the puppet as strain-step rows, and a frame whose unposed target is y.
+PuppetRows AllRows(const Puppet& p) {
+  std::vector<int> ids;
+  for (int v = 0; v < p.num_vertices(); ++v) ids.push_back(v);
+  return p.Rows(ids);
+}
+
+StrainFrameData FrameOf(const PuppetRows& rows, const Eigen::VectorXd& y, const PoseParameters& theta) {
+  StrainFrameData frame;
+  frame.theta = theta;
+  frame.b = rows.strain_basis.transpose() * y;
+  frame.yy = y.squaredNorm();
+  return frame;
+}
+
 // Central differences of StrainFrameCost in every strain against `grad`.
 void ExpectStrainGradientMatchesFiniteDifferences(const Puppet& p, const Eigen::MatrixXd& G,
                                                   const StrainFrameData& frame, const StrainWeights& w,
@@ -479,15 +494,10 @@ TEST(StrainStep, GradientMatchesFiniteDifferences) {
   const Puppet p = MakeTestPuppet();
   Random rng(5);
   const int S = p.num_strains();
-  std::vector<int> ids;
-  for (int v = 0; v < p.num_vertices(); ++v) ids.push_back(v);
-  const PuppetRows rows = p.Rows(ids);
+  const PuppetRows rows = AllRows(p);
   const Eigen::MatrixXd G = StrainGram(rows);
-  StrainFrameData frame;
-  frame.theta = RandomTheta(&rng);
   const Eigen::VectorXd y = Eigen::VectorXd::Random(3 * rows.size()) * 3.0;
-  frame.b = rows.strain_basis.transpose() * y;
-  frame.yy = y.squaredNorm();
+  const StrainFrameData frame = FrameOf(rows, y, RandomTheta(&rng));
   StrainWeights w;
   w.data = 0.1;
   w.autoencoder = 2.0;
@@ -552,15 +562,10 @@ TEST(StrainStep, StrainPriorMatchesFiniteDifferences) {
   Eigen::MatrixXd C = p.strain_prior.covariance;
   C.diagonal().array() += 0.01 * C.diagonal().mean();
   EXPECT_LT((term.precision * C - Eigen::MatrixXd::Identity(S, S)).norm(), 1e-8);
-  std::vector<int> ids;
-  for (int v = 0; v < p.num_vertices(); ++v) ids.push_back(v);
-  const PuppetRows rows = p.Rows(ids);
+  const PuppetRows rows = AllRows(p);
   const Eigen::MatrixXd G = StrainGram(rows);
-  StrainFrameData frame;
-  frame.theta = RandomTheta(&rng);
   const Eigen::VectorXd y = Eigen::VectorXd::Random(3 * rows.size());
-  frame.b = rows.strain_basis.transpose() * y;
-  frame.yy = y.squaredNorm();
+  const StrainFrameData frame = FrameOf(rows, y, RandomTheta(&rng));
   StrainWeights w, w0;
   w.data = w0.data = 0.1;
   w.autoencoder = w0.autoencoder = 1.0;
