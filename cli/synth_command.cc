@@ -10,6 +10,7 @@
 #include "synth/obj_export.h"
 #include "synth/plates.h"
 #include "synth/synth_actor.h"
+#include "synth/synth_character.h"
 #include "synth/synth_shot.h"
 
 namespace sinew::cli {
@@ -74,6 +75,38 @@ void AddSynthCommand(CLI::App& app) {
                 s.vertices, s.faces, s.muscles, s.markers, s.stable_markers, s.actuators);
     std::printf("dataset: %d clips, %d frames in %.1f s\n", s.clips, s.frames, s.seconds);
     std::printf("wrote %s/actor and %s/dataset\n", a->out_dir.c_str(), a->out_dir.c_str());
+  });
+
+  auto* character = synth->add_subcommand(
+      "character", "Write a synthetic actor-character pair: the actor, its dataset, the character package, "
+                   "guide-shape pairs and a held-out performance with the character's ground truth");
+  auto c = std::make_shared<synth::SynthCharacterOptions>();
+  auto morph = std::make_shared<std::string>("stylised");
+  character->add_option("--out", c->out_dir, "output directory (gets actor/, dataset/, character/, guides/, holdout/)")
+      ->required();
+  character->add_option("--vertices", c->face.vertices, "approximate skin vertex count")->capture_default_str();
+  character->add_option("--frames", c->frames, "actor dataset frames over all clips")->capture_default_str();
+  character->add_option("--holdout-frames", c->holdout_frames, "held-out performance frames")->capture_default_str();
+  character->add_option("--seed", c->face.seed, "random seed of the actor")->capture_default_str();
+  character->add_option("--holdout-seed", c->holdout_seed, "random seed of the held-out performance")
+      ->capture_default_str();
+  character->add_option("--morph", *morph, "the character's proportions: stylised, extreme or identity")
+      ->capture_default_str();
+  character->add_option("--eye-scale", c->morph.eye_scale, "morph: eye regions scaled by this");
+  character->add_option("--mouth-width-scale", c->morph.mouth_width_scale, "morph: mouth widened by this");
+  character->add_option("--jaw-length-mm", c->morph.jaw_length_mm, "morph: the jaw longer by this");
+  character->add_option("--guides", c->guides, "guide-shape pairs (0..10)")->capture_default_str();
+  character->add_option("--threads", c->threads, "worker threads (0: all cores)")->capture_default_str();
+  character->callback([c, morph, character] {
+    const synth::SynthCharacterOptions given = *c;
+    c->morph = synth::CharacterMorphPreset(*morph);
+    if (character->count("--eye-scale")) c->morph.eye_scale = given.morph.eye_scale;
+    if (character->count("--mouth-width-scale")) c->morph.mouth_width_scale = given.morph.mouth_width_scale;
+    if (character->count("--jaw-length-mm")) c->morph.jaw_length_mm = given.morph.jaw_length_mm;
+    const synth::SynthCharacterSummary s = synth::RunSynthCharacter(*c);
+    std::printf("pair: %d vertices, %d dataset frames, %d guide pairs, %d held-out frames in %.1f s\n", s.vertices,
+                s.dataset_frames, s.guides, s.holdout_frames, s.seconds);
+    std::printf("wrote %s/{actor,dataset,character,guides,holdout}\n", c->out_dir.c_str());
   });
 
   auto* preview = synth->add_subcommand("preview", "Render frontal previews of a synthetic actor's expressions");

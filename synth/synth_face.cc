@@ -41,10 +41,19 @@ void SynthFaceOptions::Check() const {
   if (triangulation < 0 || triangulation > 2) {
     SINEW_THROW_INPUT() << "triangulation: expected 0, 1 or 2, got " << triangulation;
   }
+  morph.Check();
 }
 
 SynthFace::SynthFace(const SynthFaceOptions& options) : options_(options), surface_(options.shape) {
   options_.Check();
+  morph_ = options_.morph;
+  for (int side = 0; side < 2; ++side) morph_.eye_centre[side] = surface_.EyeballCenter(side);
+  {
+    double u, v;
+    SINEW_CHECK(surface_.Invert(0.0, surface_.shape().mouth_height_mm, &u, &v));
+    morph_.mouth_centre = surface_.Point(u, v);
+  }
+  jaw_pivot_ = morph_.Apply(kJawPivot);
   BuildMesh();
   BuildParts();
   BuildActuators();
@@ -193,11 +202,11 @@ void SynthFace::BuildMesh() {
   const double h = 1e-3;
   for (int v = 0; v < n; ++v) {
     const double u0 = uv_[v].x(), v0 = uv_[v].y();
-    const Eigen::Vector3d p = surface_.Point(u0, v0);
-    const Eigen::Vector3d pu1 = surface_.Point(u0 + h, v0), pu0 = surface_.Point(u0 - h, v0);
-    const Eigen::Vector3d pv1 = surface_.Point(u0, v0 + h), pv0 = surface_.Point(u0, v0 - h);
-    const Eigen::Vector3d puv = surface_.Point(u0 + h, v0 + h), pmm = surface_.Point(u0 - h, v0 - h);
-    const Eigen::Vector3d pum = surface_.Point(u0 + h, v0 - h), pmu = surface_.Point(u0 - h, v0 + h);
+    const Eigen::Vector3d p = Point(u0, v0);
+    const Eigen::Vector3d pu1 = Point(u0 + h, v0), pu0 = Point(u0 - h, v0);
+    const Eigen::Vector3d pv1 = Point(u0, v0 + h), pv0 = Point(u0, v0 - h);
+    const Eigen::Vector3d puv = Point(u0 + h, v0 + h), pmm = Point(u0 - h, v0 - h);
+    const Eigen::Vector3d pum = Point(u0 + h, v0 - h), pmu = Point(u0 - h, v0 + h);
     rest_.row(v) = p;
     const Eigen::Vector3d tu = (pu1 - pu0) / (2 * h), tv = (pv1 - pv0) / (2 * h);
     tangent_u_.row(v) = tu;
@@ -276,7 +285,7 @@ void SynthFace::BuildParts() {
   actor_.eye_yaw = {"yaw", -0.6, 0.6};
   actor_.eye_pitch = {"pitch", -0.45, 0.35};
   actor_.joint_rest_positions[int(Joint::kHead)] = Eigen::Vector3d::Zero();
-  actor_.joint_rest_positions[int(Joint::kJaw)] = kJawPivot;
+  actor_.joint_rest_positions[int(Joint::kJaw)] = jaw_pivot_;
   // Eyeballs: the cornea apex sits just behind the lid surface at the opening centre.
   const int eye_segments = options_.vertices > 20000 ? 48 : 24;
   for (int side = 0; side < 2; ++side) {
@@ -286,8 +295,25 @@ void SynthFace::BuildParts() {
     part.file = "parts/" + part.name + ".obj";
     part.is_eye = true;
     part.eye.eyeball_radius_mm = surface_.shape().eyeball_radius_mm;
+    const Eigen::Vector3d center = morph_.Apply(surface_.EyeballCenter(side));
+    if (!morph_.IsIdentity()) {
+      // A character's eyeball: the morph's mean radial size change about the centre.
+      const double r0 = part.eye.eyeball_radius_mm;
+      double r1 = 0;
+      for (int k = 0; k < 6; ++k) {
+        r1 += (morph_.Apply(surface_.EyeballCenter(side) + r0 * (k % 2 ? -1.0 : 1.0) * Eigen::Vector3d::Unit(k / 2)) - center).norm() / 6.0;
+      }
+      const double f = r1 / r0;
+      eye_follow_scale_[side] = f;
+      EyeGeometry& g = part.eye;
+      g.eyeball_radius_mm *= f;
+      g.iris_radius_mm *= f;
+      g.pupil_radius_mm *= f;
+      g.iris_depth_mm *= f;
+      g.cornea_radius_mm *= f;
+      g.cornea_offset_mm *= f;
+    }
     const double r = part.eye.eyeball_radius_mm;
-    const Eigen::Vector3d center = surface_.EyeballCenter(side);
     actor_.joint_rest_positions[int(part.joint)] = center;
     // UV sphere with poles on the gaze axis (+Z), so iris rings follow rows.
     const int rings = eye_segments / 2, segs = eye_segments;
@@ -384,6 +410,10 @@ void SynthFace::BuildParts() {
       if (c.z() > arch_z(c.x()) - 0.5) front_dot += fn(f, 2);
     }
     if (front_dot < 0) part.mesh.faces.col(1).swap(part.mesh.faces.col(2));
+    // A character's teeth: the morph of the actor's (orientation kept, the Jacobian is positive).
+    for (int k = 0; k < part.mesh.vertices.rows(); ++k) {
+      part.mesh.vertices.row(k) = morph_.Apply(part.mesh.vertices.row(k).transpose()).transpose();
+    }
     actor_.parts.push_back(part);
   }
 }
@@ -512,6 +542,22 @@ void SynthFace::BuildActuators() {
         a.weight.push_back(w);
       }
     }
+  }
+  // A character's muscles: amplitudes scale with the morph's local size change at the insertion
+  // (linear) or centre (rings); ring and lid centres move with the morph.
+  centre_xy_.resize(actuators_.size());
+  for (size_t k = 0; k < actuators_.size(); ++k) {
+    Actuator& a = actuators_[k];
+    centre_xy_[k] = a.attachment_xy;
+    if (morph_.IsIdentity()) continue;
+    const Eigen::Vector2d at = a.type == ActuatorType::kLinear ? a.insertion_xy : a.attachment_xy;
+    double u, v;
+    if (!surface_.Invert(at.x(), at.y(), &u, &v)) continue;
+    const Eigen::Vector3d p = surface_.Point(u, v);
+    const double f = morph_.LocalScale(p);
+    a.amplitude_mm *= f;
+    a.protrusion_mm *= f;
+    if (a.type != ActuatorType::kLinear) centre_xy_[k] = morph_.Apply(p).head<2>();
   }
 }
 
@@ -906,7 +952,7 @@ Rigid3d SynthFace::JawTransform(const Eigen::Vector3d& controls) const {
   const Eigen::Vector3d t = slide_mm * eminence + c[2] * Eigen::Vector3d(0, -1.5, 7.0) +
                             Eigen::Vector3d(1.6 * c[1], 0, 0);
   // x' = R (x - pivot) + pivot + t.
-  return Rigid3d(R, kJawPivot + t - R * kJawPivot);
+  return Rigid3d(R, jaw_pivot_ + t - R * jaw_pivot_);
 }
 
 Eigen::Vector3d SynthFace::IncisorTip(const Eigen::Vector3d& controls) const {
@@ -944,7 +990,7 @@ FramePose SynthFace::Pose(const FaceState& state) const {
   const Rigid3d J = JawTransform(state.jaw);
   // Stored about the pivot: x' = R (x - pivot) + pivot + t  =>  t = J.t - pivot + R pivot.
   const Eigen::Vector3d aa = RotationToAxisAngle(J.rotation);
-  const Eigen::Vector3d t = J.translation - kJawPivot + J.rotation * kJawPivot;
+  const Eigen::Vector3d t = J.translation - jaw_pivot_ + J.rotation * jaw_pivot_;
   p.jaw_transform << aa, t;
   p.eye_left = state.eye_left;
   p.eye_right = state.eye_right;
@@ -961,8 +1007,8 @@ Eigen::MatrixX3d SynthFace::Evaluate(const FaceState& state) const {
     for (int v = 0; v < n; ++v) {
       const double up = lid_upper_[side][v], lo = lid_lower_[side][v];
       if (up + lo == 0) continue;
-      d(v, 1) += (0.55 * up + 0.3 * lo) * e.y() * 12.0;
-      d(v, 0) += 0.12 * (up + lo) * e.x() * 12.0;
+      d(v, 1) += (0.55 * up + 0.3 * lo) * e.y() * (12.0 * eye_follow_scale_[side]);
+      d(v, 0) += 0.12 * (up + lo) * e.x() * (12.0 * eye_follow_scale_[side]);
     }
   }
   // 2. Actuators in sequence: each pulls from where the previous ones left the skin.
@@ -976,7 +1022,7 @@ Eigen::MatrixX3d SynthFace::Evaluate(const FaceState& state) const {
       SINEW_CHECK(surface_.Invert(a.attachment_xy.x(), a.attachment_xy.y(), &u, &v));
       Eigen::Vector3d n0;
       surface_.Base(u, v, nullptr, &n0);
-      anchor = surface_.Point(u, v) - a.attachment_depth_mm * n0;
+      anchor = morph_.Apply(surface_.Point(u, v) - a.attachment_depth_mm * n0);
     }
     for (size_t i = 0; i < a.support.size(); ++i) {
       const int v = a.support[i];
@@ -989,7 +1035,7 @@ Eigen::MatrixX3d SynthFace::Evaluate(const FaceState& state) const {
           break;
         case ActuatorType::kSphincter: {
           // Pull towards the centre line (mouth) or centre (eye), push forward (pucker).
-          Eigen::Vector3d to_c(a.attachment_xy.x() - p.x(), a.attachment_xy.y() - p.y(), 0);
+          Eigen::Vector3d to_c(centre_xy_[k].x() - p.x(), centre_xy_[k].y() - p.y(), 0);
           if (a.name.rfind("orbicularis_oris", 0) == 0) to_c.y() *= 1.6;
           const double len = to_c.norm();
           step = len > 1e-9 ? Eigen::Vector3d(a.amplitude_mm * w * to_c / std::max(len, 6.0))
@@ -998,7 +1044,7 @@ Eigen::MatrixX3d SynthFace::Evaluate(const FaceState& state) const {
           break;
         }
         case ActuatorType::kLidClose:
-          step = Eigen::Vector3d(0, -a.amplitude_mm * w * (p.y() > a.attachment_xy.y() ? 1.0 : -0.3), 0);
+          step = Eigen::Vector3d(0, -a.amplitude_mm * w * (p.y() > centre_xy_[k].y() ? 1.0 : -0.3), 0);
           break;
         case ActuatorType::kLidRaise:
           step = Eigen::Vector3d(0, a.amplitude_mm * w, 0);
@@ -1019,8 +1065,8 @@ Eigen::MatrixX3d SynthFace::Evaluate(const FaceState& state) const {
     if (dv.squaredNorm() > 0.25) {
       // Large slides follow the skull surface exactly (lids over the eyeball, brows over the
       // ridge); the rest-pose offset of the lip seam rides along.
-      const Eigen::Vector3d seam = rest_.row(v).transpose() - surface_.Point(uv_[v].x(), uv_[v].y());
-      x.row(v) = (surface_.Point(uv_[v].x() + a, uv_[v].y() + b) + seam + dn * nv).transpose();
+      const Eigen::Vector3d seam = rest_.row(v).transpose() - Point(uv_[v].x(), uv_[v].y());
+      x.row(v) = (Point(uv_[v].x() + a, uv_[v].y() + b) + seam + dn * nv).transpose();
     } else {
       x.row(v) = rest_.row(v) + a * tangent_u_.row(v) + b * tangent_v_.row(v) +
                  0.5 * (a * a * suu_.row(v) + 2 * a * b * suv_.row(v) + b * b * svv_.row(v)) +
@@ -1040,7 +1086,7 @@ Eigen::MatrixX3d SynthFace::Evaluate(const FaceState& state) const {
   //    with thinning of the stretched cheeks.
   const Rigid3d J = JawTransform(state.jaw);
   const Eigen::Vector3d aa = RotationToAxisAngle(J.rotation);
-  const Eigen::Vector3d t = J.translation - kJawPivot + J.rotation * kJawPivot;
+  const Eigen::Vector3d t = J.translation - jaw_pivot_ + J.rotation * jaw_pivot_;
   const double open = std::max(0.0, ClampJaw(state.jaw)[0]);
   for (int v = 0; v < n; ++v) {
     const double w = jaw_weight_[v];
@@ -1048,7 +1094,7 @@ Eigen::MatrixX3d SynthFace::Evaluate(const FaceState& state) const {
     const Eigen::Matrix3d R = AxisAngleToRotation<double>(Eigen::Vector3d(w * aa));
     const Eigen::Vector3d p = x.row(v).transpose();
     // Written as an offset so that the rest pose reproduces the neutral bit for bit.
-    x.row(v) = (p + (R - Eigen::Matrix3d::Identity()) * (p - kJawPivot) + w * t).transpose() -
+    x.row(v) = (p + (R - Eigen::Matrix3d::Identity()) * (p - jaw_pivot_) + w * t).transpose() -
                2.0 * thin_weight_[v] * open * normal_.row(v);
   }
   return x;

@@ -12,6 +12,7 @@
 #include "core/rigid.h"
 #include "model/actor.h"
 #include "model/dataset.h"
+#include "synth/character_morph.h"
 #include "synth/face_surface.h"
 
 namespace sinew::synth {
@@ -28,6 +29,11 @@ struct SynthFaceOptions {
   FaceShape shape;
   // Triangulation pattern of grid cells: 0 alternating diagonals, 1 all one way, 2 random.
   int triangulation = 0;
+  // A character's stylising morph of this face's anatomy (identity: the actor). Its anchors are
+  // set from the face (eye centres, mouth centre); the physics runs on the morphed skull,
+  // attachments, pivot and eyes, with muscle amplitudes scaled by the morph's local size change.
+  // The grid, and so the vertex topology, is the unmorphed face's.
+  CharacterMorph morph;
   void Check() const;  // throws InputError naming the bad field
 };
 
@@ -87,6 +93,9 @@ class SynthFace {
   Eigen::Vector3d IncisorTip(const Eigen::Vector3d& controls) const;
   // Whether vertex v belongs to the lower lip side of the mouth slit.
   bool IsLowerLip(int v) const { return lower_lip_[v]; }
+  // The morph with its anchors, and the jaw pivot (head space, mm) after it.
+  const CharacterMorph& morph() const { return morph_; }
+  const Eigen::Vector3d& jaw_pivot() const { return jaw_pivot_; }
 
  private:
   void BuildMesh();
@@ -100,8 +109,15 @@ class SynthFace {
   bool Locate(double x, double y, bool lower_side, SurfacePoint* point) const;
   int NearestVertex(double x, double y, bool lower_side) const;
 
+  // The morphed skin point S(u, v).
+  Eigen::Vector3d Point(double u, double v) const { return morph_.Apply(surface_.Point(u, v)); }
+
   SynthFaceOptions options_;
   FaceSurface surface_;
+  CharacterMorph morph_;
+  Eigen::Vector3d jaw_pivot_;
+  double eye_follow_scale_[2] = {1.0, 1.0};   // lid follow (mm per rad) relative to the actor's
+  std::vector<Eigen::Vector2d> centre_xy_;    // per actuator: sphincter/lid centre after the morph
   Actor actor_;
   std::vector<Actuator> actuators_;
 
