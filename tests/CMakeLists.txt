@@ -11,7 +11,7 @@ target_compile_definitions(sinew_testing PUBLIC
   SINEW_SOURCE_ROOT="${SINEW_SOURCE_DIR}")
 
 # One test binary per library folder: tests/<folder>/*_test.cc.
-foreach(folder core calibration capture model solver review export synth farm e2e)
+foreach(folder core calibration capture model solver review export synth character farm e2e)
   file(GLOB test_srcs CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cc")
   if(test_srcs)
     add_executable(${folder}_tests ${test_srcs})
@@ -19,6 +19,8 @@ foreach(folder core calibration capture model solver review export synth farm e2
     # built and tested while others are in progress.
     if(folder STREQUAL "e2e")
       set(lib sinew_synth)
+    elseif(folder STREQUAL "character")
+      set(lib sinew_character sinew_synth)  # the tests build their pairs with the generator
     else()
       set(lib sinew_${folder})
     endif()

@@ -1,0 +1,1 @@
+sinew_library(sinew_character DEPS sinew_export sinew_solver)
