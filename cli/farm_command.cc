@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "cli/commands.h"
+#include "cli/validators.h"
 #include "core/error.h"
 #include "farm/farm.h"
 #include "farm/slurm.h"
@@ -165,7 +166,13 @@ void AddFarmCommand(CLI::App& app) {
       ->add_option("--cpus-per-task", o->cpus_per_task,
                    "CPUs of each job; the solves use as many threads")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(kPositive);
+  solve
+      ->add_option("--windows-per-task", o->windows_per_task,
+                   "windows each array task solves, in parallel on its CPUs (a small cluster: "
+                   "fewer task start-ups)")
+      ->capture_default_str()
+      ->check(kPositive);
   solve
       ->add_option("--sbatch-arg", o->sbatch_args,
                    "another sbatch option for every job (--opt=value); repeatable")

@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "cli/commands.h"
+#include "cli/validators.h"
 #include "export/shot_solve.h"
 
 namespace sinew::cli {
@@ -64,12 +65,12 @@ void AddSolveCommand(CLI::App& app) {
          "--marker-filter", a->solve.marker_filter.half_width_frames,
          "half-width in frames at 60 fps of the robust local-quadratic marker filter (0: off)")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(kNonNegative);
   cmd->add_option(
          "--fill-gaps", a->solve.marker_filter.fill_gaps_frames,
          "fill marker gaps of at most this many frames at 60 fps from the filter's curve (0: off)")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(kNonNegative);
   cmd->add_option("--solve-vertices", a->solve.max_solve_vertices, "face-mask solve vertices (at most)")->capture_default_str();
   cmd->add_option("--ae-weight", a->solve.strain.autoencoder_weight, "strain step AE prior weight")->capture_default_str();
   cmd->add_option("--strain-bound-margin", a->solve.strain.bound_margin,
@@ -125,8 +126,10 @@ void AddSolveCommand(CLI::App& app) {
   cmd->add_option("--jaw-keys", a->jaw_keys_file, "jaw_keys.json (sinew review): jaw controls held at these frames");
   cmd->add_flag("--resume", a->solve.resume, "reuse valid window checkpoints in OUT/windows (an interrupted solve)");
   cmd->add_option("--window-index", a->window_indices,
-                  "solve only these windows (0-based; a farm task), writing OUT/windows checkpoints")
-      ->check(CLI::NonNegativeNumber);
+                  "solve only these windows (0-based, repeatable or comma-separated: 3,4; a farm "
+                  "task), writing OUT/windows checkpoints")
+      ->delimiter(',')
+      ->check(kNonNegative);
   cmd->add_flag("--blend", a->solve.blend_only,
                 "solve nothing: blend the window checkpoints in OUT/windows into the curves (after farm tasks)");
   cmd->add_option("--alternations", a->solve.alternations, "extra pose-then-strain rounds")->capture_default_str();

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <limits>
 #include <sstream>
+#include <type_traits>
 
 #include "core/error.h"
 #include "core/file.h"
@@ -48,6 +49,32 @@ double NpyArray::At(int64_t i) const {
   }
   return 0;
 }
+
+namespace {
+
+// Calls f with the array's elements as a typed pointer (float, double, int32_t or uint8_t). The
+// bytes are copied into an aligned buffer of that type first when they are not aligned for it.
+template <typename F>
+void VisitNpyData(const NpyArray& a, F&& f) {
+  auto visit = [&](auto tag) {
+    using T = decltype(tag);
+    if (reinterpret_cast<uintptr_t>(a.bytes.data()) % alignof(T) == 0) {
+      f(reinterpret_cast<const T*>(a.bytes.data()));
+    } else {
+      std::vector<T> copy(size_t(a.size()));
+      if (!copy.empty()) std::memcpy(copy.data(), a.bytes.data(), copy.size() * sizeof(T));
+      f(static_cast<const T*>(copy.data()));
+    }
+  };
+  switch (a.dtype) {
+    case NpyDtype::kFloat32: return visit(float());
+    case NpyDtype::kFloat64: return visit(double());
+    case NpyDtype::kInt32: return visit(int32_t());
+    case NpyDtype::kUInt8: return visit(uint8_t());
+  }
+}
+
+}  // namespace
 
 std::string NpyArray::ShapeString() const {
   std::ostringstream ss;
@@ -302,33 +329,37 @@ Eigen::MatrixXd NpyToMatrix(const NpyArray& a, const std::string& name, int64_t 
                         << a.ShapeString();
   }
   Eigen::MatrixXd m(rows, cols);
-  for (int64_t r = 0; r < rows; ++r)
-    for (int64_t c = 0; c < cols; ++c) m(r, c) = a.At(r * cols + c);
+  VisitNpyData(a, [&](const auto* data) {
+    using T = std::remove_const_t<std::remove_pointer_t<decltype(data)>>;
+    using RowMajor = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+    m = Eigen::Map<const RowMajor>(data, rows, cols).template cast<double>();
+  });
   return m;
 }
 
 std::vector<double> NpyToVector(const NpyArray& a) {
   std::vector<double> v(a.size());
-  for (int64_t i = 0; i < a.size(); ++i) v[i] = a.At(i);
+  VisitNpyData(a, [&](const auto* data) { std::copy(data, data + a.size(), v.begin()); });
   return v;
 }
 
 void CheckFinite(const NpyArray& a, const std::string& name) {
   if (a.dtype != NpyDtype::kFloat32 && a.dtype != NpyDtype::kFloat64) return;
-  for (int64_t i = 0; i < a.size(); ++i) {
-    if (!std::isfinite(a.At(i))) {
-      std::ostringstream idx;
-      int64_t rem = i;
-      std::vector<int64_t> index(a.shape.size());
-      for (int d = int(a.shape.size()) - 1; d >= 0; --d) {
-        index[d] = a.shape[d] ? rem % a.shape[d] : 0;
-        rem = a.shape[d] ? rem / a.shape[d] : 0;
-      }
-      for (size_t d = 0; d < index.size(); ++d) idx << (d ? "," : "") << index[d];
-      SINEW_THROW_INPUT() << name << ": non-finite value (NaN or Inf) at index [" << idx.str()
-                          << "]";
-    }
+  int64_t bad = -1;
+  VisitNpyData(a, [&](const auto* data) {
+    for (int64_t i = 0; i < a.size() && bad < 0; ++i)
+      if (!std::isfinite(double(data[i]))) bad = i;
+  });
+  if (bad < 0) return;
+  std::ostringstream idx;
+  int64_t rem = bad;
+  std::vector<int64_t> index(a.shape.size());
+  for (int d = int(a.shape.size()) - 1; d >= 0; --d) {
+    index[d] = a.shape[d] ? rem % a.shape[d] : 0;
+    rem = a.shape[d] ? rem / a.shape[d] : 0;
   }
+  for (size_t d = 0; d < index.size(); ++d) idx << (d ? "," : "") << index[d];
+  SINEW_THROW_INPUT() << name << ": non-finite value (NaN or Inf) at index [" << idx.str() << "]";
 }
 
 void CheckShape(const NpyArray& a, const std::vector<int64_t>& expected, const std::string& name) {

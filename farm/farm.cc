@@ -314,6 +314,9 @@ void FarmSolveOptions::Check() const {
   if (cpus_per_task < 1)
     SINEW_THROW_INPUT() << "FarmSolveOptions.cpus_per_task: expected at least 1, got "
                         << cpus_per_task;
+  if (windows_per_task < 1)
+    SINEW_THROW_INPUT() << "FarmSolveOptions.windows_per_task: expected at least 1, got "
+                        << windows_per_task;
   if (sinew_command.empty())
     SINEW_THROW_INPUT() << "FarmSolveOptions.sinew_command: expected a command";
   CheckSbatchValue(partition, "partition");
@@ -380,15 +383,41 @@ std::string ShellQuote(const std::string& word) {
   return q + "'";
 }
 
+std::vector<std::vector<int>> WindowTasks(const std::vector<int>& windows, int per_task) {
+  SINEW_CHECK(per_task >= 1);
+  std::vector<std::vector<int>> tasks;
+  for (size_t i = 0; i < windows.size(); i += size_t(per_task))
+    tasks.emplace_back(windows.begin() + i, windows.begin() + std::min(windows.size(), i + size_t(per_task)));
+  return tasks;
+}
+
 std::string WindowArrayScript(const FarmScriptInputs& in) {
+  const std::vector<std::vector<int>> tasks = WindowTasks(in.windows, in.options->windows_per_task);
+  std::vector<int> heads;
+  for (const std::vector<int>& t : tasks) heads.push_back(t.front());
   std::ostringstream s;
   s << ScriptHeader(in, "window solves", "windows", JoinPath(in.paths.logs_dir, "window_%3a.log"),
                     false);
-  s << "#SBATCH --array=" << ArraySpec(in.windows) << "\n";
+  s << "#SBATCH --array=" << ArraySpec(heads) << "\n";
   s << ScriptPrologue(in, "window_$(printf '%03d' \"$SLURM_ARRAY_TASK_ID\")");
   std::vector<std::string> extra;
   if (in.resume) extra.push_back("--resume");
-  extra.push_back("--window-index \"$SLURM_ARRAY_TASK_ID\"");
+  bool several = false;
+  for (const std::vector<int>& t : tasks) several = several || t.size() > 1;
+  if (several) {
+    // The windows of each task, by its array index (its first window).
+    s << "case \"$SLURM_ARRAY_TASK_ID\" in\n";
+    for (const std::vector<int>& t : tasks) {
+      s << "  " << t.front() << ") windows=";
+      for (size_t i = 0; i < t.size(); ++i) s << (i ? "," : "") << t[i];
+      s << " ;;\n";
+    }
+    s << "  *) echo \"sinew farm: no windows for array task $SLURM_ARRAY_TASK_ID\"; echo 2 > \"$exit_file\"; exit 2 ;;\n";
+    s << "esac\n";
+    extra.push_back("--window-index \"$windows\"");
+  } else {
+    extra.push_back("--window-index \"$SLURM_ARRAY_TASK_ID\"");
+  }
   s << SolveCommandLine(in, in.paths.solve_dir, extra) << "\n";
   s << ScriptEpilogue();
   return s.str();
@@ -567,6 +596,7 @@ FarmSubmission SubmitFarmSolve(const FarmSolveOptions& options, const SlurmClien
       sub.array_job = submit("windows.sbatch", WindowArrayScript(in), "");
       record["array_job"] = sub.array_job;
       record["windows"] = sub.submitted_windows;
+      record["windows_per_task"] = options.windows_per_task;
     }
     if (blend) {
       in.dependency = sub.array_job.empty() ? "" : "afterok:" + sub.array_job;
@@ -652,23 +682,31 @@ FarmStatus GetFarmStatus(const std::string& out_dir, const SlurmClient* slurm) {
       for (const SlurmTaskState& q : QueryJobs(*slurm, ShotJobIds(entry)))
         queue[q.task >= 0 ? QueueKey(q.job_id, q.task) : q.job_id] = q;
     // The latest submission of each job.
+    // Window → its array job and the array index of its task (the task's first window).
     std::map<int, std::string> window_job;
+    std::map<int, int> window_task;
     std::map<std::string, std::string> job_of;
     for (const Json& sub : entry["submissions"]) {
-      if (sub.contains("array_job"))
-        for (const Json& k : sub["windows"])
-          window_job[k.get<int>()] = sub["array_job"].get<std::string>();
+      if (sub.contains("array_job")) {
+        const int per_task = sub.contains("windows_per_task") ? sub["windows_per_task"].get<int>() : 1;
+        for (const std::vector<int>& t : WindowTasks(sub["windows"].get<std::vector<int>>(), std::max(per_task, 1)))
+          for (int k : t) {
+            window_job[k] = sub["array_job"].get<std::string>();
+            window_task[k] = t.front();
+          }
+      }
       for (const char* kind : {"blend", "facs", "eval"})
         if (sub.contains(std::string(kind) + "_job"))
           job_of[kind] = sub[std::string(kind) + "_job"].get<std::string>();
     }
     for (const Window& w : windows) {
       FarmJobState j;
+      const auto it = window_job.find(w.index);
+      const int task = it != window_job.end() ? window_task[w.index] : w.index;
       j.name = WindowJobName(w.index);
       j.window = w.index;
-      j.log = paths.LogPath(j.name);
-      const auto it = window_job.find(w.index);
-      if (it != window_job.end()) j.job_id = QueueKey(it->second, w.index);
+      j.log = paths.LogPath(WindowJobName(task));
+      if (it != window_job.end()) j.job_id = QueueKey(it->second, task);
       if (HasCheckpoint(paths.solve_dir, w)) {
         j.state = "done";
         j.detail =
@@ -678,7 +716,7 @@ FarmStatus GetFarmStatus(const std::string& out_dir, const SlurmClient* slurm) {
         std::string key = j.job_id;
         if (it != window_job.end() && !queue.count(key) && queue.count(it->second))
           key = it->second;
-        ClassifyJob(queue, key, paths.ExitPath(j.name), it != window_job.end(), &j);
+        ClassifyJob(queue, key, paths.ExitPath(WindowJobName(task)), it != window_job.end(), &j);
         if (j.state == "done") {
           j.state = "failed";
           j.detail = "exit 0 but no valid checkpoint";

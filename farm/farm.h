@@ -1,7 +1,7 @@
 #pragma once
 // A solve split into Slurm jobs (DESIGN §2 `farm/`, §5.8; docs/farm.md): per shot one job array
-// with a task per window (`sinew solve --window-index K --resume`, each writing its window
-// checkpoint), one blend job that depends on the whole array (`afterok`; `sinew solve --blend`),
+// with a task per window, or per few windows (`sinew solve --window-index K,… --resume`, each
+// writing its window checkpoints), one blend job that depends on the whole array (`afterok`; `sinew solve --blend`),
 // and on request a FACS-baseline job and an eval job after them. The window solves are the same
 // function of the same inputs as in a local solve and the blend is the same pure function of the
 // checkpoints, so the curves are bit-identical to a local `sinew solve` with the same options.
@@ -50,6 +50,10 @@ struct FarmSolveOptions {
   std::string memory;            // --mem per job, e.g. "4G"
   std::string account, qos;      // --account, --qos
   int cpus_per_task = 1;         // --cpus-per-task of each job; the solve's --threads follows it
+  // Windows each array task solves, in parallel over its CPUs (consecutive among those
+  // submitted). 1 on a farm with a CPU slot per window; more on a small cluster, where each task
+  // then pays its start-up (loading the puppet, the pseudo-inverse) once for several windows.
+  int windows_per_task = 1;
   std::vector<std::string> sbatch_args;  // more sbatch options, verbatim, for every job
 
   // How a node runs sinew: the command (default: this binary's absolute path), e.g.
@@ -79,11 +83,15 @@ struct FarmScriptInputs {
   const FarmSolveOptions* options = nullptr;
   FarmShotPaths paths;
   std::string puppet_dir;    // absolute
-  std::vector<int> windows;  // the window array's task indices
+  std::vector<int> windows;  // the windows the array solves
   bool resume = true;
   std::string dependency;  // e.g. "afterok:123" ("": none)
 };
-// Each window task solves window SLURM_ARRAY_TASK_ID into solve/<shot>/windows.
+// The windows of `windows` in tasks of `per_task` consecutive entries: task → its windows. A
+// task's array index is its first window, which also names its log and exit file.
+std::vector<std::vector<int>> WindowTasks(const std::vector<int>& windows, int per_task);
+// Each window task solves its windows (task SLURM_ARRAY_TASK_ID = its first window) into
+// solve/<shot>/windows.
 std::string WindowArrayScript(const FarmScriptInputs& in);
 // Blends the checkpoints into solve/<shot>/ (curves.json, …).
 std::string BlendScript(const FarmScriptInputs& in);

@@ -402,17 +402,8 @@ Eigen::MatrixXd MarkerStrainGram(const PuppetRows& rows,
   return out;
 }
 
-}  // namespace
-
-SolveResult Solve(const Puppet& puppet,
-                  const SolveMarkers& input_markers,
-                  const SolveOptions& options,
-                  const LandmarkObservations* landmarks) {
-  options.Check();
-  const auto t_start = std::chrono::steady_clock::now();
-  // 0. The markers filtered in time (SolveOptions::marker_filter); every step below reads these.
-  SolveMarkers markers = input_markers;
-  const int F = markers.num_frames(), M = markers.num_markers(), S = puppet.num_strains();
+void CheckSolveInputs(const Puppet& puppet, const SolveMarkers& markers, const LandmarkObservations* landmarks) {
+  const int F = markers.num_frames(), M = markers.num_markers();
   if (F < 1) SINEW_THROW_INPUT() << "solve: no frames to solve (empty frame range)";
   if (M < 1) SINEW_THROW_INPUT() << "solve: no markers";
   if (int(markers.embeddings.size()) != M || markers.xyz.cols() != 3 * M || markers.visible.rows() != F ||
@@ -426,138 +417,51 @@ SolveResult Solve(const Puppet& puppet,
         SINEW_THROW_INPUT() << "solve: marker " << markers.names[k] << " at frame " << f << " is visible but not finite";
   if (!markers.visible.any())
     SINEW_THROW_INPUT() << "solve: no marker is visible on any of the " << F << " frames: nothing to solve from";
+}
 
-  SolveResult result;
-  result.channels = SolveChannels(puppet);
-  SolveSummary& summary = result.summary;
-  MarkerFilterOptions filter = options.marker_filter;
-  filter.threads = options.threads;
-  summary.marker_filter = FilterMarkerTracks(filter, markers.fps, &markers.visible, &markers.xyz);
-  summary.marker_filter_s = Seconds(t_start);
-  summary.frames = F;
-  summary.markers = M;
+// The windows of the shot, which of them this solve computes (SolveOptions::only_windows, valid
+// checkpoints with resume or blend_only) and the values of those it reads from checkpoints.
+struct WindowPlan {
+  std::vector<Window> windows;
+  std::vector<int> to_solve;
+  std::vector<Eigen::MatrixXd> values;  // per window; the read checkpoints' so far
+  std::string signature;                // "" without a checkpoint directory
+};
 
-  // 1. Pseudo-inverse targets at the solve vertices.
-  auto t0 = std::chrono::steady_clock::now();
-  PseudoInverseOptions pio = options.pseudo_inverse;
-  pio.threads = options.threads;
-  if (options.target_noise_from_markers)
-    pio.noise_mm = std::max(kFilteredNoiseFraction * summary.marker_filter.noise_mm, options.target_noise_floor_mm);
-  summary.target_noise_mm = pio.noise_mm;
-  const PseudoInverse pinv = MakePseudoInverse(puppet, markers, pio);
-  const PseudoInverseResult coeffs = pinv.Solve(markers.xyz, markers.visible);
-  // Markers the pseudo-inverse rejected as outliers are left out of every later step.
-  const VisibilityMask& inliers = coeffs.inliers;
-  summary.rejected_samples = coeffs.rejected;
-  const std::vector<int> solve_ids = SolveVertexIds(puppet, markers, options.max_solve_vertices);
-  const Eigen::MatrixXd targets = pinv.TargetsAt(coeffs.coefficients, solve_ids);  // F × 3n
-  summary.target_marker_residual_mm.assign(F, -1.0);
-  for (int f = 0; f < F; ++f) {
-    const Eigen::VectorXd m = pinv.MarkersFor(coeffs.coefficients.row(f).transpose());
-    double s = 0;
-    int n = 0;
-    for (int k = 0; k < M; ++k)
-      if (inliers(f, k)) { s += (m.segment<3>(3 * k) - markers.xyz.row(f).segment<3>(3 * k).transpose()).norm(); ++n; }
-    if (n) summary.target_marker_residual_mm[f] = s / n;
-  }
-  summary.pseudo_inverse_s = Seconds(t0);
-  summary.solve_vertices = int(solve_ids.size());
-
-  // Shared models.
-  // Without a target weight the pose step sees the markers alone: no target rows to evaluate.
-  const std::vector<int> pose_target_ids = options.pose.target_weight > 0 ? solve_ids : std::vector<int>();
-  // The strain prior at its MAP weight σ² / M (StrainStepOptions::prior_weight), scaled per step.
-  const double sigma = std::max(summary.marker_filter.noise_mm, options.strain.prior_noise_floor_mm);
-  const StrainPriorTerm strain_prior =
-      MakeStrainPriorTerm(puppet, M > 0 ? sigma * sigma / M : 0.0, options.strain.prior_floor);
-  summary.strain_prior_weight = options.strain.prior_weight * strain_prior.weight;
-  const PoseStepModel pose_model =
-      MakePoseStepModel(puppet, pose_target_ids, markers.embeddings, options.pose.pose_sensitive_min_weight);
-  summary.pose_vertices = int(pose_model.target_rows.size());
-  const PoseStepModel alternation_model =
-      options.alternation_all_vertices && options.alternations > 0
-          ? MakePoseStepModel(puppet, pose_target_ids, markers.embeddings, 0.0)
-          : PoseStepModel();
-  const PoseStepModel& round_model = options.alternation_all_vertices ? alternation_model : pose_model;
-  const PuppetRows solve_rows = puppet.Rows(solve_ids);
-  const Eigen::MatrixXd gram = StrainGram(solve_rows);
-  const double rate = (markers.fps / 60.0) * (markers.fps / 60.0);
-  StrainWeights sw;
-  sw.data = options.strain.target_weight / double(solve_ids.size());
-  sw.autoencoder = options.strain.autoencoder_weight;
-  sw.ridge = options.strain.ridge_weight;
-  summary.strain_smoothness_weight = options.strain.smoothness_weight;
-  const double noise = summary.marker_filter.noise_mm,
-               noise_scale = options.strain.smoothness_noise_mm;
-  if (noise_scale > 0 && noise > noise_scale)
-    summary.strain_smoothness_weight *= (noise / noise_scale) * (noise / noise_scale);
-  sw.smoothness = summary.strain_smoothness_weight * rate;
-  strain_prior.Apply(options.strain.prior_weight, &sw);
-  Eigen::VectorXd lower = puppet.training_ranges.strain_min, upper = puppet.training_ranges.strain_max;
-  if (lower.size() != S || upper.size() != S) {
-    lower = Eigen::VectorXd::Constant(S, -std::numeric_limits<double>::infinity());
-    upper = Eigen::VectorXd::Constant(S, std::numeric_limits<double>::infinity());
-  }
-  lower = lower.cwiseMin(0.0);
-  upper = upper.cwiseMax(0.0);
-  {
-    const Eigen::VectorXd width = upper - lower;
-    lower -= options.strain.bound_margin * width;
-    upper += options.strain.bound_margin * width;
-  }
-
-  // fit-mesh's pose step on the targets, for the pose step's start.
-  FitMeshOptions fit_options;
-  // A start, refined by the projected step on the markers: a few iterations per start
-  // (SolveOptions::pose_start_iterations) and a stop at a cost decrease of 1e-6 mm² per vertex
-  // instead of fit-mesh's own 30 and 1e-8.
-  fit_options.pose.max_iterations = options.pose_start_iterations;
-  fit_options.max_pose_vertices = options.pose_start_vertices;
-  fit_options.strain_precision_mm = 1e-3;
-  fit_options.threads = 1;  // the frames run in parallel
-  const FitMeshModel fit_model =
-      options.pose_start_from_targets ? MakeFitMeshModel(puppet, fit_options) : FitMeshModel();
-  const Eigen::MatrixXd pose_targets = options.pose_start_from_targets
-                                           ? pinv.TargetsAt(coeffs.coefficients, fit_model.pose_ids)
-                                           : Eigen::MatrixXd();
-
-  // Markers in the strain step: their blended rows, Gram, and weight relative to the targets'.
-  const PuppetRows marker_strain_rows = MarkerProjectionRows(pose_model);
-  const Eigen::MatrixXd marker_gram = marker_strain_rows.strain_basis.transpose() * marker_strain_rows.strain_basis;
-  const double marker_ratio = S > 0 && M > 0 ? (options.strain.marker_weight / M) / sw.data : 0.0;
-  // The strain step's shared G, which gives each window its linear start: every marker seen.
-  const Eigen::MatrixXd window_gram =
-      marker_ratio > 0 ? Eigen::MatrixXd(gram + marker_ratio * marker_gram) : gram;
-
-  // 2–3. Windows.
-  const std::vector<Window> windows = SplitIntoWindows(F, options.window);
-  const int C = int(result.channels.size());
-  std::vector<Eigen::MatrixXd> values(windows.size());
+WindowPlan PlanWindows(const Puppet& puppet,
+                       const SolveMarkers& markers,
+                       const SolveOptions& options,
+                       const LandmarkObservations* landmarks,
+                       SolveResult* result) {
+  WindowPlan plan;
+  plan.windows = SplitIntoWindows(markers.num_frames(), options.window);
+  const std::vector<Window>& windows = plan.windows;
+  SolveSummary& summary = result->summary;
+  plan.values.resize(windows.size());
   summary.windows.resize(windows.size());
   for (size_t wi = 0; wi < windows.size(); ++wi) summary.windows[wi].window = windows[wi];
-  std::vector<int> to_solve(windows.size());
-  for (size_t wi = 0; wi < windows.size(); ++wi) to_solve[wi] = int(wi);
-  std::string signature;
+  plan.to_solve.resize(windows.size());
+  for (size_t wi = 0; wi < windows.size(); ++wi) plan.to_solve[wi] = int(wi);
   if (!options.checkpoint_dir.empty()) {
-    signature = SolveSignature(puppet, markers, options, landmarks);
+    plan.signature = SolveSignature(puppet, markers, options, landmarks);
     const std::vector<CheckpointStatus> status =
-        CheckWindowCheckpoints(options.checkpoint_dir, windows, result.channels, signature);
-    to_solve = WindowsToSolve(status, options.resume || options.blend_only);
-    if (options.blend_only && !to_solve.empty()) {
-      const int k = to_solve.front();
+        CheckWindowCheckpoints(options.checkpoint_dir, windows, result->channels, plan.signature);
+    plan.to_solve = WindowsToSolve(status, options.resume || options.blend_only);
+    if (options.blend_only && !plan.to_solve.empty()) {
+      const int k = plan.to_solve.front();
       SINEW_THROW_INPUT() << WindowCheckpointPath(options.checkpoint_dir, k) << ": window " << k << " of "
                           << windows.size() << " has no valid checkpoint ("
                           << (status[k].state == CheckpointState::kMissing ? "missing" : status[k].reason)
                           << "); solve it first (--window-index " << k << ")";
     }
     for (size_t wi = 0; wi < windows.size(); ++wi) {
-      if (std::find(to_solve.begin(), to_solve.end(), int(wi)) != to_solve.end()) continue;
+      if (std::find(plan.to_solve.begin(), plan.to_solve.end(), int(wi)) != plan.to_solve.end()) continue;
       const WindowCheckpoint c = ReadWindowCheckpoint(WindowCheckpointPath(options.checkpoint_dir, int(wi)));
-      values[wi] = c.values;
+      plan.values[wi] = c.values;
       summary.windows[wi].pose_cost = c.cost;
       summary.windows[wi].pose_iterations = c.iterations;
       summary.windows[wi].pose_time_s = c.time_s;
-      result.resumed_windows.push_back(int(wi));
+      result->resumed_windows.push_back(int(wi));
     }
   } else if (options.blend_only || options.resume) {
     SINEW_THROW_INPUT() << "solve options: resume and blend need a checkpoint directory";
@@ -569,155 +473,314 @@ SolveResult Solve(const Puppet& puppet,
                             << " windows of " << options.window.length << " frames, overlap " << options.window.overlap
                             << ")";
     std::vector<int> keep;
-    for (int k : to_solve)
+    for (int k : plan.to_solve)
       if (std::find(options.only_windows.begin(), options.only_windows.end(), k) != options.only_windows.end())
         keep.push_back(k);
-    to_solve = keep;
-    result.complete = false;
+    plan.to_solve = keep;
+    result->complete = false;
   }
-  result.solved_windows = to_solve;
+  result->solved_windows = plan.to_solve;
+  return plan;
+}
 
-  // The pose starts of every frame the solved windows cover, fitted to its target.
-  std::vector<PoseParameters> pose_start;
-  if (options.pose_start_from_targets && fit_model.pose_ids.size() > 0) {
-    t0 = std::chrono::steady_clock::now();
-    std::vector<char> needed(F, 0);
-    for (int wi : to_solve)
-      for (int f = windows[wi].begin; f < windows[wi].end; ++f) needed[f] = 1;
-    std::vector<int> frames;
-    for (int f = 0; f < F; ++f)
-      if (needed[f]) frames.push_back(f);
-    pose_start.resize(F);
-    std::vector<int> iterations(F, 0);
-    const PoseParameters rest = MakePoseParameters(
-        puppet.rest_jaw_controls, Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero());
-    ParallelFor(0, int(frames.size()), options.threads, [&](int i) {
-      const int f = frames[i];
-      pose_start[f] = ProjectedPoseFit(fit_model, Eigen::VectorXd(pose_targets.row(f).transpose()),
-                                       fit_options, rest, true, &iterations[f]);
-    });
-    for (int f : frames) summary.pose_start_iterations += iterations[f];
-    summary.pose_start_s = Seconds(t0);
-  }
+// The frames a solve reads targets and inliers of: every frame when it blends (the residuals
+// cover the shot), else those of the windows it solves (a farm task).
+std::vector<int> NeededFrames(const WindowPlan& plan, bool complete, int num_frames) {
+  std::vector<char> needed(num_frames, complete ? 1 : 0);
+  for (int wi : plan.to_solve)
+    for (int f = plan.windows[wi].begin; f < plan.windows[wi].end; ++f) needed[f] = 1;
+  std::vector<int> frames;
+  for (int f = 0; f < num_frames; ++f)
+    if (needed[f]) frames.push_back(f);
+  return frames;
+}
 
-  Progress progress("solve", long(to_solve.size()), "windows");
-  t0 = std::chrono::steady_clock::now();
-  ParallelFor(0, int(to_solve.size()), options.threads, [&](int job) {
-    const int wi = to_solve[job];
-    const Window& w = windows[wi];
-    const int n = w.size();
-    WindowSolveSummary& ws = summary.windows[wi];
-    ws.window = w;
-    auto tw = std::chrono::steady_clock::now();
-    const Eigen::MatrixXd window_targets = targets.middleRows(w.begin, n);
-    const Eigen::MatrixXd window_markers = markers.xyz.middleRows(w.begin, n);
-    const VisibilityMask window_visible = inliers.middleRows(w.begin, n);
-    std::map<int, Eigen::Vector3d> keys;  // window-relative
-    for (const auto& [f, c] : options.jaw_keys)
-      if (f >= w.begin && f < w.end) keys[f - w.begin] = c;
-    // The projected pose step is started from each frame's pose fitted to its target, or from a
-    // cheap pose at γ = 0 (projected_start_iterations iterations of the plain step), which it
-    // then corrects.
-    std::vector<PoseParameters> start;
-    if (!pose_start.empty()) {
-      start.assign(pose_start.begin() + w.begin, pose_start.begin() + w.end);
-    } else if (options.pose.project_strains && options.pose.projected_start_iterations > 0) {
-      PoseStepOptions plain = options.pose;
-      plain.project_strains = false;
-      plain.max_iterations = options.pose.projected_start_iterations;
-      const PoseWindowResult p0 =
-          SolvePoseWindow(pose_model, window_targets, window_markers, window_visible, markers.fps,
-                          plain, nullptr, nullptr, &keys, landmarks, w.begin);
-      start = p0.theta;
-      ws.pose_iterations += p0.iterations;
+// 1. The pseudo-inverse fitted to the markers of `frames`; the rows of other frames stay zero
+// coefficients without inliers (nothing reads them). Each frame's fit is independent of the
+// others, so a farm task's rows equal a whole-shot solve's.
+struct TargetFit {
+  PseudoInverse pinv;
+  Eigen::MatrixXd coefficients;  // F × r
+  VisibilityMask inliers;        // F × M
+  std::vector<int> solve_ids;
+  Eigen::MatrixXd targets;  // F × 3n at solve_ids
+};
+
+TargetFit FitTargets(const Puppet& puppet,
+                     const SolveMarkers& markers,
+                     const SolveOptions& options,
+                     const std::vector<int>& frames,
+                     SolveSummary* summary) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const int F = markers.num_frames(), M = markers.num_markers();
+  PseudoInverseOptions pio = options.pseudo_inverse;
+  pio.threads = options.threads;
+  if (options.target_noise_from_markers)
+    pio.noise_mm = std::max(kFilteredNoiseFraction * summary->marker_filter.noise_mm, options.target_noise_floor_mm);
+  summary->target_noise_mm = pio.noise_mm;
+  TargetFit fit{MakePseudoInverse(puppet, markers, pio), {}, {}, {}, {}};
+  if (int(frames.size()) == F) {
+    PseudoInverseResult r = fit.pinv.Solve(markers.xyz, markers.visible);
+    fit.coefficients = std::move(r.coefficients);
+    fit.inliers = std::move(r.inliers);
+    summary->rejected_samples = r.rejected;
+  } else {
+    Eigen::MatrixXd xyz(frames.size(), markers.xyz.cols());
+    VisibilityMask visible(frames.size(), M);
+    for (size_t i = 0; i < frames.size(); ++i) {
+      xyz.row(i) = markers.xyz.row(frames[i]);
+      visible.row(i) = markers.visible.row(frames[i]);
     }
-    PoseWindowResult pose = SolvePoseWindow(
-        pose_model, window_targets, window_markers, window_visible, markers.fps, options.pose,
-        start.empty() ? nullptr : &start, nullptr, &keys, landmarks, w.begin);
-    ws.pose_iterations += pose.iterations;
-    ws.pose_cost = pose.cost;
-    ws.pose_time_s += Seconds(tw);
-    Eigen::MatrixXd gamma = Eigen::MatrixXd::Zero(n, S);
-    std::vector<Eigen::MatrixXd> frame_grams(
-        n);  // with markers: each frame's G (StrainFrameData::gram)
-    const bool strains = options.solve_strains && S > 0;
-    for (int round = 0; strains && round <= options.alternations; ++round) {
-      if (round > 0) {
-        tw = std::chrono::steady_clock::now();
-        std::vector<Eigen::VectorXd> offsets(n);
-        ParallelFor(0, n, options.threads, [&](int t) {
-          offsets[t] = round_model.strain_basis * puppet.ProjectStrains(gamma.row(t).transpose(), pose.theta[t]);
-        });
-        const std::vector<PoseParameters> initial = pose.theta;
-        PoseStepOptions round_options = options.pose;
-        round_options.max_iterations = options.alternation_pose_iterations;
-        pose = SolvePoseWindow(round_model, window_targets, window_markers, window_visible,
-                               markers.fps, round_options, &initial, &offsets, &keys, landmarks,
-                               w.begin);
-        ws.pose_iterations += pose.iterations;
-        ws.pose_cost = pose.cost;
-        ws.pose_time_s += Seconds(tw);
+    const PseudoInverseResult r = fit.pinv.Solve(xyz, visible);
+    fit.coefficients = Eigen::MatrixXd::Zero(F, r.coefficients.cols());
+    fit.inliers = VisibilityMask::Constant(F, M, false);
+    for (size_t i = 0; i < frames.size(); ++i) {
+      fit.coefficients.row(frames[i]) = r.coefficients.row(i);
+      fit.inliers.row(frames[i]) = r.inliers.row(i);
+    }
+    summary->rejected_samples = r.rejected;
+  }
+  fit.solve_ids = SolveVertexIds(puppet, markers, options.max_solve_vertices);
+  fit.targets = fit.pinv.TargetsAt(fit.coefficients, fit.solve_ids);
+  summary->target_marker_residual_mm.assign(F, -1.0);
+  for (int f : frames) {
+    const Eigen::VectorXd m = fit.pinv.MarkersFor(fit.coefficients.row(f).transpose());
+    double s = 0;
+    int n = 0;
+    for (int k = 0; k < M; ++k)
+      if (fit.inliers(f, k)) {
+        s += (m.segment<3>(3 * k) - markers.xyz.row(f).segment<3>(3 * k).transpose()).norm();
+        ++n;
       }
-      tw = std::chrono::steady_clock::now();
-      std::vector<StrainFrameData> frames(n);
-      ParallelFor(0, n, options.threads, [&](int t) {
-        frames[t].theta = pose.theta[t];
-        const Eigen::VectorXd y = puppet.UnposedStrainTarget(solve_rows, pose.theta[t], targets.row(w.begin + t).transpose());
-        frames[t].b = solve_rows.strain_basis.transpose() * y;
-        frames[t].yy = y.squaredNorm();
-        if (marker_ratio > 0) {
-          if (round == 0)
-            frame_grams[t] = MarkerStrainGram(marker_strain_rows, gram, marker_gram, marker_ratio,
-                                              inliers, w.begin + t);
-          frames[t].gram = frame_grams[t];
-          AddMarkerStrainTerm(puppet, marker_strain_rows, marker_ratio, markers, inliers,
-                              w.begin + t, &frames[t]);
-        }
-      });
-      // Round 0 starts from the linear solution, later rounds from the previous strains.
-      const StrainWindowResult sr =
-          SolveStrainWindow(puppet, window_gram, frames, sw, lower, upper, options.strain,
-                            round > 0 ? &gamma : nullptr, options.threads);
-      gamma = sr.gamma;
-      ws.strain_iterations += sr.iterations;
-      ws.strain_cost = sr.cost;
-      ws.strain_time_s += Seconds(tw);
-    }
-    Eigen::MatrixXd v(n, C);
-    for (int t = 0; t < n; ++t) {
-      v.row(t).head(S) = gamma.row(t);
-      v.row(t).segment<kNumPoseParameters>(S) = pose.theta[t].transpose();
-    }
-    if (!options.checkpoint_dir.empty()) {
-      WindowCheckpoint c;
-      c.window = w;
-      c.channels = result.channels;
-      c.values = v;
-      c.cost = ws.pose_cost + ws.strain_cost;
-      c.iterations = ws.pose_iterations + ws.strain_iterations;
-      c.time_s = ws.pose_time_s + ws.strain_time_s;
-      c.signature = signature;
-      WriteWindowCheckpoint(options.checkpoint_dir, c);
-    }
-    values[wi] = std::move(v);
-    progress.Advance(1);
-  });
-  progress.Finish();
-  summary.windows_s = Seconds(t0);
-  if (!result.complete) {
-    summary.total_s = Seconds(t_start);
-    return result;
+    if (n) summary->target_marker_residual_mm[f] = s / n;
   }
-  result.values = BlendWindows(windows, values, F);
-  result.theta.resize(F);
-  result.gamma = result.values.leftCols(S);
-  for (int f = 0; f < F; ++f) result.theta[f] = ThetaFromValues(result.values, f, S);
+  summary->pseudo_inverse_s = Seconds(t0);
+  summary->solve_vertices = int(fit.solve_ids.size());
+  return fit;
+}
 
-  // Marker residuals and AE plausibility of the blended solve.
-  summary.marker_residual_mm.assign(F, -1.0);
-  summary.ae_change.assign(F, 0.0);
+// The models and weights every window shares. `strain_prior` is what `weights` points at, so
+// the struct is built in place and never moved.
+struct WindowModels {
+  PoseStepModel pose_model, alternation_model;
+  PuppetRows solve_rows;
+  Eigen::MatrixXd gram;  // EᵀE on the solve vertices
+  StrainPriorTerm strain_prior;
+  StrainWeights weights;
+  Eigen::VectorXd lower, upper;  // strain bounds
+  FitMeshOptions fit_options;
+  FitMeshModel fit_model;
+  Eigen::MatrixXd pose_targets;  // F × 3p: the targets at fit_model.pose_ids
+  // Markers in the strain step: their blended rows, Gram, and weight relative to the targets'.
+  PuppetRows marker_strain_rows;
+  Eigen::MatrixXd marker_gram;
+  double marker_ratio = 0;
+  // The strain step's shared G, which gives each window its linear start: every marker seen.
+  Eigen::MatrixXd window_gram;
+  const PoseStepModel& round_model(const SolveOptions& o) const {
+    return o.alternation_all_vertices ? alternation_model : pose_model;
+  }
+};
+
+// The weights go into the summary whether windows are solved or not; the models the windows
+// alone use are built only when `solving`.
+void MakeWindowModels(const Puppet& puppet,
+                      const SolveMarkers& markers,
+                      const TargetFit& fit,
+                      const SolveOptions& options,
+                      bool solving,
+                      SolveSummary* summary,
+                      WindowModels* m) {
+  const int M = markers.num_markers(), S = puppet.num_strains();
+  // Without a target weight the pose step sees the markers alone: no target rows to evaluate.
+  const std::vector<int> pose_target_ids = options.pose.target_weight > 0 ? fit.solve_ids : std::vector<int>();
+  // The strain prior at its MAP weight σ² / M (StrainStepOptions::prior_weight), scaled per step.
+  const double sigma = std::max(summary->marker_filter.noise_mm, options.strain.prior_noise_floor_mm);
+  m->strain_prior = MakeStrainPriorTerm(puppet, M > 0 ? sigma * sigma / M : 0.0, options.strain.prior_floor);
+  summary->strain_prior_weight = options.strain.prior_weight * m->strain_prior.weight;
+  m->pose_model = MakePoseStepModel(puppet, pose_target_ids, markers.embeddings, options.pose.pose_sensitive_min_weight);
+  summary->pose_vertices = int(m->pose_model.target_rows.size());
+  const double rate = (markers.fps / 60.0) * (markers.fps / 60.0);
+  StrainWeights& sw = m->weights;
+  sw.data = options.strain.target_weight / double(fit.solve_ids.size());
+  sw.autoencoder = options.strain.autoencoder_weight;
+  sw.ridge = options.strain.ridge_weight;
+  summary->strain_smoothness_weight = options.strain.smoothness_weight;
+  const double noise = summary->marker_filter.noise_mm, noise_scale = options.strain.smoothness_noise_mm;
+  if (noise_scale > 0 && noise > noise_scale)
+    summary->strain_smoothness_weight *= (noise / noise_scale) * (noise / noise_scale);
+  sw.smoothness = summary->strain_smoothness_weight * rate;
+  m->strain_prior.Apply(options.strain.prior_weight, &sw);
+  if (!solving) return;
+
+  if (options.alternation_all_vertices && options.alternations > 0)
+    m->alternation_model = MakePoseStepModel(puppet, pose_target_ids, markers.embeddings, 0.0);
+  m->solve_rows = puppet.Rows(fit.solve_ids);
+  m->gram = StrainGram(m->solve_rows);
+  m->lower = puppet.training_ranges.strain_min;
+  m->upper = puppet.training_ranges.strain_max;
+  if (m->lower.size() != S || m->upper.size() != S) {
+    m->lower = Eigen::VectorXd::Constant(S, -std::numeric_limits<double>::infinity());
+    m->upper = Eigen::VectorXd::Constant(S, std::numeric_limits<double>::infinity());
+  }
+  m->lower = m->lower.cwiseMin(0.0);
+  m->upper = m->upper.cwiseMax(0.0);
+  const Eigen::VectorXd width = m->upper - m->lower;
+  m->lower -= options.strain.bound_margin * width;
+  m->upper += options.strain.bound_margin * width;
+
+  // fit-mesh's pose step on the targets, for the pose step's start: a few iterations per start
+  // (SolveOptions::pose_start_iterations) and a stop at a cost decrease of 1e-6 mm² per vertex
+  // instead of fit-mesh's own 30 and 1e-8.
+  m->fit_options.pose.max_iterations = options.pose_start_iterations;
+  m->fit_options.max_pose_vertices = options.pose_start_vertices;
+  m->fit_options.strain_precision_mm = 1e-3;
+  m->fit_options.threads = 1;  // the frames run in parallel
+  if (options.pose_start_from_targets) {
+    m->fit_model = MakeFitMeshModel(puppet, m->fit_options);
+    m->pose_targets = fit.pinv.TargetsAt(fit.coefficients, m->fit_model.pose_ids);
+  }
+
+  m->marker_strain_rows = MarkerProjectionRows(m->pose_model);
+  m->marker_gram = m->marker_strain_rows.strain_basis.transpose() * m->marker_strain_rows.strain_basis;
+  m->marker_ratio = S > 0 && M > 0 ? (options.strain.marker_weight / M) / sw.data : 0.0;
+  m->window_gram = m->marker_ratio > 0 ? Eigen::MatrixXd(m->gram + m->marker_ratio * m->marker_gram) : m->gram;
+}
+
+// The pose starts of every frame the solved windows cover, each fitted to its target (empty
+// without SolveOptions::pose_start_from_targets).
+std::vector<PoseParameters> FitPoseStarts(const Puppet& puppet,
+                                          const WindowModels& models,
+                                          const WindowPlan& plan,
+                                          const SolveOptions& options,
+                                          SolveSummary* summary) {
+  std::vector<PoseParameters> pose_start;
+  if (!options.pose_start_from_targets || models.fit_model.pose_ids.empty()) return pose_start;
+  const auto t0 = std::chrono::steady_clock::now();
+  const int F = int(models.pose_targets.rows());
+  const std::vector<int> frames = NeededFrames(plan, false, F);
+  pose_start.resize(F);
+  std::vector<int> iterations(F, 0);
+  const PoseParameters rest =
+      MakePoseParameters(puppet.rest_jaw_controls, Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero());
+  ParallelFor(0, int(frames.size()), options.threads, [&](int i) {
+    const int f = frames[i];
+    pose_start[f] = ProjectedPoseFit(models.fit_model, Eigen::VectorXd(models.pose_targets.row(f).transpose()),
+                                     models.fit_options, rest, true, &iterations[f]);
+  });
+  for (int f : frames) summary->pose_start_iterations += iterations[f];
+  summary->pose_start_s = Seconds(t0);
+  return pose_start;
+}
+
+// 2–3. One window: the pose step, then strain steps alternating with pose re-fits. Returns the
+// window's values (n × channels: strains, then the pose).
+Eigen::MatrixXd SolveOneWindow(const Puppet& puppet,
+                               const SolveMarkers& markers,
+                               const TargetFit& fit,
+                               const WindowModels& models,
+                               const std::vector<PoseParameters>& pose_start,
+                               const Window& w,
+                               const SolveOptions& options,
+                               const LandmarkObservations* landmarks,
+                               WindowSolveSummary* ws) {
+  const int n = w.size(), S = puppet.num_strains();
+  ws->window = w;
+  auto tw = std::chrono::steady_clock::now();
+  const Eigen::MatrixXd window_targets = fit.targets.middleRows(w.begin, n);
+  const Eigen::MatrixXd window_markers = markers.xyz.middleRows(w.begin, n);
+  const VisibilityMask window_visible = fit.inliers.middleRows(w.begin, n);
+  std::map<int, Eigen::Vector3d> keys;  // window-relative
+  for (const auto& [f, c] : options.jaw_keys)
+    if (f >= w.begin && f < w.end) keys[f - w.begin] = c;
+  // The projected pose step is started from each frame's pose fitted to its target, or from a
+  // cheap pose at γ = 0 (projected_start_iterations iterations of the plain step), which it
+  // then corrects.
+  std::vector<PoseParameters> start;
+  if (!pose_start.empty()) {
+    start.assign(pose_start.begin() + w.begin, pose_start.begin() + w.end);
+  } else if (options.pose.project_strains && options.pose.projected_start_iterations > 0) {
+    PoseStepOptions plain = options.pose;
+    plain.project_strains = false;
+    plain.max_iterations = options.pose.projected_start_iterations;
+    const PoseWindowResult p0 = SolvePoseWindow(models.pose_model, window_targets, window_markers, window_visible,
+                                                markers.fps, plain, nullptr, nullptr, &keys, landmarks, w.begin);
+    start = p0.theta;
+    ws->pose_iterations += p0.iterations;
+  }
+  PoseWindowResult pose =
+      SolvePoseWindow(models.pose_model, window_targets, window_markers, window_visible, markers.fps, options.pose,
+                      start.empty() ? nullptr : &start, nullptr, &keys, landmarks, w.begin);
+  ws->pose_iterations += pose.iterations;
+  ws->pose_cost = pose.cost;
+  ws->pose_time_s += Seconds(tw);
+  Eigen::MatrixXd gamma = Eigen::MatrixXd::Zero(n, S);
+  std::vector<Eigen::MatrixXd> frame_grams(n);  // with markers: each frame's G (StrainFrameData::gram)
+  const bool strains = options.solve_strains && S > 0;
+  const PoseStepModel& round_model = models.round_model(options);
+  for (int round = 0; strains && round <= options.alternations; ++round) {
+    if (round > 0) {
+      tw = std::chrono::steady_clock::now();
+      std::vector<Eigen::VectorXd> offsets(n);
+      ParallelFor(0, n, options.threads, [&](int t) {
+        offsets[t] = round_model.strain_basis * puppet.ProjectStrains(gamma.row(t).transpose(), pose.theta[t]);
+      });
+      const std::vector<PoseParameters> initial = pose.theta;
+      PoseStepOptions round_options = options.pose;
+      round_options.max_iterations = options.alternation_pose_iterations;
+      pose = SolvePoseWindow(round_model, window_targets, window_markers, window_visible, markers.fps,
+                             round_options, &initial, &offsets, &keys, landmarks, w.begin);
+      ws->pose_iterations += pose.iterations;
+      ws->pose_cost = pose.cost;
+      ws->pose_time_s += Seconds(tw);
+    }
+    tw = std::chrono::steady_clock::now();
+    std::vector<StrainFrameData> frames(n);
+    ParallelFor(0, n, options.threads, [&](int t) {
+      frames[t].theta = pose.theta[t];
+      const Eigen::VectorXd y =
+          puppet.UnposedStrainTarget(models.solve_rows, pose.theta[t], fit.targets.row(w.begin + t).transpose());
+      frames[t].b = models.solve_rows.strain_basis.transpose() * y;
+      frames[t].yy = y.squaredNorm();
+      if (models.marker_ratio > 0) {
+        if (round == 0)
+          frame_grams[t] = MarkerStrainGram(models.marker_strain_rows, models.gram, models.marker_gram,
+                                            models.marker_ratio, fit.inliers, w.begin + t);
+        frames[t].gram = frame_grams[t];
+        AddMarkerStrainTerm(puppet, models.marker_strain_rows, models.marker_ratio, markers, fit.inliers,
+                            w.begin + t, &frames[t]);
+      }
+    });
+    // Round 0 starts from the linear solution, later rounds from the previous strains.
+    const StrainWindowResult sr =
+        SolveStrainWindow(puppet, models.window_gram, frames, models.weights, models.lower, models.upper,
+                          options.strain, round > 0 ? &gamma : nullptr, options.threads);
+    gamma = sr.gamma;
+    ws->strain_iterations += sr.iterations;
+    ws->strain_cost = sr.cost;
+    ws->strain_time_s += Seconds(tw);
+  }
+  Eigen::MatrixXd v(n, S + kNumPoseParameters);
+  for (int t = 0; t < n; ++t) {
+    v.row(t).head(S) = gamma.row(t);
+    v.row(t).segment<kNumPoseParameters>(S) = pose.theta[t].transpose();
+  }
+  return v;
+}
+
+// Marker residuals and AE plausibility of the blended solve, per frame.
+void MeasureBlendedSolve(const Puppet& puppet,
+                         const SolveMarkers& markers,
+                         const VisibilityMask& inliers,
+                         const PoseStepModel& pose_model,
+                         const SolveResult& result,
+                         int threads,
+                         SolveSummary* summary) {
+  const int F = markers.num_frames(), M = markers.num_markers(), S = puppet.num_strains();
+  summary->marker_residual_mm.assign(F, -1.0);
+  summary->ae_change.assign(F, 0.0);
   const PuppetRows marker_rows = puppet.Rows(pose_model.rows.vertex_ids);
-  ParallelFor(0, F, options.threads, [&](int f) {
+  ParallelFor(0, F, threads, [&](int f) {
     const Eigen::VectorXd x = puppet.Evaluate(marker_rows, result.theta[f], result.gamma.row(f).transpose());
     double s = 0;
     int n = 0;
@@ -729,12 +792,74 @@ SolveResult Solve(const Puppet& puppet,
       s += (p - markers.xyz.row(f).segment<3>(3 * k).transpose()).norm();
       ++n;
     }
-    if (n) summary.marker_residual_mm[f] = s / n;
+    if (n) summary->marker_residual_mm[f] = s / n;
     const Eigen::VectorXd gamma = result.gamma.row(f).transpose();
     const double norm = gamma.norm();
-    if (S > 0 && norm > 0)
-      summary.ae_change[f] = (puppet.ProjectStrains(gamma, result.theta[f]) - gamma).norm() / norm;
+    if (S > 0 && norm > 0) summary->ae_change[f] = (puppet.ProjectStrains(gamma, result.theta[f]) - gamma).norm() / norm;
   });
+}
+
+}  // namespace
+
+SolveResult Solve(const Puppet& puppet,
+                  const SolveMarkers& input_markers,
+                  const SolveOptions& options,
+                  const LandmarkObservations* landmarks) {
+  options.Check();
+  const auto t_start = std::chrono::steady_clock::now();
+  CheckSolveInputs(puppet, input_markers, landmarks);
+  const int F = input_markers.num_frames(), S = puppet.num_strains();
+  SolveResult result;
+  result.channels = SolveChannels(puppet);
+  SolveSummary& summary = result.summary;
+  summary.frames = F;
+  summary.markers = input_markers.num_markers();
+
+  // 0. The markers filtered in time (SolveOptions::marker_filter); every step below reads these.
+  SolveMarkers markers = input_markers;
+  MarkerFilterOptions filter = options.marker_filter;
+  filter.threads = options.threads;
+  summary.marker_filter = FilterMarkerTracks(filter, markers.fps, &markers.visible, &markers.xyz);
+  summary.marker_filter_s = Seconds(t_start);
+
+  WindowPlan plan = PlanWindows(puppet, markers, options, landmarks, &result);
+  const TargetFit fit = FitTargets(puppet, markers, options, NeededFrames(plan, result.complete, F), &summary);
+  WindowModels models;
+  MakeWindowModels(puppet, markers, fit, options, !plan.to_solve.empty(), &summary, &models);
+  const std::vector<PoseParameters> pose_start = FitPoseStarts(puppet, models, plan, options, &summary);
+
+  Progress progress("solve", long(plan.to_solve.size()), "windows");
+  const auto t0 = std::chrono::steady_clock::now();
+  ParallelFor(0, int(plan.to_solve.size()), options.threads, [&](int job) {
+    const int wi = plan.to_solve[job];
+    WindowSolveSummary& ws = summary.windows[wi];
+    Eigen::MatrixXd v =
+        SolveOneWindow(puppet, markers, fit, models, pose_start, plan.windows[wi], options, landmarks, &ws);
+    if (!options.checkpoint_dir.empty()) {
+      WindowCheckpoint c;
+      c.window = plan.windows[wi];
+      c.channels = result.channels;
+      c.values = v;
+      c.cost = ws.pose_cost + ws.strain_cost;
+      c.iterations = ws.pose_iterations + ws.strain_iterations;
+      c.time_s = ws.pose_time_s + ws.strain_time_s;
+      c.signature = plan.signature;
+      WriteWindowCheckpoint(options.checkpoint_dir, c);
+    }
+    plan.values[wi] = std::move(v);
+    progress.Advance(1);
+  });
+  progress.Finish();
+  summary.windows_s = Seconds(t0);
+  if (!result.complete) {
+    summary.total_s = Seconds(t_start);
+    return result;
+  }
+  result.values = BlendWindows(plan.windows, plan.values, F);
+  result.theta.resize(F);
+  result.gamma = result.values.leftCols(S);
+  for (int f = 0; f < F; ++f) result.theta[f] = ThetaFromValues(result.values, f, S);
+  MeasureBlendedSolve(puppet, markers, fit.inliers, models.pose_model, result, options.threads, &summary);
   summary.total_s = Seconds(t_start);
   return result;
 }

@@ -269,6 +269,38 @@ TEST_F(FarmSlurm, FailingWindowStopsTheBlendAndStatusNamesIt) {
   ExpectIdenticalToLocal(out);
 }
 
+TEST_F(FarmSlurm, SeveralWindowsPerTaskIdenticalAndAFailureNamesItsWindow) {
+  const std::string out = tmp_.File("farm");
+  // Window 3 cannot write its checkpoint: the task of windows 2 and 3 fails.
+  const std::string obstacle = out + "/solve/sh010/windows/window_003.json";
+  MakeDirectories(obstacle + "/in_the_way");
+  std::string log;
+  ASSERT_EQ(RunCommand(FarmSolve(out, "--mem 1G --windows-per-task 2 --cpus-per-task 2"), &log), 0)
+      << log;
+  EXPECT_NE(log.find("window(s) 0 1 2 3: job array "), std::string::npos) << log;
+  const std::string script = ReadFileToString(out + "/farm/sh010/windows.sbatch");
+  EXPECT_NE(script.find("#SBATCH --array=0,2\n"), std::string::npos) << script;
+  ASSERT_TRUE(WaitForFarm(out));
+  int code = -1;
+  const Json s = Status(out, &code);
+  EXPECT_EQ(code, 1) << s.dump(1);
+  const Json& shot = s["shots"][0];
+  EXPECT_EQ(shot["window_jobs"][3]["state"], "failed") << shot.dump(1);
+  EXPECT_EQ(shot["window_jobs"][3]["log"], out + "/farm/sh010/logs/window_002.log");
+  for (int k : {0, 1}) EXPECT_EQ(shot["window_jobs"][k]["state"], "done") << k;
+  EXPECT_EQ(shot["jobs"][0]["state"], "not run") << shot.dump(1);
+
+  // The cause removed, the rerun submits what has no checkpoint, and the curves are the local ones.
+  std::filesystem::remove_all(obstacle);
+  ASSERT_EQ(RunCommand(FarmSolve(out, "--mem 1G --windows-per-task 2 --cpus-per-task 2"), &log), 0)
+      << log;
+  EXPECT_NE(log.find("skipped window(s) 0 1"), std::string::npos) << log;
+  ASSERT_TRUE(WaitForFarm(out));
+  EXPECT_EQ(Status(out, &code)["complete"], true);
+  EXPECT_EQ(code, 0);
+  ExpectIdenticalToLocal(out);
+}
+
 TEST_F(FarmSlurm, CancelThenRerun) {
   const std::string out = tmp_.File("farm");
   std::string log;

@@ -64,6 +64,31 @@ TEST(FarmScripts, WindowArrayRunsOneWindowPerTaskWithResume) {
   EXPECT_EQ(WindowArrayScript(in).find("--resume"), std::string::npos);
 }
 
+TEST(FarmScripts, SeveralWindowsPerTaskAreListedByTheTasksFirstWindow) {
+  FarmSolveOptions o = ScriptOptions();
+  o.windows_per_task = 2;
+  EXPECT_EQ(WindowTasks({0, 1, 2, 5, 7}, 2), (std::vector<std::vector<int>>{{0, 1}, {2, 5}, {7}}));
+  EXPECT_EQ(WindowTasks({3}, 4), (std::vector<std::vector<int>>{{3}}));
+  FarmScriptInputs in;
+  in.options = &o;
+  in.paths = ShotPaths(o.out_dir, "sh010", o.shot_dirs[0]);
+  in.puppet_dir = o.puppet_dir;
+  in.windows = {0, 1, 2, 5, 7};
+  const std::string s = WindowArrayScript(in);
+  for (const char* line : {"#SBATCH --array=0,2,7\n", "case \"$SLURM_ARRAY_TASK_ID\" in\n",
+                           "  0) windows=0,1 ;;\n", "  2) windows=2,5 ;;\n", "  7) windows=7 ;;\n",
+                           "--resume --window-index \"$windows\"\n"})
+    EXPECT_NE(s.find(line), std::string::npos) << line << " not in\n" << s;
+  // An index without windows fails the task rather than solving nothing.
+  EXPECT_NE(s.find("*) echo \"sinew farm: no windows for array task $SLURM_ARRAY_TASK_ID\"; echo 2 > "
+                   "\"$exit_file\"; exit 2 ;;"),
+            std::string::npos)
+      << s;
+  // The case statement runs after the exit file is named and before the solve.
+  EXPECT_LT(s.find("exit_file="), s.find("case "));
+  EXPECT_LT(s.find("esac"), s.find(" -q solve "));
+}
+
 TEST(FarmScripts, BlendWaitsForTheArrayAndDiesWithIt) {
   const FarmSolveOptions o = ScriptOptions();
   FarmScriptInputs in;
