@@ -37,6 +37,7 @@ void AddDatasetCommand(CLI::App& app);
 void AddFitMeshCommand(CLI::App& app);
 void AddShotCommand(CLI::App& app);
 void AddFarmCommand(CLI::App& app);
+void AddCharacterCommand(CLI::App& app);
 
 inline void AddAllCommands(CLI::App& app) {
   AddInfoCommand(app);
@@ -56,6 +57,7 @@ inline void AddAllCommands(CLI::App& app) {
   AddDatasetCommand(app);
   AddFitMeshCommand(app);
   AddFarmCommand(app);
+  AddCharacterCommand(app);
 }
 
 }  // namespace sinew::cli

@@ -242,6 +242,7 @@ class Trainer {
 
  private:
   void LoadAndValidate();
+  void MeasureStrainsElsewhere();
   void StageLbs();
   void StagePoseCorrectives();
   void StageStrainBasis();
@@ -450,6 +451,40 @@ void Trainer::LoadAndValidate() {
   p_.jaw_coupling = FitJawCoupling(clips_);
 }
 
+// The measured strains of every clip from another actor's muscles on its own scans
+// (TrainOptions::strain_actor_dir, strain_dataset_dir): a character on its actor's strains.
+void Trainer::MeasureStrainsElsewhere() {
+  if (o_.strain_actor_dir.empty()) SINEW_THROW_INPUT() << "train options: strain_dataset_dir needs strain_actor_dir";
+  const Actor source = ReadActor(o_.strain_actor_dir);
+  const std::string muscles_path = JoinPath(o_.strain_actor_dir, "muscles.json");
+  if (source.muscles.size() != S_) {
+    SINEW_THROW_INPUT() << muscles_path << ": " << source.muscles.size() << " muscle curves, the trained actor has " << S_;
+  }
+  for (int i = 0; i < S_; ++i) {
+    if (source.muscles.curves[i].name != actor_.muscles.curves[i].name) {
+      SINEW_THROW_INPUT() << muscles_path << ": curve " << i << " is '" << source.muscles.curves[i].name
+                          << "', the trained actor's is '" << actor_.muscles.curves[i].name << "'";
+    }
+  }
+  const Eigen::VectorXd rest = CurveLengths(source.muscles, source.neutral.vertices, source.neutral.faces);
+  CheckRestLengths(source.muscles, rest, muscles_path);
+  const CurveLengthEvaluator lengths(source.muscles, source.neutral.faces);
+  const int n = source.num_vertices();
+  ClipMeshes m;
+  for (ClipData& c : clips_) {
+    const std::string path = JoinPath(ClipDir(o_.strain_dataset_dir, c.info.name), "meshes.npy");
+    if (!FileExists(path)) SINEW_THROW_INPUT() << path << ": missing (the strains' clip '" << c.info.name << "')";
+    ReadClipMeshes(path, n, c.info.num_frames, &m);
+    c.measured.resize(m.num_frames, S_);
+    ParallelFor(0, m.num_frames, threads_, [&](int f) {
+      const Eigen::VectorXd s = lengths.Lengths(m.data.data() + size_t(f) * 3 * n);
+      c.measured.row(f) = ((s - rest).array() / rest.array()).matrix().transpose();
+    });
+    if (!c.measured.allFinite()) SINEW_THROW_INPUT() << path << ": non-finite strains (degenerate curve on a frame?)";
+  }
+  report_["strains_from"] = {{"actor", o_.strain_actor_dir}, {"dataset", o_.strain_dataset_dir}};
+}
+
 // §6 step 1, and the measured strains of every frame (§5.1).
 void Trainer::StageLbs() {
   const auto start = Clock::now();
@@ -460,14 +495,18 @@ void Trainer::StageLbs() {
   std::vector<Eigen::MatrixX3d> frames;
   std::vector<std::vector<Rigid3d>> transforms;
   const CurveLengthEvaluator lengths(actor_.muscles, actor_.neutral.faces);
+  const bool own_strains = o_.strain_dataset_dir.empty();
+  if (!own_strains) MeasureStrainsElsewhere();
   ForEachChunk("measure strains", true, true, [&](ClipData& c, const ClipMeshes& m, int f0, int f1) {
-    if (f0 == 0) c.measured.resize(m.num_frames, S_);
-    ParallelFor(f0, f1, threads_, [&](int f) {
-      const Eigen::VectorXd s = lengths.Lengths(m.data.data() + size_t(f) * 3 * N_);
-      c.measured.row(f) = ((s - rest_lengths_).array() / rest_lengths_.array()).matrix().transpose();
-    });
-    if (!c.measured.middleRows(f0, f1 - f0).allFinite()) {
-      SINEW_THROW_INPUT() << c.meshes_path << ": non-finite strains (degenerate curve on a frame?)";
+    if (own_strains) {
+      if (f0 == 0) c.measured.resize(m.num_frames, S_);
+      ParallelFor(f0, f1, threads_, [&](int f) {
+        const Eigen::VectorXd s = lengths.Lengths(m.data.data() + size_t(f) * 3 * N_);
+        c.measured.row(f) = ((s - rest_lengths_).array() / rest_lengths_.array()).matrix().transpose();
+      });
+      if (!c.measured.middleRows(f0, f1 - f0).allFinite()) {
+        SINEW_THROW_INPUT() << c.meshes_path << ": non-finite strains (degenerate curve on a frame?)";
+      }
     }
     if (c.holdout) return;
     for (int f = f0; f < f1; ++f) {
@@ -802,6 +841,24 @@ void Trainer::StageAutoencoder() {
   collect(false, &G, &C3, &C4);
   collect(true, &Gv, &C3v, &C4v);
   p_.strain_prior = StrainPriorOf(G);
+  if (!o_.autoencoder_puppet_dir.empty()) {
+    const Puppet source = ReadPuppet(o_.autoencoder_puppet_dir);
+    if (source.num_strains() != S_) {
+      SINEW_THROW_INPUT() << JoinPath(o_.autoencoder_puppet_dir, "puppet.json") << ": " << source.num_strains()
+                          << " strains, the trained actor has " << S_;
+    }
+    for (int i = 0; i < S_; ++i) {
+      if (source.muscles[i].name != p_.muscles[i].name) {
+        SINEW_THROW_INPUT() << JoinPath(o_.autoencoder_puppet_dir, "puppet.json") << ": muscle " << i << " is '"
+                            << source.muscles[i].name << "', the trained actor's is '" << p_.muscles[i].name << "'";
+      }
+    }
+    p_.ae_lower = source.ae_lower;
+    p_.ae_upper = source.ae_upper;
+    report_["autoencoder"] = {{"shared_from", o_.autoencoder_puppet_dir}, {"puppet_hash", source.content_hash}};
+    stage.seconds = SecondsSince(start);
+    return;
+  }
   const bool use_val = Gv.rows() > 0;
   Json plausibility;
   for (int part = 0; part < 2; ++part) {

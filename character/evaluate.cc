@@ -1,0 +1,142 @@
+#include "character/evaluate.h"
+
+#include <algorithm>
+#include <chrono>
+#include <mutex>
+
+#include "character/deformation_transfer.h"
+#include "core/error.h"
+#include "core/file.h"
+#include "core/parallel.h"
+#include "model/character_package.h"
+#include "model/dataset.h"
+#include "model/puppet.h"
+#include "solver/fit_mesh.h"
+
+namespace sinew {
+namespace {
+
+struct Accumulator {
+  double sum = 0, max = 0, mouth_sum = 0, mouth_max = 0;
+  long count = 0, mouth_count = 0;
+  void Add(const Eigen::MatrixX3d& a, const Eigen::MatrixX3d& b, const std::vector<int>& face,
+           const std::vector<char>& mouth) {
+    for (int v : face) {
+      const double e = (a.row(v) - b.row(v)).norm();
+      sum += e;
+      max = std::max(max, e);
+      ++count;
+      if (mouth[v]) {
+        mouth_sum += e;
+        mouth_max = std::max(mouth_max, e);
+        ++mouth_count;
+      }
+    }
+  }
+  void Merge(const Accumulator& o) {
+    sum += o.sum;
+    mouth_sum += o.mouth_sum;
+    max = std::max(max, o.max);
+    mouth_max = std::max(mouth_max, o.mouth_max);
+    count += o.count;
+    mouth_count += o.mouth_count;
+  }
+  TransferErrors Errors() const {
+    TransferErrors e;
+    e.mean_mm = count ? sum / count : 0;
+    e.max_mm = max;
+    e.mouth_mean_mm = mouth_count ? mouth_sum / mouth_count : 0;
+    e.mouth_max_mm = mouth_max;
+    return e;
+  }
+};
+
+}  // namespace
+
+void CharacterEvalOptions::Check() const {
+  if (actor_puppet_dir.empty()) SINEW_THROW_INPUT() << "--actor-puppet: the actor's puppet is required";
+  if (character_dir.empty()) SINEW_THROW_INPUT() << "--character: a character build directory is required";
+  if (character_package.empty()) SINEW_THROW_INPUT() << "--character-package: the character package is required";
+  if (holdout_dir.empty()) SINEW_THROW_INPUT() << "--holdout: the held-out truth directory is required";
+  if (max_frames < 0) SINEW_THROW_INPUT() << "--max-frames: expected >= 0, got " << max_frames;
+  if (threads < 0) SINEW_THROW_INPUT() << "--threads: expected >= 0, got " << threads;
+}
+
+Json TransferErrors::ToJson() const {
+  return {{"mean_mm", mean_mm}, {"max_mm", max_mm}, {"mouth_mean_mm", mouth_mean_mm}, {"mouth_max_mm", mouth_max_mm}};
+}
+
+Json CharacterEvalSummary::ToJson() const {
+  return {{"frames", frames},
+          {"face_vertices", face_vertices},
+          {"mouth_vertices", mouth_vertices},
+          {"sinew", sinew.ToJson()},
+          {"deformation_transfer", deformation_transfer.ToJson()},
+          {"ratio_mean", deformation_transfer.mean_mm > 0 ? sinew.mean_mm / deformation_transfer.mean_mm : 0.0},
+          {"actor_fit_mean_mm", fit_mean_mm},
+          {"seconds", seconds}};
+}
+
+CharacterEvalSummary EvaluateCharacterTransfer(const CharacterEvalOptions& options) {
+  options.Check();
+  const auto start = std::chrono::steady_clock::now();
+  const Puppet actor = ReadPuppet(options.actor_puppet_dir);
+  const Puppet character = ReadPuppet(JoinPath(options.character_dir, "puppet"));
+  const CharacterPackage package = ReadCharacter(options.character_package);
+  const int n = actor.num_vertices();
+  if (character.num_vertices() != n || package.num_vertices() != n) {
+    SINEW_THROW_INPUT() << options.character_dir << ": the character has " << character.num_vertices()
+                        << " vertices, the actor " << n;
+  }
+  const std::string actor_path = JoinPath(options.holdout_dir, "actor_meshes.npy");
+  const std::string truth_path = JoinPath(options.holdout_dir, "character_meshes.npy");
+  const ClipMeshes actor_meshes = ReadClipMeshes(actor_path, n);
+  const ClipMeshes truth = ReadClipMeshes(truth_path, n, actor_meshes.num_frames);
+  std::vector<int> face = actor.face_mask;
+  if (face.empty()) {
+    face.resize(n);
+    for (int v = 0; v < n; ++v) face[v] = v;
+  }
+  std::vector<char> mouth(n, 0);
+  const int im = package.MapIndex("mouth");
+  CharacterEvalSummary summary;
+  summary.face_vertices = int(face.size());
+  for (int v : face) {
+    mouth[v] = im >= 0 && package.maps(v, im) >= 0.5;
+    summary.mouth_vertices += mouth[v];
+  }
+  std::vector<int> frames;
+  const int F = actor_meshes.num_frames;
+  const int stride = options.max_frames > 0 ? std::max(1, (F + options.max_frames - 1) / options.max_frames) : 1;
+  for (int f = 0; f < F; f += stride) frames.push_back(f);
+  summary.frames = int(frames.size());
+
+  FitMeshOptions fit;
+  fit.threads = 1;
+  const FitMeshModel model = MakeFitMeshModel(actor, fit);
+  std::unique_ptr<DeformationTransfer> dt;
+  if (options.deformation_transfer) dt = std::make_unique<DeformationTransfer>(actor.neutral, package.neutral.vertices, actor.faces);
+  std::mutex mu;
+  Accumulator sinew_acc, dt_acc;
+  double fit_sum = 0;
+  ParallelFor(0, int(frames.size()), options.threads, [&](int i) {
+    const int f = frames[i];
+    const Eigen::MatrixX3d a = actor_meshes.Frame(f), c = truth.Frame(f);
+    const FitMeshResult r = FitMesh(model, a, fit);
+    const Eigen::MatrixX3d s = character.EvaluateMesh(r.theta, r.gamma, nullptr, character.strain_mapping);
+    Accumulator sa, da;
+    sa.Add(s, c, face, mouth);
+    if (dt) da.Add(dt->Transfer(a), c, face, mouth);
+    std::lock_guard<std::mutex> lock(mu);
+    sinew_acc.Merge(sa);
+    dt_acc.Merge(da);
+    fit_sum += r.fit_error_mean_mm;
+  });
+  summary.sinew = sinew_acc.Errors();
+  summary.deformation_transfer = dt_acc.Errors();
+  summary.fit_mean_mm = frames.empty() ? 0 : fit_sum / frames.size();
+  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return summary;
+}
+
+}  // namespace sinew
