@@ -5,13 +5,18 @@
 # each timed from the command's start until its curves are written; the farm's curves are checked
 # byte for byte against the local ones.
 #
-#   bash bench/farm_overhead.sh WORK [RUNS]      (RUNS: pairs of runs, default 3)
+#   bash bench/farm_overhead.sh WORK [RUNS] [FARM ARGS...]   (RUNS: pairs of runs, default 3)
+#
+# FARM ARGS go to `sinew farm solve`, e.g. --windows-per-task 5 --cpus-per-task 2 (every window
+# in one task on both CPUs, the layout for a cluster of one 2-CPU node).
 #
 # WORK keeps the actor, puppet and shot between calls (made on the first: about 5 minutes).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 work=${1:?usage: bench/farm_overhead.sh WORK [RUNS]}
 runs=${2:-3}
+shift $(( $# < 2 ? $# : 2 ))
+farm_args=("$@")
 bin=${SINEW_BIN:-$(pwd)/build/sinew}
 cpus=$(nproc)
 mkdir -p "$work"
@@ -29,7 +34,7 @@ for i in $(seq 1 "$runs"); do
   t0=$(now)
   "$bin" -q solve --puppet "$work/puppet" --shot "$work/shot" --out "$work/local" --threads "$cpus" > /dev/null
   t1=$(now)
-  "$bin" -q farm solve --puppet "$work/puppet" --shot "$work/shot" --out "$work/farm" --mem 2G > /dev/null
+  "$bin" -q farm solve --puppet "$work/puppet" --shot "$work/shot" --out "$work/farm" --mem 2G "${farm_args[@]}" > /dev/null
   exit_file=$work/farm/farm/shot/exit/blend
   until [ -s "$exit_file" ]; do
     if ! squeue -h -n sinew-shot-windows,sinew-shot-blend 2> /dev/null | grep -q .; then

@@ -43,6 +43,11 @@ void RunSolve(const ShotSolveOptions& a) {
         "filled %d; strain smoothness %.3g\n",
         s.marker_filter.noise_mm, s.marker_filter.change_rms_mm, s.marker_filter.replaced_samples,
         s.marker_filter.filled_samples, s.strain_smoothness_weight);
+  const std::vector<int> lost = s.frames_without_markers();
+  if (!lost.empty())
+    std::printf("warning: %zu of %d frames had no usable marker (first: frame %d); their values rest on "
+                "the neighbouring frames and the priors (solve_report.json: frames_without_markers)\n",
+                lost.size(), s.frames, r.curves.first_frame + lost.front());
   std::printf(
       "mean marker residual %s; strains %.1f%% from what the rig's autoencoders reproduce; "
       "wrote %s\n",

@@ -1,6 +1,7 @@
 // `sinew train`: builds a puppet from an actor package and its dynamic scans (DESIGN §5.4).
 #include <cstdio>
 #include <memory>
+#include <string>
 
 #include "cli/commands.h"
 #include "model/training.h"
@@ -42,9 +43,16 @@ void AddTrainCommand(CLI::App& app) {
   cmd->callback([o] {
     o->Check();
     const TrainSummary s = RunTrain(*o);
+    // "mean / max mm", or "-" for a stage that measures no vertex error (autoencoder, prior).
+    auto stats = [](const VertexErrorStats& e) {
+      char buf[64];
+      if (e.count == 0) return std::string("-");
+      std::snprintf(buf, sizeof(buf), "%.3f / %.3f mm", e.mean_mm(), e.max_mm);
+      return std::string(buf);
+    };
     for (const StageReport& st : s.stages) {
-      std::printf("%-28s train %.3f / %.3f mm  held-out %.3f / %.3f mm  (%.1f s)\n", st.name.c_str(),
-                  st.train.mean_mm(), st.train.max_mm, st.holdout.mean_mm(), st.holdout.max_mm, st.seconds);
+      std::printf("%-28s train %-18s  held-out %-18s  (%.1f s)\n", st.name.c_str(), stats(st.train).c_str(),
+                  stats(st.holdout).c_str(), st.seconds);
     }
     std::printf("wrote %s (%d training, %d held-out frames) in %.1f s\n", o->out_dir.c_str(), s.train_frames,
                 s.holdout_frames, s.seconds);

@@ -201,7 +201,9 @@ double PointSegmentDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& a, 
   return (p - a - s * ab).norm();
 }
 
+// A stage that measures no vertex error (the autoencoder, the prior) has null mean and max.
 Json StatsJson(const VertexErrorStats& s) {
+  if (s.count == 0) return {{"mean_mm", nullptr}, {"max_mm", nullptr}, {"samples", 0}};
   return {{"mean_mm", s.mean_mm()}, {"max_mm", s.max_mm}, {"samples", s.count}};
 }
 

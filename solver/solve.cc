@@ -190,6 +190,13 @@ double SolveSummary::mean_marker_residual_mm() const {
   return n ? s / n : -1.0;
 }
 
+std::vector<int> SolveSummary::frames_without_markers() const {
+  std::vector<int> frames;
+  for (int f = 0; f < int(marker_residual_mm.size()); ++f)
+    if (marker_residual_mm[f] < 0) frames.push_back(f);
+  return frames;
+}
+
 double SolveSummary::mean_ae_change() const {
   double s = 0;
   for (double c : ae_change) s += c;
@@ -208,6 +215,7 @@ Json SolveSummary::ToJson() const {
   j["strain_prior_weight"] = strain_prior_weight;
   j["target_noise_mm"] = target_noise_mm;
   j["mean_marker_residual_mm"] = MeasuredOrNull(mean_marker_residual_mm());
+  j["frames_without_markers"] = frames_without_markers();
   double ts = 0;
   int tn = 0;
   for (double r : target_marker_residual_mm)

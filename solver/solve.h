@@ -295,6 +295,9 @@ struct SolveSummary {
   double marker_filter_s = 0, pseudo_inverse_s = 0, windows_s = 0, total_s = 0;
   double mean_marker_residual_mm() const;
   double mean_ae_change() const;
+  // Frames without a usable marker (none visible, or all rejected as outliers): a partial failure.
+  // Their values rest on the neighbouring frames through the temporal terms, and on the priors.
+  std::vector<int> frames_without_markers() const;
   Json ToJson() const;  // solve_report.json body (format added by the caller)
 };
 

@@ -89,6 +89,28 @@ TEST(NoSentinel, EveryCommandOfASmallPipeline) {
     EXPECT_FALSE(FileExists(tmp.File("solve_none/curves.json")));
   }
 
+  // Frames 4 to 6 without a marker: a partial failure, solved from their neighbours, counted in
+  // the report and printed, not a -1 residual.
+  {
+    Tracks3d gap = ReadTracks3d(shot + "/markers_head.c3d");
+    for (int f = 4; f <= 6; ++f)
+      for (int k = 0; k < gap.num_markers(); ++k) gap.Invalidate(f, k);
+    WriteTracks3d(tmp.File("gap.c3d"), gap);
+    std::string out;
+    EXPECT_EQ(RunCommand(SinewBinary() + " solve --threads 2 --puppet " + puppet + " --shot " + shot + " --out " +
+                             tmp.File("solve_gap") + " --markers " + tmp.File("gap.c3d"),
+                         &out), 0) << out;
+    EXPECT_NE(out.find("warning: 3 of 12 frames had no usable marker (first: frame " +
+                       std::to_string(gap.first_frame + 4) + ")"),
+              std::string::npos)
+        << out;
+    EXPECT_EQ(FindPrintedSentinel(out), "") << out;
+    const Json report = ReadJson(tmp.File("solve_gap/solve_report.json"));
+    EXPECT_EQ(report["summary"]["frames_without_markers"], Json({4, 5, 6})) << report["summary"].dump();
+    EXPECT_EQ(testing::FindSentinel(report), "");
+    EXPECT_TRUE(report["summary"]["per_frame"][5]["marker_residual_mm"].is_null());
+  }
+
   // The studio paths: a delivered head and scans, and labelled markers with a name map.
   ASSERT_TRUE(run("synth export-obj --units cm --threads 2 --actor " + a + " --out " +
                   tmp.File("delivery")));
@@ -133,6 +155,13 @@ TEST(NoSentinel, EveryCommandOfASmallPipeline) {
                                "shot_import_report.json", "review.json", "head_from_rig.json",
                                "eval.json", "fit.json"}) {
     EXPECT_NE(std::find(names.begin(), names.end(), expected), names.end()) << expected;
+  }
+  // Training stages that measure no vertex error have null errors, not 0.
+  for (const Json& stage : ReadJson(puppet + "/train_report.json")["stages"]) {
+    if (stage["name"] == "autoencoder") {
+      EXPECT_TRUE(stage["train"]["mean_mm"].is_null()) << stage.dump();
+      EXPECT_EQ(stage["train"]["samples"], 0) << stage.dump();
+    }
   }
   const Json head = ReadJson(tmp.File("imported_head/shot_import_report.json"));
   EXPECT_TRUE(head["checks"]["scale_ratio"].is_null()) << head["checks"];
