@@ -19,12 +19,17 @@ namespace {
 struct Accumulator {
   double sum = 0, max = 0, mouth_sum = 0, mouth_max = 0;
   long count = 0, mouth_count = 0;
+  int max_vertex = -1, max_frame = -1;
   void Add(const Eigen::MatrixX3d& a, const Eigen::MatrixX3d& b, const std::vector<int>& face,
-           const std::vector<char>& mouth) {
+           const std::vector<char>& mouth, int frame) {
     for (int v : face) {
       const double e = (a.row(v) - b.row(v)).norm();
       sum += e;
-      max = std::max(max, e);
+      if (e > max) {
+        max = e;
+        max_vertex = v;
+        max_frame = frame;
+      }
       ++count;
       if (mouth[v]) {
         mouth_sum += e;
@@ -36,7 +41,11 @@ struct Accumulator {
   void Merge(const Accumulator& o) {
     sum += o.sum;
     mouth_sum += o.mouth_sum;
-    max = std::max(max, o.max);
+    if (o.max > max) {
+      max = o.max;
+      max_vertex = o.max_vertex;
+      max_frame = o.max_frame;
+    }
     mouth_max = std::max(mouth_max, o.mouth_max);
     count += o.count;
     mouth_count += o.mouth_count;
@@ -47,6 +56,8 @@ struct Accumulator {
     e.max_mm = max;
     e.mouth_mean_mm = mouth_count ? mouth_sum / mouth_count : 0;
     e.mouth_max_mm = mouth_max;
+    e.max_vertex = max_vertex;
+    e.max_frame = max_frame;
     return e;
   }
 };
@@ -63,7 +74,8 @@ void CharacterEvalOptions::Check() const {
 }
 
 Json TransferErrors::ToJson() const {
-  return {{"mean_mm", mean_mm}, {"max_mm", max_mm}, {"mouth_mean_mm", mouth_mean_mm}, {"mouth_max_mm", mouth_max_mm}};
+  return {{"mean_mm", mean_mm}, {"max_mm", max_mm}, {"mouth_mean_mm", mouth_mean_mm},
+          {"mouth_max_mm", mouth_max_mm}, {"max_vertex", max_vertex}, {"max_frame", max_frame}};
 }
 
 Json CharacterEvalSummary::ToJson() const {
@@ -125,8 +137,8 @@ CharacterEvalSummary EvaluateCharacterTransfer(const CharacterEvalOptions& optio
     const FitMeshResult r = FitMesh(model, a, fit);
     const Eigen::MatrixX3d s = character.EvaluateMesh(r.theta, r.gamma, nullptr, character.strain_mapping);
     Accumulator sa, da;
-    sa.Add(s, c, face, mouth);
-    if (dt) da.Add(dt->Transfer(a), c, face, mouth);
+    sa.Add(s, c, face, mouth, f);
+    if (dt) da.Add(dt->Transfer(a), c, face, mouth, f);
     std::lock_guard<std::mutex> lock(mu);
     sinew_acc.Merge(sa);
     dt_acc.Merge(da);

@@ -29,6 +29,7 @@ struct CharacterEvalOptions {
 
 struct TransferErrors {
   double mean_mm = 0, max_mm = 0, mouth_mean_mm = 0, mouth_max_mm = 0;
+  int max_vertex = -1, max_frame = -1;  // where the maximum is
   Json ToJson() const;
 };
 
