@@ -21,6 +21,11 @@ void PrintFacsOutcome(const ShotSolveOptions& a, const ShotSolveOutcome& o) {
 
 void RunSolve(const ShotSolveOptions& a) {
   const ShotSolveOutcome r = SolveShot(a);
+  if (r.already_blended) {
+    std::printf("%s: the curves are already blended from the checkpoints in %s; nothing to do\n", a.out_dir.c_str(),
+                r.windows_dir.c_str());
+    return;
+  }
   if (r.baseline == "facs") return PrintFacsOutcome(a, r);
   if (r.pose_uses_pupils) std::printf("pose step uses pupils2d/\n");
   if (r.pose_uses_teeth) std::printf("pose step uses teeth2d/ (lower incisor)\n");
@@ -137,6 +142,8 @@ void AddSolveCommand(CLI::App& app) {
       ->check(kNonNegative);
   cmd->add_flag("--blend", a->solve.blend_only,
                 "solve nothing: blend the window checkpoints in OUT/windows into the curves (after farm tasks)");
+  cmd->add_flag("--skip-if-blended", a->skip_if_blended,
+                "with --blend: do nothing when OUT's curves were blended from exactly these checkpoints");
   cmd->add_option("--alternations", a->solve.alternations, "extra pose-then-strain rounds")->capture_default_str();
   cmd->add_option("--pupil-weight", a->solve.pose.pupil_weight, "pose step 2D pupil term weight (per px; 0: off)")->capture_default_str();
   cmd->add_option("--teeth-weight", a->solve.pose.teeth_weight,

@@ -13,6 +13,7 @@
 #include "capture/tracks.h"
 #include "core/error.h"
 #include "core/file.h"
+#include "core/hash.h"
 #include "model/dataset.h"
 #include "model/puppet.h"
 #include "solver/jaw_keys.h"
@@ -164,13 +165,51 @@ void ShotSolveOptions::Check() const {
     SINEW_THROW_INPUT() << "baseline: '" << baseline << "' is neither sinew nor facs";
   for (int k : window_indices)
     if (k < 0) SINEW_THROW_INPUT() << "--window-index " << k << ": window indices are 0-based";
+  if (skip_if_blended && !solve.blend_only)
+    SINEW_THROW_INPUT() << "--skip-if-blended: only with --blend (it skips a blend that is already done)";
   solve.Check();
+}
+
+Json CheckpointDigests(const std::string& windows_dir, int num_windows) {
+  Json digests = Json::array();
+  for (int k = 0; k < num_windows; ++k)
+    digests.push_back(
+        {{"window", k}, {"fnv1a64", Hex64(Fnv1a64(ReadFileToString(WindowCheckpointPath(windows_dir, k))))}});
+  return digests;
+}
+
+bool CurvesBlendedFromCheckpoints(const std::string& out_dir) {
+  const std::string report_path = JoinPath(out_dir, "solve_report.json");
+  const std::string windows_dir = JoinPath(out_dir, "windows");
+  if (!FileExists(report_path) || !FileExists(JoinPath(out_dir, "curves.json")) || !IsDirectory(windows_dir))
+    return false;
+  Json report;
+  try {
+    report = ReadJson(report_path);
+  } catch (const InputError&) {
+    return false;  // a damaged report: blend again
+  }
+  if (!report.contains("checkpoints") || !report["checkpoints"].is_array() || report["checkpoints"].empty())
+    return false;
+  const int n = int(report["checkpoints"].size());
+  int files = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(windows_dir))
+    files += entry.path().extension() == ".json";
+  if (files != n) return false;
+  for (int k = 0; k < n; ++k)
+    if (!FileExists(WindowCheckpointPath(windows_dir, k))) return false;
+  return CheckpointDigests(windows_dir, n) == report["checkpoints"];
 }
 
 ShotSolveOutcome SolveShot(const ShotSolveOptions& a) {
   a.Check();
   ShotSolveOutcome outcome;
   outcome.baseline = a.baseline;
+  outcome.windows_dir = JoinPath(a.out_dir, "windows");
+  if (a.skip_if_blended && a.solve.blend_only && CurvesBlendedFromCheckpoints(a.out_dir)) {
+    outcome.already_blended = true;
+    return outcome;
+  }
   const Puppet puppet = ReadPuppet(a.puppet_dir);
   const ShotInfo shot = ReadShot(a.shot_dir);
   const std::string layout_path = shot.Path(shot.markers);
@@ -235,8 +274,10 @@ ShotSolveOutcome SolveShot(const ShotSolveOptions& a) {
                        {"window", {{"length", a.solve.window.length}, {"overlap", a.solve.window.overlap}}}};
   std::function<Eigen::MatrixX3d(int)> mesh;
   if (a.write_meshes) mesh = [&](int f) { return puppet.EvaluateMesh(r.theta[f], r.gamma.row(f).transpose()); };
-  outcome.report = WriteSolveOutputs(out.path(), curves, MakeJsonDocument("sinew.solve_report", 1), markers_path,
-                                     puppet, markers, a.solve.marker_filter, r.summary.ToJson(), mesh);
+  Json report = MakeJsonDocument("sinew.solve_report", 1);
+  report["checkpoints"] = CheckpointDigests(windows_dir, num_windows);
+  outcome.report = WriteSolveOutputs(out.path(), curves, report, markers_path, puppet, markers,
+                                     a.solve.marker_filter, r.summary.ToJson(), mesh);
   std::filesystem::rename(windows_dir, JoinPath(out.path(), "windows"));  // keep the checkpoints
   out.Commit();
   return outcome;

@@ -28,6 +28,10 @@ struct ShotSolveOptions {
   std::vector<int> window_indices;
   // "sinew", or "facs" for the FACS-blendshape baseline (DESIGN §5.9).
   std::string baseline = "sinew";
+  // With SolveOptions::blend_only: nothing to do, and nothing read but the outputs, when the
+  // curves in out_dir were blended from exactly the checkpoints there (solve_report.json's
+  // `checkpoints` digests); the farm's blend job after a task that solved and blended the shot.
+  bool skip_if_blended = false;
   SolveOptions solve;
   void Check() const;  // Throws InputError naming the bad field.
 };
@@ -38,6 +42,8 @@ struct ShotSolveOutcome {
   std::string windows_dir;   // where the window checkpoints are
   // False when only some windows were solved (window_indices): nothing but checkpoints written.
   bool complete = true;
+  // skip_if_blended found the curves current: nothing was read or written.
+  bool already_blended = false;
   std::vector<int> solved_windows, resumed_windows;
   // The pose step had pupil / lower-incisor observations to use.
   bool pose_uses_pupils = false, pose_uses_teeth = false;
@@ -50,5 +56,11 @@ struct ShotSolveOutcome {
 
 // Throws InputError naming the file or option when an input is missing or malformed.
 ShotSolveOutcome SolveShot(const ShotSolveOptions& options);
+
+// The digests of the window checkpoints a complete solve in `out_dir` blended, as its
+// solve_report.json records them ({"window", "fnv1a64"} per window), and whether the files in
+// out_dir/windows are still exactly those (and no others).
+Json CheckpointDigests(const std::string& windows_dir, int num_windows);
+bool CurvesBlendedFromCheckpoints(const std::string& out_dir);
 
 }  // namespace sinew

@@ -14,6 +14,7 @@
 #include "capture/tracks.h"
 #include "core/error.h"
 #include "core/file.h"
+#include "core/hash.h"
 
 namespace sinew {
 namespace {
@@ -62,18 +63,6 @@ std::string NowUtc() {
   const std::time_t t = std::time(nullptr);
   char buf[32];
   std::strftime(buf, sizeof(buf), "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
-  return buf;
-}
-
-// 64-bit FNV-1a of a string, as 16 hex digits.
-std::string HashHex(const std::string& s) {
-  uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : s) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  char buf[17];
-  std::snprintf(buf, sizeof(buf), "%016llx", static_cast<unsigned long long>(h));
   return buf;
 }
 
@@ -214,7 +203,7 @@ Json ShotInputs(const FarmSolveOptions& o,
   Json j;
   j["sinew_version"] = SINEW_VERSION;
   j["puppet_hash"] = puppet_hash;
-  j["shot_json"] = HashHex(ReadFileToString(JoinPath(shot.dir, "shot.json")));
+  j["shot_json"] = Hex64(Fnv1a64(ReadFileToString(JoinPath(shot.dir, "shot.json"))));
   j["markers"] = {{"path", markers_path},
                   {"bytes", static_cast<long long>(fs::file_size(markers_path))},
                   {"mtime_ns", MtimeNs(markers_path)}};
@@ -404,7 +393,10 @@ std::string WindowArrayScript(const FarmScriptInputs& in) {
   if (in.resume) extra.push_back("--resume");
   bool several = false;
   for (const std::vector<int>& t : tasks) several = several || t.size() > 1;
-  if (several) {
+  if (tasks.size() == 1) {
+    // One task for every window to solve: a whole solve, which reads the other windows'
+    // checkpoints, writes its own and blends; the blend job then finds the curves current.
+  } else if (several) {
     // The windows of each task, by its array index (its first window).
     s << "case \"$SLURM_ARRAY_TASK_ID\" in\n";
     for (const std::vector<int>& t : tasks) {
@@ -428,7 +420,8 @@ std::string BlendScript(const FarmScriptInputs& in) {
   s << ScriptHeader(in, "blend of the window checkpoints", "blend", in.paths.LogPath("blend"),
                     true);
   s << ScriptPrologue(in, "blend");
-  s << SolveCommandLine(in, in.paths.solve_dir, {"--blend"}) << "\n";
+  // After a one-task array, which blends itself, this finds the curves current and stops.
+  s << SolveCommandLine(in, in.paths.solve_dir, {"--blend --skip-if-blended"}) << "\n";
   s << ScriptEpilogue();
   return s.str();
 }

@@ -9,6 +9,7 @@
 
 #include "core/error.h"
 #include "core/file.h"
+#include "core/hash.h"
 #include "core/json.h"
 #include "core/npy.h"
 
@@ -150,14 +151,6 @@ Eigen::VectorXd Stack(const Eigen::MatrixX3d& V) {
 
 // ---- Files. ----
 
-uint64_t Fnv1a(const std::string& bytes, uint64_t h) {
-  for (unsigned char c : bytes) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  return h;
-}
-
 // Hash of every array file of the puppet (names starting with a known stem), sorted by name.
 std::string ContentHash(const std::string& dir, const std::vector<std::string>& stems) {
   std::vector<std::string> names;
@@ -172,10 +165,10 @@ std::string ContentHash(const std::string& dir, const std::vector<std::string>& 
     }
   }
   std::sort(names.begin(), names.end());
-  uint64_t h = 1469598103934665603ull;
+  uint64_t h = kFnv1a64Offset;
   for (const std::string& n : names) {
-    h = Fnv1a(n, h);
-    h = Fnv1a(ReadFileToString(JoinPath(dir, n)), h);
+    h = Fnv1a64(n, h);
+    h = Fnv1a64(ReadFileToString(JoinPath(dir, n)), h);
   }
   char buf[32];
   std::snprintf(buf, sizeof(buf), "fnv1a64:%016llx", static_cast<unsigned long long>(h));

@@ -10,6 +10,7 @@
 #include <mutex>
 
 #include "core/error.h"
+#include "core/hash.h"
 #include "core/mesh.h"
 #include "core/parallel.h"
 #include "core/progress.h"
@@ -251,14 +252,8 @@ Json SolveSummary::ToJson() const {
 namespace {
 
 struct Fnv {
-  uint64_t h = 1469598103934665603ull;
-  void Bytes(const void* data, size_t n) {
-    const auto* b = static_cast<const unsigned char*>(data);
-    for (size_t i = 0; i < n; ++i) {
-      h ^= b[i];
-      h *= 1099511628211ull;
-    }
-  }
+  uint64_t h = kFnv1a64Offset;
+  void Bytes(const void* data, size_t n) { h = Fnv1a64(data, n, h); }
   void Double(double v) { Bytes(&v, sizeof v); }
   void Int(long v) { Bytes(&v, sizeof v); }
   void String(const std::string& v) {

@@ -18,6 +18,7 @@
 #include "core/file.h"
 #include "core/json.h"
 #include "export/curves.h"
+#include "export/shot_solve.h"
 #include "model/actor.h"
 #include "model/dataset.h"
 #include "model/puppet.h"
@@ -274,6 +275,20 @@ TEST(SolveEndToEnd, FarmResumeAndJawKeys) {
   const Curves c_full = ReadCurvesJson(JoinPath(full, "curves.json"));
   const Curves c_farm = ReadCurvesJson(JoinPath(farm, "curves.json"));
   EXPECT_TRUE((c_full.values.array() == c_farm.values.array()).all());
+  // The blend again with --skip-if-blended: the curves are those of these checkpoints, so nothing
+  // is done; once a checkpoint file changes (here: a trailing space), it blends again.
+  ASSERT_EQ(RunCommand(SolveCommand(d, farm, windows + " --blend --skip-if-blended"), &log), 0) << log;
+  EXPECT_NE(log.find("already blended from the checkpoints"), std::string::npos) << log;
+  EXPECT_EQ(RunCommand(SolveCommand(d, farm, windows + " --skip-if-blended"), &log), 2) << log;
+  EXPECT_NE(log.find("--skip-if-blended: only with --blend"), std::string::npos) << log;
+  {
+    std::ofstream damage(WindowCheckpointPath(JoinPath(farm, "windows"), 1), std::ios::app);
+    damage << " ";
+  }
+  EXPECT_FALSE(CurvesBlendedFromCheckpoints(farm));
+  ASSERT_EQ(RunCommand(SolveCommand(d, farm, windows + " --blend --skip-if-blended"), &log), 0) << log;
+  EXPECT_EQ(log.find("already blended"), std::string::npos) << log;
+  EXPECT_TRUE(CurvesBlendedFromCheckpoints(farm));
 
   // An interrupted solve: window 1 finished (its checkpoint exists), then the process died.
   ASSERT_EQ(RunCommand(SolveCommand(d, resumed, windows + " --window-index 1"), &log), 0) << log;

@@ -301,6 +301,21 @@ TEST_F(FarmSlurm, SeveralWindowsPerTaskIdenticalAndAFailureNamesItsWindow) {
   ExpectIdenticalToLocal(out);
 }
 
+TEST_F(FarmSlurm, OneTaskForTheShotBlendsItselfAndTheBlendJobFindsItDone) {
+  const std::string out = tmp_.File("farm");
+  std::string log;
+  ASSERT_EQ(RunCommand(FarmSolve(out, "--mem 1G --windows-per-task 4 --cpus-per-task 2"), &log), 0)
+      << log;
+  ASSERT_TRUE(WaitForFarm(out));
+  int code = -1;
+  const Json s = Status(out, &code);
+  EXPECT_EQ(code, 0) << s.dump(1);
+  EXPECT_TRUE(s["complete"].get<bool>()) << s.dump(1);
+  ExpectIdenticalToLocal(out);
+  const std::string blend_log = ReadFileToString(out + "/farm/sh010/logs/blend.log");
+  EXPECT_NE(blend_log.find("already blended from the checkpoints"), std::string::npos) << blend_log;
+}
+
 TEST_F(FarmSlurm, CancelThenRerun) {
   const std::string out = tmp_.File("farm");
   std::string log;

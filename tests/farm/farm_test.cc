@@ -87,6 +87,15 @@ TEST(FarmScripts, SeveralWindowsPerTaskAreListedByTheTasksFirstWindow) {
   // The case statement runs after the exit file is named and before the solve.
   EXPECT_LT(s.find("exit_file="), s.find("case "));
   EXPECT_LT(s.find("esac"), s.find(" -q solve "));
+
+  // One task for every window to solve: a whole solve that reads the other checkpoints and
+  // blends, without --window-index.
+  in.windows = {3, 4};
+  const std::string one = WindowArrayScript(in);
+  EXPECT_NE(one.find("#SBATCH --array=3\n"), std::string::npos) << one;
+  EXPECT_EQ(one.find("--window-index"), std::string::npos) << one;
+  EXPECT_EQ(one.find("case "), std::string::npos) << one;
+  EXPECT_NE(one.find(" --resume\n"), std::string::npos) << one;
 }
 
 TEST(FarmScripts, BlendWaitsForTheArrayAndDiesWithIt) {
@@ -101,7 +110,7 @@ TEST(FarmScripts, BlendWaitsForTheArrayAndDiesWithIt) {
   EXPECT_NE(s.find("#SBATCH --kill-on-invalid-dep=yes\n"), std::string::npos) << s;
   EXPECT_NE(s.find("#SBATCH --output=/data/farm/farm/sh010/logs/blend.log\n"), std::string::npos)
       << s;
-  EXPECT_NE(s.find(" --blend\n"), std::string::npos) << s;
+  EXPECT_NE(s.find(" --blend --skip-if-blended\n"), std::string::npos) << s;
   EXPECT_EQ(s.find("--window-index"), std::string::npos) << s;
   EXPECT_NE(FacsScript(in).find("--out /data/farm/facs/sh010 "), std::string::npos);
   EXPECT_NE(FacsScript(in).find("--baseline facs"), std::string::npos);
