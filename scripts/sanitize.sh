@@ -4,6 +4,8 @@
 #
 #   scripts/sanitize.sh [ctest args...]      e.g. scripts/sanitize.sh -R Npy
 #
+# Without the Python module: it would load into an uninstrumented interpreter, where ASan's
+# runtime cannot come first (its pytest tests run in the ordinary suite).
 # -O1 -g without NDEBUG, so assert() and Eigen's index checks are on as well. Any sanitizer report
 # ends the process with a non-zero status (halt_on_error, -fno-sanitize-recover=undefined), so the
 # test that met it fails; LeakSanitizer reports fail the test the same way. Suppressions for
@@ -20,7 +22,7 @@ if command -v ninja >/dev/null 2>&1; then generator=(-G Ninja); fi
 if [ ! -f "$out/CMakeCache.txt" ]; then
   cmake -S . -B "$out" "${generator[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
       -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DSINEW_SANITIZE=address,undefined \
-      -DSINEW_BUILD_BENCH=OFF
+      -DSINEW_BUILD_BENCH=OFF -DSINEW_PYTHON=OFF
 fi
 cmake --build "$out" --parallel "$jobs"
 
