@@ -1,7 +1,7 @@
 // Solver benchmarks (DESIGN §8, paper §8.1.2).
 //
 //   solver_bench accuracy  [--out DIR] [--scale demo|small] [--face template|B]
-//                          [--dataset-frames N] [--threads N] [--reuse]
+//                          [--dataset-frames N] [--threads N] [--target-noise MM] [--reuse]
 //   solver_bench tune-facs [--out DIR] [--scale demo|small] [--threads N] [--reuse]
 //   solver_bench speed     [--out DIR] [--scale paper|demo|small] [--threads N] [--reuse]
 //
@@ -94,6 +94,9 @@ struct Args {
   uint64_t person = 1;            // --face ict: the person's seed
   int threads = 0;
   int dataset_frames = 0;  // 0: the scale's
+  // accuracy: the targets' σ_n fixed at this (mm), as `sinew solve --target-noise`; 0: from the
+  // markers (the default)
+  double target_noise_mm = 0;
   bool reuse = false;
 };
 
@@ -105,7 +108,7 @@ int Usage() {
   std::fprintf(
       stderr,
       "usage: solver_bench accuracy|tune-facs|speed [--out DIR] [--scale paper|demo|small] "
-      "[--face template|B|ict] [--ict DIR] [--person N] [--dataset-frames N] [--threads N] [--reuse]\n");
+      "[--face template|B|ict] [--ict DIR] [--person N] [--dataset-frames N] [--threads N] [--target-noise MM] [--reuse]\n");
   return 2;
 }
 
@@ -322,10 +325,14 @@ std::vector<Eigen::MatrixX3d> FacsMeshes(const FacsRig& rig, const FacsSolveResu
 }
 
 Row SolveOne(const Puppet& puppet, const FacsRig& posed, const FacsRig& unposed, const SolveMarkers& markers,
-             const std::vector<Eigen::MatrixX3d>& truth, int threads) {
+             const std::vector<Eigen::MatrixX3d>& truth, int threads, double target_noise_mm) {
   Row row;
   SolveOptions so;
   so.threads = threads;
+  if (target_noise_mm > 0) {
+    so.target_noise_from_markers = false;
+    so.pseudo_inverse.noise_mm = target_noise_mm;
+  }
   auto t0 = std::chrono::steady_clock::now();
   const SolveResult sr = Solve(puppet, markers, so);
   row.sinew_s = Since(t0);
@@ -543,7 +550,7 @@ int RunAccuracy(const Args& a) {
       const SolveMarkers markers = MatchMarkers(puppet, actor.markers, tracks);
       std::fprintf(stderr, "solver_bench: %s / %s: solving (%d frames, %d markers)\n", shot_name.c_str(),
                    v.name.c_str(), markers.num_frames(), markers.num_markers());
-      Row row = SolveOne(puppet, posed, unposed, markers, truth, a.threads);
+      Row row = SolveOne(puppet, posed, unposed, markers, truth, a.threads, a.target_noise_mm);
       row.shot = shot_name;
       row.markers = v.name;
       std::fprintf(stderr, "  sinew %s  FACS %s  FACS-puppet %s  targets %s  (sinew %.1f s, FACS %.1f s)\n",
@@ -814,6 +821,7 @@ int Main(int argc, char** argv) {
     else if (k == "--ict") a.ict_dir = value();
     else if (k == "--person") a.person = std::strtoull(value().c_str(), nullptr, 10);
     else if (k == "--reuse") a.reuse = true;
+    else if (k == "--target-noise") a.target_noise_mm = std::atof(value().c_str());
     else if (k == "--dataset-frames") {
       a.dataset_frames = std::atoi(value().c_str());
       if (a.dataset_frames < 100)

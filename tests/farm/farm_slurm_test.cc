@@ -150,6 +150,25 @@ void ExpectIdenticalToLocal(const std::string& out) {
   }
 }
 
+// Removes what made a window fail, reruns the farm with `args`, and expects the rerun to skip
+// the windows `skipped` ("0 1 3"), to submit `submitted` ("2"; "": not checked) and to end
+// complete with the local solve's curves.
+void RerunToCompletion(const std::string& out, const std::string& obstacle, const std::string& args,
+                       const std::string& skipped, const std::string& submitted) {
+  std::filesystem::remove_all(obstacle);
+  std::string log;
+  ASSERT_EQ(RunCommand(FarmSolve(out, args), &log), 0) << log;
+  EXPECT_NE(log.find("skipped window(s) " + skipped), std::string::npos) << log;
+  if (!submitted.empty()) {
+    EXPECT_NE(log.find("window(s) " + submitted + ": job array"), std::string::npos) << log;
+  }
+  ASSERT_TRUE(WaitForFarm(out));
+  int code = -1;
+  EXPECT_EQ(Status(out, &code)["complete"], true);
+  EXPECT_EQ(code, 0);
+  ExpectIdenticalToLocal(out);
+}
+
 class FarmSlurm : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -257,16 +276,8 @@ TEST_F(FarmSlurm, FailingWindowStopsTheBlendAndStatusNamesIt) {
   EXPECT_NE(text.find("sinew: "), std::string::npos) << text;
   EXPECT_NE(text.find("blend: not run (waits on window(s) 2"), std::string::npos) << text;
 
-  // The cause removed, a rerun resubmits window 2 alone and the blend; the curves are the local
-  // ones.
-  std::filesystem::remove_all(obstacle);
-  ASSERT_EQ(RunCommand(FarmSolve(out, "--mem 1G"), &log), 0) << log;
-  EXPECT_NE(log.find("skipped window(s) 0 1 3"), std::string::npos) << log;
-  EXPECT_NE(log.find("window(s) 2: job array"), std::string::npos) << log;
-  ASSERT_TRUE(WaitForFarm(out));
-  EXPECT_EQ(Status(out, &code)["complete"], true);
-  EXPECT_EQ(code, 0);
-  ExpectIdenticalToLocal(out);
+  // The cause removed, a rerun resubmits window 2 alone and the blend.
+  RerunToCompletion(out, obstacle, "--mem 1G", "0 1 3", "2");
 }
 
 TEST_F(FarmSlurm, SeveralWindowsPerTaskIdenticalAndAFailureNamesItsWindow) {
@@ -290,15 +301,8 @@ TEST_F(FarmSlurm, SeveralWindowsPerTaskIdenticalAndAFailureNamesItsWindow) {
   for (int k : {0, 1}) EXPECT_EQ(shot["window_jobs"][k]["state"], "done") << k;
   EXPECT_EQ(shot["jobs"][0]["state"], "not run") << shot.dump(1);
 
-  // The cause removed, the rerun submits what has no checkpoint, and the curves are the local ones.
-  std::filesystem::remove_all(obstacle);
-  ASSERT_EQ(RunCommand(FarmSolve(out, "--mem 1G --windows-per-task 2 --cpus-per-task 2"), &log), 0)
-      << log;
-  EXPECT_NE(log.find("skipped window(s) 0 1"), std::string::npos) << log;
-  ASSERT_TRUE(WaitForFarm(out));
-  EXPECT_EQ(Status(out, &code)["complete"], true);
-  EXPECT_EQ(code, 0);
-  ExpectIdenticalToLocal(out);
+  // The cause removed, the rerun submits what has no checkpoint.
+  RerunToCompletion(out, obstacle, "--mem 1G --windows-per-task 2 --cpus-per-task 2", "0 1", "");
 }
 
 TEST_F(FarmSlurm, OneTaskForTheShotBlendsItselfAndTheBlendJobFindsItDone) {
