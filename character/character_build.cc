@@ -6,12 +6,16 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <memory>
+#include <mutex>
 
 #include "core/error.h"
 #include "core/file.h"
 #include "core/logging.h"
 #include "core/parallel.h"
 #include "core/progress.h"
+#include "model/muscles.h"
+#include "solver/fit_mesh.h"
 
 namespace sinew {
 namespace {
@@ -34,9 +38,11 @@ std::vector<Rigid3d> TransformsAbout(const std::vector<Eigen::Vector3d>& joints,
   return t;
 }
 
-// Weight maps from the 68 landmarks (Multi-PIE: right eye 36-41, left eye 42-47, mouth 48-67).
-void MapsFromLandmarks(const Eigen::MatrixX3d& V, const std::vector<int>& lm, Eigen::VectorXd* eyes,
-                       Eigen::VectorXd* mouth) {
+}  // namespace
+
+void LandmarkWeightMaps(const Eigen::MatrixX3d& V, const std::vector<int>& lm, Eigen::VectorXd* eyes,
+                        Eigen::VectorXd* mouth) {
+  SINEW_CHECK_EQ(lm.size(), 68u);
   auto centre = [&](int a, int b) {
     Eigen::Vector3d c = Eigen::Vector3d::Zero();
     for (int i = a; i <= b; ++i) c += V.row(lm[i]).transpose();
@@ -59,8 +65,6 @@ void MapsFromLandmarks(const Eigen::MatrixX3d& V, const std::vector<int>& lm, Ei
     (*mouth)[v] = std::exp(-(dx * dx + dy * dy));
   }
 }
-
-}  // namespace
 
 void ShapeTransferOptions::Check() const {
   if (cage_points < 4) SINEW_THROW_INPUT() << "--cage-points: expected >= 4, got " << cage_points;
@@ -106,7 +110,7 @@ ShapeTransfer::ShapeTransfer(const ShapeTransferOptions& options,
     eyes_map_ = character.maps.col(ie);
     mouth_map_ = character.maps.col(im);
   } else {
-    MapsFromLandmarks(character_neutral_, character.landmarks, &eyes_map_, &mouth_map_);
+    LandmarkWeightMaps(character_neutral_, character.landmarks, &eyes_map_, &mouth_map_);
   }
   blend_.resize(n, 3);
   for (int v = 0; v < n; ++v) {
@@ -380,6 +384,10 @@ void CharacterBuildOptions::Check() const {
   if (puppet_dir.empty()) SINEW_THROW_INPUT() << "--puppet: the actor's puppet is required";
   if (character_dir.empty()) SINEW_THROW_INPUT() << "--character: a character package is required";
   if (out_dir.empty()) SINEW_THROW_INPUT() << "--out: an output directory is required";
+  if (strains != "fitted" && strains != "measured") {
+    SINEW_THROW_INPUT() << "--strains: expected fitted or measured, got '" << strains << "'";
+  }
+  if (strain_alternations < 1) SINEW_THROW_INPUT() << "--strain-alternations: expected >= 1, got " << strain_alternations;
   transfer.Check();
 }
 
@@ -433,6 +441,20 @@ CharacterBuildSummary RunCharacterBuild(const CharacterBuildOptions& options) {
   DatasetIndex out_index = index;
   Progress progress("character transfer", index.TotalFrames(), "frames");
   ClipMeshes m;
+  const bool fitted = options.strains == "fitted";
+  FitMeshOptions fit;
+  fit.threads = 1;
+  std::unique_ptr<FitMeshModel> fit_model;
+  if (fitted) fit_model = std::make_unique<FitMeshModel>(MakeFitMeshModel(actor_puppet, fit));
+  const CurveLengthEvaluator lengths(actor.muscles, actor.neutral.faces);
+  const Eigen::VectorXd rest_lengths = CurveLengths(actor.muscles, actor.neutral.vertices, actor.neutral.faces);
+  const int S = actor_puppet.num_strains();
+  if (actor.muscles.size() != S) {
+    SINEW_THROW_INPUT() << JoinPath(options.puppet_dir, "puppet.json") << ": " << S << " strains, "
+                        << JoinPath(options.actor_dir, "muscles.json") << " has " << actor.muscles.size() << " curves";
+  }
+  double fit_sum = 0;
+  std::mutex fit_mutex;
   for (const ClipInfo& clip : index.clips) {
     const std::string dir = ClipDir(options.dataset_dir, clip.name);
     ReadClipMeshes(JoinPath(dir, "meshes.npy"), n, clip.num_frames, &m);
@@ -442,13 +464,25 @@ CharacterBuildSummary RunCharacterBuild(const CharacterBuildOptions& options) {
                           << clip.num_frames;
     }
     ClipMeshes c = m;
+    Eigen::MatrixXd strains(clip.num_frames, S);
     ParallelFor(0, clip.num_frames, options.transfer.threads, [&](int f) {
-      c.SetFrame(f, transfer.Transfer(m.Frame(f), poses.frames[f]));
+      const Eigen::MatrixX3d scan = m.Frame(f);
+      c.SetFrame(f, transfer.Transfer(scan, poses.frames[f]));
+      if (fitted) {
+        const FitMeshResult r = FitMesh(*fit_model, scan, fit);
+        strains.row(f) = r.gamma.transpose();
+        std::lock_guard<std::mutex> lock(fit_mutex);
+        fit_sum += r.fit_error_mean_mm;
+      } else {
+        const Eigen::VectorXd s = lengths.Lengths(m.data.data() + size_t(f) * 3 * n);
+        strains.row(f) = ((s - rest_lengths).array() / rest_lengths.array()).matrix().transpose();
+      }
       progress.Advance();
     });
     const std::string cdir = ClipDir(dataset_out, clip.name);
     MakeDirectories(cdir);
     WriteClipMeshes(JoinPath(cdir, "meshes.npy"), c);
+    WriteNpy(JoinPath(cdir, "strains.npy"), MatrixToNpy(strains));
     WritePoses(JoinPath(cdir, "poses.json"), poses);
     summary.frames += clip.num_frames;
     ++summary.clips;
@@ -462,8 +496,8 @@ CharacterBuildSummary RunCharacterBuild(const CharacterBuildOptions& options) {
   TrainOptions train = options.train;
   train.actor_dir = actor_out;
   train.dataset_dir = dataset_out;
-  train.strain_actor_dir = options.actor_dir;
-  train.strain_dataset_dir = options.dataset_dir;
+  train.given_strains = true;
+  train.strain_alternations = options.strain_alternations;
   train.autoencoder_puppet_dir = options.puppet_dir;
   train.strain_mapping = actor_puppet.strain_mapping;
   train.num_threads = options.transfer.threads;
@@ -484,6 +518,8 @@ CharacterBuildSummary RunCharacterBuild(const CharacterBuildOptions& options) {
   report["guides"] = options.guides_dir;
   report["transfer"] = transfer.Report();
   report["frames"] = summary.frames;
+  report["strains"] = options.strains;
+  if (fitted) report["actor_fit_mean_mm"] = summary.frames > 0 ? fit_sum / summary.frames : 0.0;
   report["transfer_seconds"] = summary.transfer_seconds;
   report["train_seconds"] = summary.train_seconds;
   report["actor_puppet_hash"] = actor_puppet.content_hash;

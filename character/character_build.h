@@ -18,7 +18,10 @@
 //      Σ w_k R_k, R_k = (unposed character guide) − (shape transfer of the actor guide), on the
 //      mouth map.
 //   5. The character's puppet trained (model/training.h) on the transferred dataset with the
-//      actor's strains (TrainOptions::strain_actor_dir) and the actor's autoencoders unchanged
+//      actor's strains of each scan (TrainOptions::given_strains): by default the strains the
+//      actor's puppet fits to the scan (solver/fit_mesh.h), so the character's strain basis maps
+//      the actor rig's coordinates, one solve of E and no refinement; or the actor's curves
+//      measured on the scan. The actor's autoencoders are kept unchanged
 //      (TrainOptions::autoencoder_puppet_dir, paper Fig. S4).
 // The character must share the actor's topology (character.json "topology": "actor").
 
@@ -35,6 +38,13 @@
 #include "model/training.h"
 
 namespace sinew {
+
+// Weight maps "eyes" and "mouth" (N each, in [0, 1]) from 68 landmarks (Multi-PIE order): Gaussian
+// falloffs about the eye contours (36-47) and the mouth (48-67) scaled by their widths.
+void LandmarkWeightMaps(const Eigen::MatrixX3d& V,
+                        const std::vector<int>& landmarks,
+                        Eigen::VectorXd* eyes,
+                        Eigen::VectorXd* mouth);
 
 struct ShapeTransferOptions {
   // Cage points over the whole head (farthest-point sample, besides landmarks and teeth) and per
@@ -127,6 +137,10 @@ struct CharacterBuildOptions {
   std::string guides_dir;     // guide pairs (guides.json); "" for none
   std::string out_dir;        // receives puppet/, actor/, build_report.json (and dataset/ if kept)
   bool keep_dataset = false;  // keep the transferred dataset in out_dir/dataset
+  // The actor's strains of each scan: "fitted" (the actor puppet's fit) or "measured" (its curves).
+  std::string strains = "measured";
+  // Strain-basis solves of the character's training (1: E against the actor's strains exactly).
+  int strain_alternations = 10;
   ShapeTransferOptions transfer;
   // Training of the character (actor_dir, dataset_dir, the strain and autoencoder sources are set
   // by the build).

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <mutex>
 
+#include "character/character_build.h"
 #include "character/deformation_transfer.h"
 #include "core/error.h"
 #include "core/file.h"
@@ -84,6 +85,7 @@ Json CharacterEvalSummary::ToJson() const {
           {"mouth_vertices", mouth_vertices},
           {"sinew", sinew.ToJson()},
           {"deformation_transfer", deformation_transfer.ToJson()},
+          {"shape_transfer", has_shape_transfer ? shape_transfer.ToJson() : Json(nullptr)},
           {"ratio_mean", deformation_transfer.mean_mm > 0 ? sinew.mean_mm / deformation_transfer.mean_mm : 0.0},
           {"actor_fit_mean_mm", fit_mean_mm},
           {"seconds", seconds}};
@@ -111,10 +113,16 @@ CharacterEvalSummary EvaluateCharacterTransfer(const CharacterEvalOptions& optio
   }
   std::vector<char> mouth(n, 0);
   const int im = package.MapIndex("mouth");
+  Eigen::VectorXd mouth_map, eyes_map;
+  if (im >= 0) {
+    mouth_map = package.maps.col(im);
+  } else {
+    LandmarkWeightMaps(package.neutral.vertices, package.landmarks, &eyes_map, &mouth_map);
+  }
   CharacterEvalSummary summary;
   summary.face_vertices = int(face.size());
   for (int v : face) {
-    mouth[v] = im >= 0 && package.maps(v, im) >= 0.5;
+    mouth[v] = mouth_map[v] >= 0.5;
     summary.mouth_vertices += mouth[v];
   }
   std::vector<int> frames;
@@ -128,8 +136,22 @@ CharacterEvalSummary EvaluateCharacterTransfer(const CharacterEvalOptions& optio
   const FitMeshModel model = MakeFitMeshModel(actor, fit);
   std::unique_ptr<DeformationTransfer> dt;
   if (options.deformation_transfer) dt = std::make_unique<DeformationTransfer>(actor.neutral, package.neutral.vertices, actor.faces);
+  std::unique_ptr<ShapeTransfer> st;
+  PoseTrack poses;
+  if (!options.actor_dir.empty()) {
+    const Actor actor_package = ReadActor(options.actor_dir);
+    std::vector<GuidePair> guides;
+    if (!options.guides_dir.empty()) guides = ReadGuides(options.guides_dir, n);
+    st = std::make_unique<ShapeTransfer>(options.transfer, actor_package, actor, package, guides,
+                                         options.character_package);
+    poses = ReadPoses(JoinPath(options.holdout_dir, "poses.json"));
+    if (int(poses.frames.size()) != F) {
+      SINEW_THROW_INPUT() << JoinPath(options.holdout_dir, "poses.json") << ": " << poses.frames.size()
+                          << " frames, the meshes have " << F;
+    }
+  }
   std::mutex mu;
-  Accumulator sinew_acc, dt_acc;
+  Accumulator sinew_acc, dt_acc, st_acc;
   double fit_sum = 0;
   ParallelFor(0, int(frames.size()), options.threads, [&](int i) {
     const int f = frames[i];
@@ -139,13 +161,18 @@ CharacterEvalSummary EvaluateCharacterTransfer(const CharacterEvalOptions& optio
     Accumulator sa, da;
     sa.Add(s, c, face, mouth, f);
     if (dt) da.Add(dt->Transfer(a), c, face, mouth, f);
+    Accumulator ta;
+    if (st) ta.Add(st->Transfer(a, poses.frames[f]), c, face, mouth, f);
     std::lock_guard<std::mutex> lock(mu);
+    st_acc.Merge(ta);
     sinew_acc.Merge(sa);
     dt_acc.Merge(da);
     fit_sum += r.fit_error_mean_mm;
   });
   summary.sinew = sinew_acc.Errors();
   summary.deformation_transfer = dt_acc.Errors();
+  summary.shape_transfer = st_acc.Errors();
+  summary.has_shape_transfer = st != nullptr;
   summary.fit_mean_mm = frames.empty() ? 0 : fit_sum / frames.size();
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;

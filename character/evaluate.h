@@ -7,11 +7,12 @@
 //   - sinew: the actor's puppet fitted to each mesh (solver/fit_mesh.h: θ, γ), the character's
 //     puppet evaluated at the same θ, γ.
 // Errors are vertex distances (mm) to the character's truth over the actor's face mask, and over
-// its mouth region (mouth weight map ≥ 0.5).
+// its mouth region (mouth weight map ≥ 0.5; from the landmarks when the package has no maps).
 
 #include <string>
 #include <vector>
 
+#include "character/character_build.h"
 #include "core/json.h"
 
 namespace sinew {
@@ -22,6 +23,11 @@ struct CharacterEvalOptions {
   std::string character_package;  // the character package (neutral, weight maps)
   std::string holdout_dir;        // actor_meshes.npy, character_meshes.npy (truth), F x N x 3
   int max_frames = 0;             // evenly strided; 0: all
+  // With the actor's package (and guides), also the shape transfer alone (the build's step 3 on
+  // the held-out meshes with their true poses, holdout/poses.json): what the puppet is trained
+  // towards, without the puppet.
+  std::string actor_dir, guides_dir;
+  ShapeTransferOptions transfer;  // of the shape transfer alone
   bool deformation_transfer = true;
   int threads = 0;
   void Check() const;  // throws InputError naming the bad field
@@ -35,7 +41,8 @@ struct TransferErrors {
 
 struct CharacterEvalSummary {
   int frames = 0, face_vertices = 0, mouth_vertices = 0;
-  TransferErrors sinew, deformation_transfer;
+  TransferErrors sinew, deformation_transfer, shape_transfer;
+  bool has_shape_transfer = false;
   double fit_mean_mm = 0;  // the actor puppet's fit to the actor's meshes
   double seconds = 0;
   Json ToJson() const;

@@ -4,6 +4,7 @@
 
 #include "character/character_build.h"
 #include "character/evaluate.h"
+#include "character/preview.h"
 #include "character/transfer.h"
 #include "cli/commands.h"
 
@@ -38,6 +39,13 @@ void AddCharacterCommand(CLI::App& app) {
   build->add_option("--distortion-limit", o->transfer.distortion_limit,
                     "refuse a character whose correspondence stretches the face locally by more than this")
       ->capture_default_str();
+  build->add_option("--strains", o->strains,
+                    "the actor's strains of each scan: fitted (the actor puppet's fit) or measured (its curves)")
+      ->check(CLI::IsMember({"fitted", "measured"}))
+      ->capture_default_str();
+  build->add_option("--strain-alternations", o->strain_alternations,
+                    "strain-basis solves of the character's training (1: against the actor's strains exactly)")
+      ->capture_default_str();
   build->add_option("--holdout-clips", o->train.holdout_clips, "clips held out of the character's training")
       ->capture_default_str();
   build->add_option("--threads", o->transfer.threads, "worker threads (0: all cores)")->capture_default_str();
@@ -68,9 +76,19 @@ void AddCharacterCommand(CLI::App& app) {
       ->required()
       ->check(CLI::ExistingDirectory);
   eval->add_option("--max-frames", e->max_frames, "at most this many evenly strided frames (0: all)")->capture_default_str();
+  eval->add_option("--actor", e->actor_dir, "the actor package: also the shape transfer alone (no puppet)")
+      ->check(CLI::ExistingDirectory);
+  eval->add_option("--guides", e->guides_dir, "with --actor: the guide pairs of the shape transfer")->check(CLI::ExistingDirectory);
+  eval->add_option("--cage-points", e->transfer.cage_points, "with --actor: whole-head cage points")->capture_default_str();
+  eval->add_option("--region-cage-points", e->transfer.region_cage_points, "with --actor: cage points per region")
+      ->capture_default_str();
+  eval->add_option("--guide-ridge", e->transfer.guide_ridge, "with --actor: ridge of the guide weights")->capture_default_str();
+  auto e_no_regions = std::make_shared<bool>(false);
+  eval->add_flag("--no-regions", *e_no_regions, "with --actor: the whole-head warp alone");
   eval->add_option("--report", *e_out, "write the figures as JSON here");
   eval->add_option("--threads", e->threads, "worker threads (0: all cores)")->capture_default_str();
-  eval->callback([e, e_out] {
+  eval->callback([e, e_out, e_no_regions] {
+    e->transfer.use_regions = !*e_no_regions;
     const CharacterEvalSummary s = EvaluateCharacterTransfer(*e);
     auto row = [](const char* name, const TransferErrors& t) {
       std::printf("%-22s mean %.3f mm  max %.3f mm  mouth mean %.3f mm  mouth max %.3f mm\n", name, t.mean_mm,
@@ -80,12 +98,35 @@ void AddCharacterCommand(CLI::App& app) {
                 s.mouth_vertices, s.fit_mean_mm);
     row("sinew", s.sinew);
     row("deformation transfer", s.deformation_transfer);
+    if (s.has_shape_transfer) row("shape transfer alone", s.shape_transfer);
     std::printf("ratio (mean): %.3f\n", s.deformation_transfer.mean_mm > 0 ? s.sinew.mean_mm / s.deformation_transfer.mean_mm : 0.0);
     if (!e_out->empty()) {
       Json j = MakeJsonDocument("sinew.character_eval", 1);
       j["result"] = s.ToJson();
       WriteJson(*e_out, j);
     }
+  });
+
+  auto* preview = character->add_subcommand(
+      "preview", "PNGs of held-out frames: actor, character truth, sinew's transfer and deformation transfer side by "
+                 "side, the transfers coloured by their error");
+  auto p = std::make_shared<CharacterPreviewOptions>();
+  preview->add_option("--actor-puppet", p->eval.actor_puppet_dir, "the actor's puppet")->required()->check(CLI::ExistingDirectory);
+  preview->add_option("--character", p->eval.character_dir, "a `sinew character build` output")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  preview->add_option("--character-package", p->eval.character_package, "the character package")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  preview->add_option("--holdout", p->eval.holdout_dir, "held-out frames with the character's truth")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  preview->add_option("--frames", p->frames, "held-out frames to draw")->required()->delimiter(',');
+  preview->add_option("--out", p->out_dir, "output directory (frame_%06d.png)")->required();
+  preview->add_option("--height", p->height, "panel height in pixels")->capture_default_str();
+  preview->add_option("--error-scale-mm", p->error_scale_mm, "error drawn fully red (mm)")->capture_default_str();
+  preview->callback([p] {
+    for (const std::string& f : RenderCharacterPreview(*p)) std::printf("wrote %s\n", f.c_str());
   });
 
   auto* transfer = app.add_subcommand(

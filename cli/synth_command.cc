@@ -97,6 +97,15 @@ void AddSynthCommand(CLI::App& app) {
   character->add_option("--jaw-length-mm", c->morph.jaw_length_mm, "morph: the jaw longer by this");
   character->add_option("--guides", c->guides, "guide-shape pairs (0..10)")->capture_default_str();
   character->add_option("--threads", c->threads, "worker threads (0: all cores)")->capture_default_str();
+  character->add_option("--face", c->source,
+                        "synthetic (sinew's generated face) or ict (the real-face world: ICT person --person as the "
+                        "actor, imported from its delivery; person --character-person with the morph as the character)")
+      ->check(CLI::IsMember({"synthetic", "ict"}))
+      ->capture_default_str();
+  character->add_option("--ict", c->ict_dir, "--face ict: the ICT-FaceKit folder");
+  character->add_option("--person", c->person, "--face ict: the actor's person (identity seed)")->capture_default_str();
+  character->add_option("--character-person", c->character_person, "--face ict: the character's person (identity seed)")
+      ->capture_default_str();
   character->callback([c, morph, character] {
     const synth::SynthCharacterOptions given = *c;
     c->morph = synth::CharacterMorphPreset(*morph);

@@ -244,7 +244,7 @@ class Trainer {
 
  private:
   void LoadAndValidate();
-  void MeasureStrainsElsewhere();
+  void ReadGivenStrains();
   void StageLbs();
   void StagePoseCorrectives();
   void StageStrainBasis();
@@ -453,38 +453,17 @@ void Trainer::LoadAndValidate() {
   p_.jaw_coupling = FitJawCoupling(clips_);
 }
 
-// The measured strains of every clip from another actor's muscles on its own scans
-// (TrainOptions::strain_actor_dir, strain_dataset_dir): a character on its actor's strains.
-void Trainer::MeasureStrainsElsewhere() {
-  if (o_.strain_actor_dir.empty()) SINEW_THROW_INPUT() << "train options: strain_dataset_dir needs strain_actor_dir";
-  const Actor source = ReadActor(o_.strain_actor_dir);
-  const std::string muscles_path = JoinPath(o_.strain_actor_dir, "muscles.json");
-  if (source.muscles.size() != S_) {
-    SINEW_THROW_INPUT() << muscles_path << ": " << source.muscles.size() << " muscle curves, the trained actor has " << S_;
-  }
-  for (int i = 0; i < S_; ++i) {
-    if (source.muscles.curves[i].name != actor_.muscles.curves[i].name) {
-      SINEW_THROW_INPUT() << muscles_path << ": curve " << i << " is '" << source.muscles.curves[i].name
-                          << "', the trained actor's is '" << actor_.muscles.curves[i].name << "'";
-    }
-  }
-  const Eigen::VectorXd rest = CurveLengths(source.muscles, source.neutral.vertices, source.neutral.faces);
-  CheckRestLengths(source.muscles, rest, muscles_path);
-  const CurveLengthEvaluator lengths(source.muscles, source.neutral.faces);
-  const int n = source.num_vertices();
-  ClipMeshes m;
+// The strains of every clip from clips/<clip>/strains.npy (TrainOptions::given_strains).
+void Trainer::ReadGivenStrains() {
   for (ClipData& c : clips_) {
-    const std::string path = JoinPath(ClipDir(o_.strain_dataset_dir, c.info.name), "meshes.npy");
-    if (!FileExists(path)) SINEW_THROW_INPUT() << path << ": missing (the strains' clip '" << c.info.name << "')";
-    ReadClipMeshes(path, n, c.info.num_frames, &m);
-    c.measured.resize(m.num_frames, S_);
-    ParallelFor(0, m.num_frames, threads_, [&](int f) {
-      const Eigen::VectorXd s = lengths.Lengths(m.data.data() + size_t(f) * 3 * n);
-      c.measured.row(f) = ((s - rest).array() / rest.array()).matrix().transpose();
-    });
-    if (!c.measured.allFinite()) SINEW_THROW_INPUT() << path << ": non-finite strains (degenerate curve on a frame?)";
+    const std::string path = JoinPath(ClipDir(o_.dataset_dir, c.info.name), "strains.npy");
+    if (!FileExists(path)) SINEW_THROW_INPUT() << path << ": missing (given strains of clip '" << c.info.name << "')";
+    const NpyArray a = ReadNpy(path);
+    CheckShape(a, {c.info.num_frames, S_}, path);
+    CheckFinite(a, path);
+    c.measured = NpyToMatrix(a, path, S_);
   }
-  report_["strains_from"] = {{"actor", o_.strain_actor_dir}, {"dataset", o_.strain_dataset_dir}};
+  report_["strain_source"] = "given (clips/<clip>/strains.npy)";
 }
 
 // §6 step 1, and the measured strains of every frame (§5.1).
@@ -497,8 +476,8 @@ void Trainer::StageLbs() {
   std::vector<Eigen::MatrixX3d> frames;
   std::vector<std::vector<Rigid3d>> transforms;
   const CurveLengthEvaluator lengths(actor_.muscles, actor_.neutral.faces);
-  const bool own_strains = o_.strain_dataset_dir.empty();
-  if (!own_strains) MeasureStrainsElsewhere();
+  const bool own_strains = !o_.given_strains;
+  if (!own_strains) ReadGivenStrains();
   ForEachChunk("measure strains", true, true, [&](ClipData& c, const ClipMeshes& m, int f0, int f1) {
     if (own_strains) {
       if (f0 == 0) c.measured.resize(m.num_frames, S_);

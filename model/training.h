@@ -83,11 +83,10 @@ struct TrainOptions {
   JawRbfOptions jaw_rbf;
   int rbf_max_samples = 1500;
 
-  // A character trained on its actor's strains (issue 25, docs/character.md). When set, every
-  // frame's strains are measured with this actor package's muscle curves on this dataset (the
-  // same clips and frame counts as dataset_dir, the actor's scans of which dataset_dir holds the
-  // character's transfer) instead of on dataset_dir's own meshes.
-  std::string strain_actor_dir, strain_dataset_dir;
+  // A character trained on its actor's strains (issue 25, docs/character.md): each clip's strains
+  // are read from clips/<clip>/strains.npy (F x S float32, muscle order) instead of being measured
+  // on the clip's meshes with the actor package's curves.
+  bool given_strains = false;
   // When set, stage 4 keeps this puppet's autoencoders unchanged instead of training its own (a
   // character shares its actor's, paper Fig. S4); its muscles must be this actor's, by name.
   std::string autoencoder_puppet_dir;

@@ -53,6 +53,7 @@ void IctWorldOptions::Check() const {
                         << "generic_neutral_mesh.obj, expression_deltas.npy, identity_deltas.npy, "
                         << "expression_names.json, vertex_indices.json)";
   }
+  morph.Check();
   if (identity_modes < 0 || identity_modes > 50) {
     SINEW_THROW_INPUT() << "identity_modes: expected 0..50, got " << identity_modes;
   }
@@ -78,6 +79,23 @@ IctWorld::IctWorld(const IctWorldOptions& options) : options_(options) {
   for (size_t k = 0; k < names.size(); ++k) {
     names_.push_back(names[k].get<std::string>());
     deltas_.push_back(DeltaRow(expressions, int(k), 10.0));
+  }
+  if (!options_.morph.IsIdentity()) {
+    CharacterMorph m = options_.morph;
+    for (int s = 0; s < 2; ++s) m.eye_centre[s] = FitSphereCentre(neutral_.middleRows(kEyeBegin[s], kScleraCount));
+    const std::vector<int> lm = ReadJson(JoinPath(d, "vertex_indices.json"))["idx_to_landmark_verts"].get<std::vector<int>>();
+    m.mouth_centre.setZero();
+    for (int k = 48; k < 68; ++k) m.mouth_centre += neutral_.row(lm[k]).transpose() / 20.0;
+    Eigen::MatrixX3d morphed(n, 3);
+    for (int v = 0; v < n; ++v) morphed.row(v) = m.Apply(neutral_.row(v).transpose()).transpose();
+    for (Eigen::MatrixX3d& delta : deltas_) {
+      for (int v = 0; v < n; ++v) {
+        if (delta.row(v).squaredNorm() == 0.0) continue;
+        delta.row(v) = m.Apply((neutral_.row(v) + delta.row(v)).transpose()).transpose() - morphed.row(v);
+      }
+    }
+    neutral_ = morphed;
+    mesh_.vertices = neutral_;
   }
   jaw_open_ = Expression("jawOpen");
   SINEW_CHECK(jaw_open_ >= 0);

@@ -29,6 +29,7 @@
 #include "core/mesh.h"
 #include "core/rigid.h"
 #include "model/dataset.h"
+#include "synth/character_morph.h"
 
 namespace sinew::synth {
 
@@ -39,6 +40,12 @@ struct IctWorldOptions {
   uint64_t person_seed = 1;
   int identity_modes = 10;
   double identity_range = 1.5;
+  // A character's stylising morph of the person (identity: none), anchored at the person's eye
+  // centres and mouth landmarks: the head is Φ(neutral) and each sculpted expression shape
+  // δ becomes Φ(x + δ) − Φ(x), before anything else is derived (the jaw hinge from the morphed
+  // lower teeth, jaw weights, tissue limits, lip contact, eyeballs), so the physics runs on the
+  // character's anatomy. Not part of world.json.
+  CharacterMorph morph;
   void Check() const;  // throws InputError naming the bad field
 };
 

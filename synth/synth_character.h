@@ -5,7 +5,8 @@
 // skull, attachments, jaw pivot and eyes, muscle amplitudes scaled by the morph's local size
 // change, driven by the actor's FaceState sequence.
 //
-// Writes out_dir/{actor, dataset} (as `synth actor`), out_dir/character (the character package:
+// Writes out_dir/{actor, dataset} (as `synth actor`, or for the ICT world imported from
+// out_dir/world, the actor's delivery), out_dir/character (the character package:
 // neutral, 68 landmarks, teeth and eyes, weight maps "eyes" and "mouth"), out_dir/guides (guide
 // pairs: the same mouth-region states on both faces) and out_dir/holdout (a held-out performance:
 // actor_meshes.npy, character_meshes.npy F x N x 3, poses.json of the actor,
@@ -21,6 +22,14 @@ namespace sinew::synth {
 
 struct SynthCharacterOptions {
   std::string out_dir;
+  // "synthetic" (the synthetic face) or "ict" (the real-face world, synth/ict_world.h: the actor
+  // is ICT person `person`, its delivery imported as actor/ and dataset/ as a studio's would be;
+  // the character is person `character_person` with the morph, its truth the world's physics on
+  // the morphed head).
+  std::string source = "synthetic";
+  std::string ict_dir;
+  uint64_t person = 1, character_person = 2;
+  uint64_t dataset_seed = 11;
   SynthFaceOptions face;      // the actor
   CharacterMorph morph = CharacterMorphPreset("stylised");
   int frames = 600;           // actor dataset frames
