@@ -131,7 +131,7 @@ CharacterEvalSummary EvaluateCharacterTransfer(const CharacterEvalOptions& optio
   for (int f = 0; f < F; f += stride) frames.push_back(f);
   summary.frames = int(frames.size());
 
-  FitMeshOptions fit;
+  FitMeshOptions fit = options.fit;
   fit.threads = 1;
   const FitMeshModel model = MakeFitMeshModel(actor, fit);
   std::unique_ptr<DeformationTransfer> dt;

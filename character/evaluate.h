@@ -14,6 +14,7 @@
 
 #include "character/character_build.h"
 #include "core/json.h"
+#include "solver/fit_mesh.h"
 
 namespace sinew {
 
@@ -28,6 +29,8 @@ struct CharacterEvalOptions {
   // towards, without the puppet.
   std::string actor_dir, guides_dir;
   ShapeTransferOptions transfer;  // of the shape transfer alone
+  // sinew's fit of the actor's puppet to each actor mesh (threads: 1, frames run in parallel).
+  FitMeshOptions fit;
   bool deformation_transfer = true;
   int threads = 0;
   void Check() const;  // throws InputError naming the bad field

@@ -82,6 +82,10 @@ void AddCharacterCommand(CLI::App& app) {
   eval->add_option("--cage-points", e->transfer.cage_points, "with --actor: whole-head cage points")->capture_default_str();
   eval->add_option("--region-cage-points", e->transfer.region_cage_points, "with --actor: cage points per region")
       ->capture_default_str();
+  eval->add_option("--fit-vertices", e->fit.max_fit_vertices, "face-mask vertices of the actor fit (0: all)")
+      ->capture_default_str();
+  eval->add_option("--fit-alternations", e->fit.alternations, "extra pose/strain rounds of the actor fit")
+      ->capture_default_str();
   eval->add_option("--guide-ridge", e->transfer.guide_ridge, "with --actor: ridge of the guide weights")->capture_default_str();
   auto e_no_regions = std::make_shared<bool>(false);
   eval->add_flag("--no-regions", *e_no_regions, "with --actor: the whole-head warp alone");
