@@ -19,11 +19,14 @@ double SecondsSince(Clock::time_point t) { return std::chrono::duration<double>(
 
 PuppetBatchEvaluator::PuppetBatchEvaluator(const Puppet& puppet) : puppet_(puppet) {
   const int n = puppet.num_vertices(), s = puppet.num_strains();
-  basis_.resize(3 * n, kNumPoseFeatures + s);
-  basis_.leftCols(kNumPoseFeatures) = puppet.pose_correctives.cast<float>();
-  if (s > 0) basis_.rightCols(s) = puppet.strain_basis.cast<float>();
+  // [T | P | E]: the neutral as the first column (its coefficient is 1), so one product gives the
+  // unposed mesh.
+  basis_.resize(3 * n, 1 + kNumPoseFeatures + s);
   neutral_.resize(3 * n);
   for (int v = 0; v < n; ++v) neutral_.segment<3>(3 * v) = puppet.neutral.row(v).transpose().cast<float>();
+  basis_.col(0) = neutral_;
+  basis_.middleCols(1, kNumPoseFeatures) = puppet.pose_correctives.cast<float>();
+  if (s > 0) basis_.rightCols(s) = puppet.strain_basis.cast<float>();
   weights_ = puppet.lbs_weights.cast<float>();
   head_only_.resize(n);
   for (int v = 0; v < n; ++v) head_only_[v] = puppet.lbs_weights(v, 0) == 1.0;
@@ -38,14 +41,15 @@ void PuppetBatchEvaluator::Evaluate(const SolveAnimation& animation, int first, 
                         << " strains (the puppet has " << s << ")";
   }
   // Coefficients and joint transforms per frame.
-  Eigen::MatrixXf coeffs(kNumPoseFeatures + s, count);
+  Eigen::MatrixXf coeffs(1 + kNumPoseFeatures + s, count);
+  coeffs.row(0).setOnes();
   std::vector<Eigen::Matrix<float, 3, 4>> joints(size_t(count) * kNumJoints);
   const PoseFeatureVector identity = IdentityPoseFeatures();
   for (int f = 0; f < count; ++f) {
     const PoseParameters& theta = animation.theta[first + f];
     const Eigen::VectorXd gamma = animation.gamma.row(first + f).transpose();
     const PoseEvaluation pe = puppet_.EvaluatePose(theta, false);
-    coeffs.col(f).head(kNumPoseFeatures) = (pe.features - identity).cast<float>();
+    coeffs.col(f).segment(1, kNumPoseFeatures) = (pe.features - identity).cast<float>();
     if (s > 0) {
       const Eigen::VectorXd g = puppet_.strain_mapping == StrainMapping::kAutoencoder ? puppet_.ProjectStrains(gamma, theta) : gamma;
       coeffs.col(f).tail(s) = g.cast<float>();
@@ -59,13 +63,14 @@ void PuppetBatchEvaluator::Evaluate(const SolveAnimation& animation, int first, 
   // Row blocks of whole vertices: the product straight into the output (column f of the 3N x B
   // result is frame f), then the skinning in place.
   Eigen::Map<Eigen::MatrixXf> X(out, 3 * n, count);
+  // Blocks of kBlockVertices, so that a block's result is still in cache when it is skinned.
+  constexpr int kBlockVertices = 512;
   const int workers = threads > 0 ? threads : DefaultThreadCount();
-  const int blocks = std::max(1, std::min(workers * 4, n / 64));
+  const int blocks = (n + kBlockVertices - 1) / kBlockVertices;
   ParallelFor(0, blocks, workers, [&](int b) {
-    const int v0 = int(int64_t(n) * b / blocks), v1 = int(int64_t(n) * (b + 1) / blocks);
+    const int v0 = b * kBlockVertices, v1 = std::min(n, v0 + kBlockVertices);
     auto rows = X.middleRows(3 * v0, 3 * (v1 - v0));
     rows.noalias() = basis_.middleRows(3 * v0, 3 * (v1 - v0)) * coeffs;
-    rows.colwise() += neutral_.segment(3 * v0, 3 * (v1 - v0));
     for (int f = 0; f < count; ++f) {
       const Eigen::Matrix<float, 3, 4>* jt = &joints[size_t(f) * kNumJoints];
       for (int v = v0; v < v1; ++v) {
