@@ -3,7 +3,9 @@
 # overhead"): a 1,000-frame demo-scale shot solved by `sinew solve --threads N` and by
 # `sinew farm solve` on the running Slurm cluster (scripts/slurm-local.sh start), alternately,
 # each timed from the command's start until its curves are written; the farm's curves are checked
-# byte for byte against the local ones.
+# byte for byte against the local ones. The local solve runs in a session of its own (setsid), as
+# Slurm runs each job: with Linux's autogroup scheduling a session is one group in the CPU's fair
+# share, so under other load both paths get the same share.
 #
 #   bash bench/farm_overhead.sh WORK [RUNS] [FARM ARGS...]   (RUNS: pairs of runs, default 3)
 #
@@ -32,7 +34,7 @@ echo "run | local sinew solve (s) | farm: submit to curves (s) | overhead"
 for i in $(seq 1 "$runs"); do
   rm -rf "$work/local" "$work/farm"
   t0=$(now)
-  "$bin" -q solve --puppet "$work/puppet" --shot "$work/shot" --out "$work/local" --threads "$cpus" > /dev/null
+  setsid -w "$bin" -q solve --puppet "$work/puppet" --shot "$work/shot" --out "$work/local" --threads "$cpus" > /dev/null
   t1=$(now)
   "$bin" -q farm solve --puppet "$work/puppet" --shot "$work/shot" --out "$work/farm" --mem 2G "${farm_args[@]}" > /dev/null
   exit_file=$work/farm/farm/shot/exit/blend
