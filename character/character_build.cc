@@ -187,6 +187,31 @@ ShapeTransfer::ShapeTransfer(const ShapeTransferOptions& options,
                                : global_.Apply(actor_joints_[j]);
   }
 
+  warp_pivot_ = character_joints_[int(Joint::kJaw)];
+  if (options.pivot_from_guides && !guides.empty()) {
+    Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d b = Eigen::Vector3d::Zero();
+    long rows = 0;
+    for (const GuidePair& g : guides) {
+      const Eigen::Vector3d aa = g.jaw_transform.head<3>(), t = g.jaw_transform.tail<3>();
+      if (aa.norm() < 0.05 || g.character.rows() != n) continue;
+      const Eigen::Matrix3d R = AxisAngleToRotation<double>(aa), M = Eigen::Matrix3d::Identity() - R;
+      for (int v = 0; v < n; ++v) {
+        if (lbs_weights_(v, int(Joint::kJaw)) < 0.95) continue;
+        const Eigen::Vector3d r = g.character.row(v).transpose() - R * character_neutral_.row(v).transpose() - t;
+        A += M.transpose() * M;
+        b += M.transpose() * r;
+        ++rows;
+      }
+    }
+    if (rows >= 10) {
+      const double lambda = 1e-3 * A.trace() / 3.0;
+      character_joints_[int(Joint::kJaw)] =
+          (A + lambda * Eigen::Matrix3d::Identity()).ldlt().solve(b + lambda * warp_pivot_);
+      pivot_source_ = "guides";
+    }
+  }
+
   // Proportions: the blended warp's local stretch on the face.
   {
     std::vector<int> face = actor.face_mask;
@@ -366,6 +391,8 @@ Json ShapeTransfer::Report() const {
           {"regions", has_regions_},
           {"guides", num_guides()},
           {"jaw_pivot_mm", ToJson(character_joints_[int(Joint::kJaw)])},
+          {"jaw_pivot_source", pivot_source_},
+          {"warp_jaw_pivot_mm", ToJson(warp_pivot_)},
           {"eye_left_mm", ToJson(character_joints_[int(Joint::kEyeLeft)])},
           {"eye_right_mm", ToJson(character_joints_[int(Joint::kEyeRight)])},
           {"distortion",

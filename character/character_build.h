@@ -7,8 +7,11 @@
 //      from the actor's neutral to the character's through cage points (a farthest-point sample of
 //      the neutral, the 68 landmarks and the teeth), one over the whole head and one per region
 //      of the weight maps (eyes, mouth); vertex v's warp is their blend by its map weights.
-//   2. The jaw rig fitted to the character: the pivot and eye centres through the warp (the eye
-//      centres from the character's eyeballs when it has them).
+//   2. The jaw rig fitted to the character: the pivot through the warp, or (pivot_from_guides),
+//      with guide pairs whose jaw turns, fitted to them: the character's jaw-driven skin (the actor puppet's jaw
+//      weight ≥ 0.95) in such a guide is R (x − p) + p + t of its neutral, least squares in p with
+//      a small pull to the warp's pivot (the hinge axis leaves p free along it); the eye centres
+//      from the character's eyeballs when it has them, else through the warp.
 //   3. Shape transfer of each actor scan: unpose it with the actor puppet's skinning weights and
 //      the frame's joint transforms (W⁻¹(V)), carry its displacement through the warp
 //      (C + f(U) − f(T)), add the guide shapes' correction, re-pose with the same jaw and eye
@@ -55,6 +58,10 @@ struct ShapeTransferOptions {
   bool use_regions = true;
   // Guide-shape correction (when guides are given).
   bool use_guides = true;
+  // Fit the jaw pivot to the guides whose jaw turns (step 2), not only through the warp: shape
+  // transfer 0.032 → 0.027 mm on the synthetic pair, 0.312 → 0.343 mm on the ICT pair, whose
+  // jaw-driven skin carries sculpted detail (docs/decisions.md).
+  bool pivot_from_guides = false;
   // Ridge of the guide weights, relative to the mean diagonal of the guides' Gram matrix.
   double guide_ridge = 1e-2;
   // Kernel diagonal of the warps (mm).
@@ -127,6 +134,8 @@ class ShapeTransfer {
   std::vector<int> guide_rows_;        // vertices with mouth weight (the guide fit)
   WarpDistortion distortion_;
   int cage_size_[3] = {0, 0, 0};
+  std::string pivot_source_ = "warp";
+  Eigen::Vector3d warp_pivot_ = Eigen::Vector3d::Zero();
 };
 
 struct CharacterBuildOptions {
