@@ -1,7 +1,10 @@
 // sinew character build, transfer and their accuracy on the synthetic pair (issue 25).
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 
 #include "character/character_build.h"
@@ -9,6 +12,7 @@
 #include "character/rbf_warp.h"
 #include "character/transfer.h"
 #include "core/file.h"
+#include "core/mesh.h"
 #include "core/random.h"
 #include "export/curves.h"
 #include "model/training.h"
@@ -23,8 +27,21 @@ namespace fs = std::filesystem;
 
 // One small pair for the whole file: the actor, its puppet, character builds with and without
 // guides.
+// Its own folder (not a test's TempDir, which is named after the test that first uses the pair).
+struct PairDir {
+  std::string path;
+  PairDir() {
+    const char* base = std::getenv("SINEW_TEST_TMP");
+    path = std::string(base ? base : fs::temp_directory_path().string()) + "/CharacterPair-" + std::to_string(::getpid());
+    fs::remove_all(path);
+    MakeDirectories(path);
+  }
+  ~PairDir() { fs::remove_all(path); }
+  std::string File(const std::string& name) const { return JoinPath(path, name); }
+};
+
 struct Pair {
-  testing::TempDir tmp;
+  PairDir tmp;
   std::string dir, puppet, build, build_no_guides;
   Pair() {
     dir = tmp.File("pair");
@@ -153,6 +170,22 @@ TEST(CharacterBuild, BadInput) {
   CharacterBuildOptions o = pair.Options(tmp.File("out"), true);
   o.character_dir = character;
   EXPECT_INPUT_ERROR(RunCharacterBuild(o), "landmarks[30]");
+  // A character mesh with fewer vertices than the actor's topology (its landmarks in range).
+  const std::string small = tmp.File("small");
+  fs::copy(JoinPath(pair.dir, "character"), small, fs::copy_options::recursive);
+  {
+    fs::copy_file(JoinPath(small, "parts/teeth_upper.obj"), JoinPath(small, "neutral.obj"),
+                  fs::copy_options::overwrite_existing);
+    const int nv = int(ReadMesh(JoinPath(small, "neutral.obj")).vertices.rows());
+    Json j = ReadJsonFormat(JoinPath(small, "character.json"), "sinew.character", 1);
+    j["vertex_count"] = nv;
+    for (int k = 0; k < 68; ++k) j["landmarks"][k] = k % nv;
+    j.erase("weight_maps");
+    WriteJson(JoinPath(small, "character.json"), j);
+  }
+  o = pair.Options(tmp.File("out"), true);
+  o.character_dir = small;
+  EXPECT_INPUT_ERROR(RunCharacterBuild(o), "topology \"actor\" needs the actor's");
   // A guide without its character partner.
   const std::string guides = tmp.File("guides");
   fs::copy(JoinPath(pair.dir, "guides"), guides, fs::copy_options::recursive);
