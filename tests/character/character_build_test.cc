@@ -1,6 +1,7 @@
 // sinew character build, transfer and their accuracy on the synthetic pair (issue 25).
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cstdio>
@@ -27,53 +28,57 @@ namespace fs = std::filesystem;
 
 // One small pair for the whole file: the actor, its puppet, character builds with and without
 // guides.
-// Its own folder (not a test's TempDir, which is named after the test that first uses the pair).
-struct PairDir {
-  std::string path;
-  PairDir() {
-    const char* base = std::getenv("SINEW_TEST_TMP");
-    path = std::string(base ? base : fs::temp_directory_path().string()) + "/CharacterPair-" + std::to_string(::getpid());
-    fs::remove_all(path);
-    MakeDirectories(path);
-  }
-  ~PairDir() { fs::remove_all(path); }
-  std::string File(const std::string& name) const { return JoinPath(path, name); }
-};
-
+// The pair is built once per test binary and kept under SINEW_TEST_TMP, keyed by the binary's
+// size and time, so CTest's one process per test reuses it (it takes about 35 s) and a rebuilt
+// binary builds it again. Not a test's TempDir, which is named after the test that first uses it.
 struct Pair {
-  PairDir tmp;
-  std::string dir, puppet, build, build_no_guides;
+  std::string root, dir, puppet, build, build_no_guides;
   Pair() {
-    dir = tmp.File("pair");
+    struct stat st {};
+    SINEW_CHECK(::stat("/proc/self/exe", &st) == 0);
+    const char* base = std::getenv("SINEW_TEST_TMP");
+    root = std::string(base ? base : fs::temp_directory_path().string()) + "/CharacterPair-" +
+           std::to_string(st.st_size) + "-" + std::to_string(st.st_mtime);
+    dir = JoinPath(root, "pair");
+    puppet = JoinPath(root, "puppet");
+    build = JoinPath(root, "build");
+    build_no_guides = JoinPath(root, "build_no_guides");
+    if (FileExists(JoinPath(root, "complete"))) return;
+    const std::string staging = root + ".staging-" + std::to_string(::getpid());
+    fs::remove_all(staging);
+    MakeDirectories(staging);
     synth::SynthCharacterOptions o;
-    o.out_dir = dir;
+    o.out_dir = JoinPath(staging, "pair");
     o.face.vertices = 2000;
     o.face.seed = 3;
     o.frames = 600;
     o.holdout_frames = 240;
     synth::RunSynthCharacter(o);
-    puppet = tmp.File("puppet");
     TrainOptions t;
-    t.actor_dir = JoinPath(dir, "actor");
-    t.dataset_dir = JoinPath(dir, "dataset");
-    t.out_dir = puppet;
+    t.actor_dir = JoinPath(o.out_dir, "actor");
+    t.dataset_dir = JoinPath(o.out_dir, "dataset");
+    t.out_dir = JoinPath(staging, "puppet");
     t.autoencoder.epochs = 20;
     RunTrain(t);
-    build = tmp.File("build");
-    build_no_guides = tmp.File("build_no_guides");
-    RunCharacterBuild(Options(build, true));
-    RunCharacterBuild(Options(build_no_guides, false));
+    RunCharacterBuild(Options(JoinPath(staging, "pair"), t.out_dir, JoinPath(staging, "build"), true));
+    RunCharacterBuild(Options(JoinPath(staging, "pair"), t.out_dir, JoinPath(staging, "build_no_guides"), false));
+    WriteFileAtomic(JoinPath(staging, "complete"), "");
+    std::error_code ec;
+    fs::rename(staging, root, ec);  // another process may have finished first: its pair is the same
+    if (ec) fs::remove_all(staging);
   }
-  CharacterBuildOptions Options(const std::string& out, bool guides) const {
+  static CharacterBuildOptions Options(const std::string& pair, const std::string& puppet, const std::string& out,
+                                       bool guides) {
     CharacterBuildOptions b;
-    b.actor_dir = JoinPath(dir, "actor");
-    b.dataset_dir = JoinPath(dir, "dataset");
+    b.actor_dir = JoinPath(pair, "actor");
+    b.dataset_dir = JoinPath(pair, "dataset");
     b.puppet_dir = puppet;
-    b.character_dir = JoinPath(dir, "character");
-    b.guides_dir = guides ? JoinPath(dir, "guides") : "";
+    b.character_dir = JoinPath(pair, "character");
+    b.guides_dir = guides ? JoinPath(pair, "guides") : "";
     b.out_dir = out;
     return b;
   }
+  CharacterBuildOptions Options(const std::string& out, bool guides) const { return Options(dir, puppet, out, guides); }
   CharacterEvalSummary Evaluate(const std::string& b) const {
     CharacterEvalOptions e;
     e.actor_puppet_dir = puppet;
