@@ -9,6 +9,7 @@
 #include "core/error.h"
 #include "core/file.h"
 #include "core/parallel.h"
+#include "core/progress.h"
 #include "model/character_package.h"
 #include "model/dataset.h"
 #include "model/puppet.h"
@@ -152,6 +153,7 @@ CharacterEvalSummary EvaluateCharacterTransfer(const CharacterEvalOptions& optio
   }
   std::mutex mu;
   Accumulator sinew_acc, dt_acc, st_acc;
+  Progress progress("character eval", long(frames.size()), "frames");
   double fit_sum = 0;
   ParallelFor(0, int(frames.size()), options.threads, [&](int i) {
     const int f = frames[i];
@@ -165,10 +167,12 @@ CharacterEvalSummary EvaluateCharacterTransfer(const CharacterEvalOptions& optio
     if (st) ta.Add(st->Transfer(a, poses.frames[f]), c, face, mouth, f);
     std::lock_guard<std::mutex> lock(mu);
     st_acc.Merge(ta);
+    progress.Advance();
     sinew_acc.Merge(sa);
     dt_acc.Merge(da);
     fit_sum += r.fit_error_mean_mm;
   });
+  progress.Finish();
   summary.sinew = sinew_acc.Errors();
   summary.deformation_transfer = dt_acc.Errors();
   summary.shape_transfer = st_acc.Errors();
