@@ -175,6 +175,19 @@ ShapeTransfer::ShapeTransfer(const ShapeTransferOptions& options,
     });
   }
 
+  if (options.linear_warp) {
+    jacobian_.resize(n);
+    ParallelFor(0, n, options.threads, [&](int v) {
+      const Eigen::Vector3d x = actor_neutral_.row(v).transpose();
+      Eigen::Matrix3d J = blend_(v, 0) * global_.Jacobian(x);
+      if (has_regions_) {
+        if (blend_(v, 1) != 0.0) J += blend_(v, 1) * eyes_.Jacobian(x);
+        if (blend_(v, 2) != 0.0) J += blend_(v, 2) * mouth_.Jacobian(x);
+      }
+      jacobian_[v] = J;
+    });
+  }
+
   // The jaw rig and eyes on the character.
   character_joints_ = actor_joints_;
   character_joints_[int(Joint::kJaw)] = global_.Apply(actor_joints_[int(Joint::kJaw)]);
@@ -345,7 +358,12 @@ Eigen::MatrixX3d ShapeTransfer::TransferUnposed(const Eigen::MatrixX3d& U) const
   Eigen::MatrixX3d C = character_neutral_;
   for (int v = 0; v < U.rows(); ++v) {
     const Eigen::Vector3d u = U.row(v).transpose();
-    if ((u - actor_neutral_.row(v).transpose()).squaredNorm() < 1e-18) continue;
+    const Eigen::Vector3d d = u - actor_neutral_.row(v).transpose();
+    if (d.squaredNorm() < 1e-18) continue;
+    if (!jacobian_.empty()) {
+      C.row(v) += (jacobian_[v] * d).transpose();
+      continue;
+    }
     for (int r = 0; r < (has_regions_ ? 3 : 1); ++r) {
       const double b = blend_(v, r);
       if (b == 0.0) continue;

@@ -64,6 +64,9 @@ struct ShapeTransferOptions {
   bool pivot_from_guides = false;
   // Ridge of the guide weights, relative to the mean diagonal of the guides' Gram matrix.
   double guide_ridge = 1e-2;
+  // Carry displacements through the warp's Jacobian at the neutral, J(T) (U − T), instead of
+  // f(U) − f(T): 9 multiply-adds a vertex instead of a kernel sum over the cage (docs/character.md).
+  bool linear_warp = false;
   // Kernel diagonal of the warps (mm).
   double regularisation_mm = 1e-4;
   // Proportions: the warp's local stretch (singular values of ∂f/∂x on the face, against the
@@ -129,6 +132,7 @@ class ShapeTransfer {
   Eigen::VectorXd eyes_map_, mouth_map_;
   Eigen::MatrixXd blend_;              // N x 3: global, eyes, mouth
   Eigen::MatrixX3d warped_neutral_[3];  // f_r(T)
+  std::vector<Eigen::Matrix3d> jacobian_;  // blended ∂f/∂x at T (linear_warp)
   std::vector<Eigen::MatrixX3d> guide_deltas_, guide_residuals_;  // unposed actor deltas, R_k
   Eigen::MatrixXd guide_solve_;        // K x K: (H + λI)⁻¹
   std::vector<int> guide_rows_;        // vertices with mouth weight (the guide fit)

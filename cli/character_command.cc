@@ -32,6 +32,8 @@ void AddCharacterCommand(CLI::App& app) {
   auto no_regions = std::make_shared<bool>(false), no_guides = std::make_shared<bool>(false);
   build->add_flag("--no-regions", *no_regions, "the whole-head warp alone (no eye and mouth correspondences)");
   build->add_flag("--no-guides", *no_guides, "ignore the guide shapes");
+  build->add_flag("--linear-warp", o->transfer.linear_warp,
+                  "carry displacements through the warp's Jacobian at the neutral (fast at paper scale)");
   build->add_flag("--pivot-from-guides", o->transfer.pivot_from_guides,
                   "fit the jaw pivot to the guides whose jaw turns (default: the warp's pivot)");
   build->add_option("--guide-ridge", o->transfer.guide_ridge, "ridge of the guide weights (relative)")->capture_default_str();
@@ -91,6 +93,7 @@ void AddCharacterCommand(CLI::App& app) {
   eval->add_option("--guide-ridge", e->transfer.guide_ridge, "with --actor: ridge of the guide weights")->capture_default_str();
   auto e_no_regions = std::make_shared<bool>(false);
   eval->add_flag("--no-regions", *e_no_regions, "with --actor: the whole-head warp alone");
+  eval->add_flag("--linear-warp", e->transfer.linear_warp, "with --actor: the warp's Jacobian at the neutral");
   eval->add_flag("--pivot-from-guides", e->transfer.pivot_from_guides, "with --actor: fit the jaw pivot to the guides");
   eval->add_option("--report", *e_out, "write the figures as JSON here");
   eval->add_option("--threads", e->threads, "worker threads (0: all cores)")->capture_default_str();
