@@ -21,6 +21,13 @@ if(SINEW_SANITIZE)
   if(SINEW_SANITIZE MATCHES "undefined")
     add_compile_options(-fno-sanitize-recover=undefined)
   endif()
+  if(SINEW_SANITIZE MATCHES "address")
+    # Under ASan Eigen stops trusting malloc's 16-byte alignment and offsets its blocks by hand,
+    # while Debian's (uninstrumented) Ceres keeps plain malloc: a matrix Ceres allocates and sinew
+    # frees (ceres::GradientChecker::ProbeResults) is then freed at the wrong address. The
+    # sanitizer's malloc is 16-byte aligned, so both sides keep malloc.
+    add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
+  endif()
 endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
