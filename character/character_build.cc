@@ -23,21 +23,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double SecondsSince(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
-// Joint transforms (joint_from_rest) of a pose about the given joint rest positions.
-std::vector<Rigid3d> TransformsAbout(const std::vector<Eigen::Vector3d>& joints, const FramePose& p) {
-  std::vector<Rigid3d> t(kNumJoints);
-  const Eigen::Vector3d pivot = joints[int(Joint::kJaw)];
-  const Eigen::Matrix3d R = AxisAngleToRotation<double>(Eigen::Vector3d(p.jaw_transform.head<3>()));
-  t[int(Joint::kJaw)] = Rigid3d(R, pivot + p.jaw_transform.tail<3>() - R * pivot);
-  for (int side = 0; side < 2; ++side) {
-    const int j = side == 0 ? int(Joint::kEyeLeft) : int(Joint::kEyeRight);
-    const Eigen::Vector2d& e = side == 0 ? p.eye_left : p.eye_right;
-    const Eigen::Matrix3d Re = YawPitchToRotation(e.x(), e.y());
-    t[j] = Rigid3d(Re, joints[j] - Re * joints[j]);
-  }
-  return t;
-}
-
 }  // namespace
 
 void LandmarkWeightMaps(const Eigen::MatrixX3d& V, const std::vector<int>& lm, Eigen::VectorXd* eyes,
@@ -292,7 +277,7 @@ ShapeTransfer::ShapeTransfer(const ShapeTransferOptions& options,
       }
       FramePose pose;
       pose.jaw_transform = g.jaw_transform;
-      const Eigen::MatrixX3d ua = Unpose(g.actor, TransformsAbout(actor_joints_, pose));
+      const Eigen::MatrixX3d ua = Unpose(g.actor, FramePoseTransforms(actor_joints_, pose));
       const Eigen::MatrixX3d uc = Unpose(g.character, CharacterTransforms(pose));
       guide_deltas_.push_back(ua - actor_neutral_);
       guide_residuals_.push_back(uc - TransferUnposed(ua));
@@ -312,7 +297,7 @@ ShapeTransfer::ShapeTransfer(const ShapeTransferOptions& options,
 }
 
 std::vector<Rigid3d> ShapeTransfer::CharacterTransforms(const FramePose& pose) const {
-  return TransformsAbout(character_joints_, pose);
+  return FramePoseTransforms(character_joints_, pose);
 }
 
 Eigen::MatrixX3d ShapeTransfer::Unpose(const Eigen::MatrixX3d& V, const std::vector<Rigid3d>& t) const {
@@ -378,7 +363,7 @@ Eigen::MatrixX3d ShapeTransfer::Transfer(const Eigen::MatrixX3d& actor_mesh, con
     SINEW_THROW_INPUT() << "shape transfer: the actor mesh has " << actor_mesh.rows() << " vertices, expected "
                         << actor_neutral_.rows();
   }
-  const Eigen::MatrixX3d U = Unpose(actor_mesh, TransformsAbout(actor_joints_, pose));
+  const Eigen::MatrixX3d U = Unpose(actor_mesh, FramePoseTransforms(actor_joints_, pose));
   Eigen::MatrixX3d C = TransferUnposed(U);
   if (guides && !guide_residuals_.empty()) {
     const int k = int(guide_residuals_.size());

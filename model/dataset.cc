@@ -8,8 +8,24 @@
 #include "core/error.h"
 #include "core/file.h"
 #include "core/json.h"
+#include "model/actor.h"
 
 namespace sinew {
+
+std::vector<Rigid3d> FramePoseTransforms(const std::vector<Eigen::Vector3d>& joints, const FramePose& p) {
+  SINEW_CHECK_EQ(int(joints.size()), kNumJoints);
+  std::vector<Rigid3d> t(kNumJoints);
+  const Eigen::Vector3d pivot = joints[int(Joint::kJaw)];
+  const Eigen::Matrix3d R = AxisAngleToRotation<double>(Eigen::Vector3d(p.jaw_transform.head<3>()));
+  t[int(Joint::kJaw)] = Rigid3d(R, pivot + p.jaw_transform.tail<3>() - R * pivot);
+  for (int side = 0; side < 2; ++side) {
+    const int j = side == 0 ? int(Joint::kEyeLeft) : int(Joint::kEyeRight);
+    const Eigen::Vector2d& e = side == 0 ? p.eye_left : p.eye_right;
+    const Eigen::Matrix3d Re = YawPitchToRotation(e.x(), e.y());
+    t[j] = Rigid3d(Re, joints[j] - Re * joints[j]);
+  }
+  return t;
+}
 
 PoseTrack ReadPoses(const std::string& path) {
   const Json j = ReadJsonFormat(path, "sinew.poses", 1);

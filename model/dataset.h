@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "core/npy.h"
+#include "core/rigid.h"
 
 namespace sinew {
 
@@ -19,6 +20,12 @@ struct FramePose {
   Eigen::Vector2d eye_left = Eigen::Vector2d::Zero();
   Eigen::Vector2d eye_right = Eigen::Vector2d::Zero();
 };
+
+// The joint transforms (joint_from_rest, one per Joint) of a frame's pose about the given joint
+// rest positions: the jaw by its transform about its pivot, the eyes by yaw and pitch about their
+// centres, the head at rest.
+std::vector<Rigid3d> FramePoseTransforms(const std::vector<Eigen::Vector3d>& joint_rest_positions,
+                                         const FramePose& pose);
 
 struct PoseTrack {
   double fps = 60.0;

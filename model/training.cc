@@ -43,18 +43,7 @@ struct ClipData {
 
 // The true joint transforms (joint_from_rest) of a dataset frame.
 std::vector<Rigid3d> TrueTransforms(const Actor& actor, const FramePose& p) {
-  std::vector<Rigid3d> t(kNumJoints);
-  const Eigen::Vector3d pivot = actor.joint_rest_positions[int(Joint::kJaw)];
-  const Eigen::Matrix3d R = AxisAngleToRotation<double>(Eigen::Vector3d(p.jaw_transform.head<3>()));
-  t[int(Joint::kJaw)] = Rigid3d(R, pivot + p.jaw_transform.tail<3>() - R * pivot);
-  for (int side = 0; side < 2; ++side) {
-    const int j = side == 0 ? int(Joint::kEyeLeft) : int(Joint::kEyeRight);
-    const Eigen::Vector2d& e = side == 0 ? p.eye_left : p.eye_right;
-    const Eigen::Matrix3d Re = YawPitchToRotation(e.x(), e.y());
-    const Eigen::Vector3d c = actor.joint_rest_positions[j];
-    t[j] = Rigid3d(Re, c - Re * c);
-  }
-  return t;
+  return FramePoseTransforms(actor.joint_rest_positions, p);
 }
 
 PoseFeatureVector TrueFeatureDelta(const FramePose& p) {
