@@ -72,6 +72,45 @@ std::vector<int> CheckedIds(const JsonReader& r, const std::string& key, int lim
 
 }  // namespace
 
+std::vector<RigidPart> ReadRigidParts(const JsonReader& parts, const std::string& dir, bool optics_optional) {
+  std::vector<RigidPart> out;
+  for (size_t k = 0; k < parts.Size(); ++k) {
+    const JsonReader p = parts.At(k);
+    RigidPart part;
+    part.name = p.String("name");
+    try {
+      part.joint = JointFromString(p.String("joint"));
+    } catch (const InputError& e) {
+      SINEW_THROW_INPUT() << p.where() << ".joint: " << e.what();
+    }
+    part.file = p.String("file");
+    part.mesh = ReadMesh(JoinPath(dir, part.file));
+    part.is_eye = p.Has("eye");
+    if (part.is_eye) {
+      const JsonReader e = p.At("eye");
+      EyeGeometry& m = part.eye;
+      m.eyeball_radius_mm = e.Double("eyeball_radius_mm");
+      m.iris_radius_mm = e.Double("iris_radius_mm");
+      m.pupil_radius_mm = e.Double("pupil_radius_mm");
+      if (optics_optional) {
+        m.iris_depth_mm = e.Double("iris_depth_mm", m.iris_depth_mm);
+        m.cornea_radius_mm = e.Double("cornea_radius_mm", m.cornea_radius_mm);
+        m.cornea_offset_mm = e.Double("cornea_offset_mm", m.cornea_offset_mm);
+      } else {
+        m.iris_depth_mm = e.Double("iris_depth_mm");
+        m.cornea_radius_mm = e.Double("cornea_radius_mm");
+        m.cornea_offset_mm = e.Double("cornea_offset_mm");
+        if (!(m.pupil_radius_mm > 0 && m.pupil_radius_mm < m.iris_radius_mm &&
+              m.iris_radius_mm < m.eyeball_radius_mm)) {
+          e.Fail(e.where(), "0 < pupil_radius_mm < iris_radius_mm < eyeball_radius_mm");
+        }
+      }
+    }
+    out.push_back(std::move(part));
+  }
+  return out;
+}
+
 Actor ReadActor(const std::string& dir) {
   const std::string path = JoinPath(dir, "actor.json");
   const Json j = ReadJsonFormat(path, "sinew.actor", 1);
@@ -106,34 +145,7 @@ Actor ReadActor(const std::string& dir) {
   a.muscles = ReadMuscles(JoinPath(dir, files.String("muscles")), nf);
   a.markers = ReadMarkerLayout(JoinPath(dir, files.String("markers")), nf);
 
-  const JsonReader parts = r.At("parts");
-  for (size_t k = 0; k < parts.Size(); ++k) {
-    const JsonReader p = parts.At(k);
-    RigidPart part;
-    part.name = p.String("name");
-    try {
-      part.joint = JointFromString(p.String("joint"));
-    } catch (const InputError& e) {
-      SINEW_THROW_INPUT() << p.where() << ".joint: " << e.what();
-    }
-    part.file = p.String("file");
-    part.mesh = ReadMesh(JoinPath(dir, part.file));
-    part.is_eye = p.Has("eye");
-    if (part.is_eye) {
-      const JsonReader e = p.At("eye");
-      part.eye.eyeball_radius_mm = e.Double("eyeball_radius_mm");
-      part.eye.iris_radius_mm = e.Double("iris_radius_mm");
-      part.eye.pupil_radius_mm = e.Double("pupil_radius_mm");
-      part.eye.iris_depth_mm = e.Double("iris_depth_mm");
-      part.eye.cornea_radius_mm = e.Double("cornea_radius_mm");
-      part.eye.cornea_offset_mm = e.Double("cornea_offset_mm");
-      if (!(part.eye.pupil_radius_mm > 0 && part.eye.pupil_radius_mm < part.eye.iris_radius_mm &&
-            part.eye.iris_radius_mm < part.eye.eyeball_radius_mm)) {
-        e.Fail(e.where(), "0 < pupil_radius_mm < iris_radius_mm < eyeball_radius_mm");
-      }
-    }
-    a.parts.push_back(std::move(part));
-  }
+  a.parts = ReadRigidParts(r.At("parts"), dir, /*optics_optional=*/false);
   return a;
 }
 

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "capture/marker_layout.h"
+#include "core/json.h"
 #include "core/mesh.h"
 #include "model/muscles.h"
 
@@ -69,6 +70,11 @@ struct Actor {
 // the rest vertex maximising z ± y − 10 |x| (+y for teeth_lower, −y for teeth_upper). The shot
 // generator's teeth2d/, the puppet's incisors (pose-step teeth terms) and review all use it.
 Eigen::Vector3d IncisorPoint(const RigidPart& teeth);
+
+// The "parts" array of a package manifest ({name, joint, file, eye?}), meshes read from `dir`.
+// An actor's eyes give every optic; with `optics_optional` (a character package) iris depth and
+// cornea default to EyeGeometry's and the radii are not checked against each other.
+std::vector<RigidPart> ReadRigidParts(const JsonReader& parts, const std::string& dir, bool optics_optional);
 
 // Reads `dir/actor.json` and the files it names; validates counts, ids and finiteness,
 // throwing InputError naming the file and field.

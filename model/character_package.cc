@@ -48,32 +48,7 @@ CharacterPackage ReadCharacter(const std::string& dir) {
                           << mesh_path << " has " << nv << " vertices (ids in [0, " << nv << "))";
     }
   }
-  if (r.Has("parts")) {
-    const JsonReader parts = r.At("parts");
-    for (size_t k = 0; k < parts.Size(); ++k) {
-      const JsonReader p = parts.At(k);
-      RigidPart part;
-      part.name = p.String("name");
-      try {
-        part.joint = JointFromString(p.String("joint"));
-      } catch (const InputError& e) {
-        SINEW_THROW_INPUT() << p.where() << ".joint: " << e.what();
-      }
-      part.file = p.String("file");
-      part.mesh = ReadMesh(JoinPath(dir, part.file));
-      part.is_eye = p.Has("eye");
-      if (part.is_eye) {
-        const JsonReader e = p.At("eye");
-        part.eye.eyeball_radius_mm = e.Double("eyeball_radius_mm");
-        part.eye.iris_radius_mm = e.Double("iris_radius_mm");
-        part.eye.pupil_radius_mm = e.Double("pupil_radius_mm");
-        part.eye.iris_depth_mm = e.Double("iris_depth_mm", part.eye.iris_depth_mm);
-        part.eye.cornea_radius_mm = e.Double("cornea_radius_mm", part.eye.cornea_radius_mm);
-        part.eye.cornea_offset_mm = e.Double("cornea_offset_mm", part.eye.cornea_offset_mm);
-      }
-      c.parts.push_back(std::move(part));
-    }
-  }
+  if (r.Has("parts")) c.parts = ReadRigidParts(r.At("parts"), dir, /*optics_optional=*/true);
   if (r.Has("weight_maps")) {
     const JsonReader m = r.At("weight_maps");
     const std::string map_path = JoinPath(dir, m.String("file"));
