@@ -2,7 +2,8 @@
 # The farm path against a local solve on the same machine (docs/benchmarks.md, "Farm solve
 # overhead"): a 1,000-frame demo-scale shot solved by `sinew solve --threads N` and by
 # `sinew farm solve` on the running Slurm cluster (scripts/slurm-local.sh start), alternately,
-# each timed from the command's start until its curves are written; the farm's curves are checked
+# each timed from the command's start until its curves are written (the farm: until the blend's
+# exit file is, the one task's when it blends itself); the farm's curves are checked
 # byte for byte against the local ones. The local solve runs in a session of its own (setsid), as
 # Slurm runs each job: with Linux's autogroup scheduling a session is one group in the CPU's fair
 # share, so under other load both paths get the same share.
@@ -37,18 +38,24 @@ for i in $(seq 1 "$runs"); do
   setsid -w "$bin" -q solve --puppet "$work/puppet" --shot "$work/shot" --out "$work/local" --threads "$cpus" > /dev/null
   t1=$(now)
   "$bin" -q farm solve --puppet "$work/puppet" --shot "$work/shot" --out "$work/farm" --mem 2G "${farm_args[@]}" > /dev/null
+  # The farm's end is the time its blend's exit file was written (its mtime): the wait polls
+  # only twice a second, since a poller that wakes often (a `sleep 0.02` loop forks 50 processes
+  # a second) slows the solve beside it by a tenth on 2 CPUs. squeue every 2 s notices a failure.
   exit_file=$work/farm/farm/shot/exit/blend
+  polls=0
   until [ -s "$exit_file" ]; do
-    if ! squeue -h -n sinew-shot-windows,sinew-shot-blend 2> /dev/null | grep -q .; then
+    polls=$((polls + 1))
+    if [ $((polls % 4)) -eq 0 ] &&
+        ! squeue -h -n sinew-shot-windows,sinew-shot-blend 2> /dev/null | grep -q .; then
       sleep 0.5
       [ -s "$exit_file" ] && break
       echo "farm jobs ended without a blend:" >&2
       "$bin" farm status --out "$work/farm" >&2 || true
       exit 1
     fi
-    sleep 0.05
+    sleep 0.5
   done
-  t2=$(now)
+  t2=$(stat -c %.9Y "$exit_file")
   [ "$(cat "$exit_file")" = 0 ] || { "$bin" farm status --out "$work/farm" >&2; exit 1; }
   cmp -s "$work/local/curves.csv" "$work/farm/solve/shot/curves.csv" || { echo "curves differ" >&2; exit 1; }
   cmp -s "$work/local/curves.anim" "$work/farm/solve/shot/curves.anim" || { echo "curves differ" >&2; exit 1; }

@@ -70,7 +70,9 @@ void RunFarmSolve(FarmSolveOptions o) {
     if (!s.array_job.empty())
       std::printf("  window(s) %s: job array %s\n", List(s.submitted_windows).c_str(),
                   s.array_job.c_str());
-    if (!s.blend_job.empty())
+    if (s.blend_in_array)
+      std::printf("  blend: by the array's one task, after its windows\n");
+    else if (!s.blend_job.empty())
       std::printf("  blend: job %s%s\n", s.blend_job.c_str(),
                   s.array_job.empty() ? "" : (" (afterok:" + s.array_job + ")").c_str());
     if (!s.facs_job.empty()) std::printf("  FACS baseline: job %s\n", s.facs_job.c_str());

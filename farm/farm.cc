@@ -153,18 +153,25 @@ std::string ScriptHeader(const FarmScriptInputs& in,
   return s.str();
 }
 
-// The part after the #SBATCH lines: set-up, the exit file, the start line.
-std::string ScriptPrologue(const FarmScriptInputs& in, const std::string& name_expr) {
+// The part after the #SBATCH lines: set-up, the exit file(s), the start line. A task that also
+// blends (`also_blend`) records its exit status as the blend's as well.
+std::string ScriptPrologue(const FarmScriptInputs& in,
+                           const std::string& name_expr,
+                           bool also_blend = false) {
   std::ostringstream s;
   s << "set -u\n";
   for (const std::string& line : in.options->setup_lines) s << line << "\n";
   s << "name=" << name_expr << "\n";
   s << "exit_file=" << in.paths.exit_dir << "/$name\n";
   s << "rm -f \"$exit_file\"\n";
+  const std::string blend_exit = in.paths.ExitPath("blend");
+  if (also_blend) s << "rm -f " << blend_exit << "\n";
+  s << "record_exit() { echo \"$1\" > \"$exit_file\";"
+    << (also_blend ? " echo \"$1\" > " + blend_exit + ";" : std::string()) << " }\n";
   // Slurm sends SIGTERM to every process of a cancelled, preempted or requeued job; the
   // solve dies of it and the script records 143 (128 + SIGTERM).
   s << "trap 'echo \"sinew farm: $name: terminated (SIGTERM) at $(date -u +%FT%TZ)\"; "
-       "echo 143 > \"$exit_file\"; exit 143' TERM\n";
+       "record_exit 143; exit 143' TERM\n";
   s << "echo \"sinew farm: shot " << in.paths.name
     << " $name, job ${SLURM_JOB_ID:-none}, attempt $(( ${SLURM_RESTART_COUNT:-0} + 1 )), "
        "on $(hostname) at $(date -u +%FT%TZ)\"\n";
@@ -173,7 +180,7 @@ std::string ScriptPrologue(const FarmScriptInputs& in, const std::string& name_e
 
 std::string ScriptEpilogue() {
   return "rc=$?\n"
-         "echo \"$rc\" > \"$exit_file\"\n"
+         "record_exit \"$rc\"\n"
          "echo \"sinew farm: $name: exit $rc at $(date -u +%FT%TZ)\"\n"
          "exit $rc\n";
 }
@@ -220,6 +227,8 @@ std::vector<std::string> ShotJobIds(const Json& shot) {
     for (const char* key : {"array_job", "blend_job", "facs_job", "eval_job"})
       if (s.contains(key) && !s[key].get<std::string>().empty())
         ids.push_back(s[key].get<std::string>());
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
   return ids;
 }
 
@@ -388,14 +397,14 @@ std::string WindowArrayScript(const FarmScriptInputs& in) {
   s << ScriptHeader(in, "window solves", "windows", JoinPath(in.paths.logs_dir, "window_%3a.log"),
                     false);
   s << "#SBATCH --array=" << ArraySpec(heads) << "\n";
-  s << ScriptPrologue(in, "window_$(printf '%03d' \"$SLURM_ARRAY_TASK_ID\")");
+  s << ScriptPrologue(in, "window_$(printf '%03d' \"$SLURM_ARRAY_TASK_ID\")", tasks.size() == 1);
   std::vector<std::string> extra;
   if (in.resume) extra.push_back("--resume");
   bool several = false;
   for (const std::vector<int>& t : tasks) several = several || t.size() > 1;
   if (tasks.size() == 1) {
     // One task for every window to solve: a whole solve, which reads the other windows'
-    // checkpoints, writes its own and blends; the blend job then finds the curves current.
+    // checkpoints, writes its own and blends. It is the shot's blend too: no blend job follows.
   } else if (several) {
     // The windows of each task, by its array index (its first window).
     s << "case \"$SLURM_ARRAY_TASK_ID\" in\n";
@@ -591,7 +600,17 @@ FarmSubmission SubmitFarmSolve(const FarmSolveOptions& options, const SlurmClien
       record["windows"] = sub.submitted_windows;
       record["windows_per_task"] = options.windows_per_task;
     }
-    if (blend) {
+    const bool one_task =
+        !sub.submitted_windows.empty() &&
+        WindowTasks(sub.submitted_windows, options.windows_per_task).size() == 1;
+    if (blend && one_task) {
+      // The array's one task solves every window and blends (WindowArrayScript).
+      sub.blend_job = sub.array_job;
+      sub.blend_in_array = true;
+      record["blend_job"] = sub.blend_job;
+      record["blend_task"] = sub.submitted_windows.front();
+      std::remove(JoinPath(p.paths.farm_dir, "blend.sbatch").c_str());
+    } else if (blend) {
       in.dependency = sub.array_job.empty() ? "" : "afterok:" + sub.array_job;
       sub.blend_job = submit("blend.sbatch", BlendScript(in), "blend");
       record["blend_job"] = sub.blend_job;
@@ -679,6 +698,7 @@ FarmStatus GetFarmStatus(const std::string& out_dir, const SlurmClient* slurm) {
     std::map<int, std::string> window_job;
     std::map<int, int> window_task;
     std::map<std::string, std::string> job_of;
+    int blend_task = -1;  // the array task that blends (a one-task array), or -1: a blend job
     for (const Json& sub : entry["submissions"]) {
       if (sub.contains("array_job")) {
         const int per_task = sub.contains("windows_per_task") ? sub["windows_per_task"].get<int>() : 1;
@@ -691,6 +711,8 @@ FarmStatus GetFarmStatus(const std::string& out_dir, const SlurmClient* slurm) {
       for (const char* kind : {"blend", "facs", "eval"})
         if (sub.contains(std::string(kind) + "_job"))
           job_of[kind] = sub[std::string(kind) + "_job"].get<std::string>();
+      if (sub.contains("blend_job"))
+        blend_task = sub.contains("blend_task") ? sub["blend_task"].get<int>() : -1;
     }
     for (const Window& w : windows) {
       FarmJobState j;
@@ -726,7 +748,13 @@ FarmStatus GetFarmStatus(const std::string& out_dir, const SlurmClient* slurm) {
       j.log = paths.LogPath(kind);
       const auto it = job_of.find(kind);
       if (it != job_of.end()) j.job_id = it->second;
-      ClassifyJob(queue, j.job_id, paths.ExitPath(kind), it != job_of.end(), &j);
+      std::string key = j.job_id;
+      if (kind == "blend" && blend_task >= 0 && it != job_of.end()) {
+        j.log = paths.LogPath(WindowJobName(blend_task));
+        j.job_id = QueueKey(it->second, blend_task);
+        key = queue.count(j.job_id) || !queue.count(it->second) ? j.job_id : it->second;
+      }
+      ClassifyJob(queue, key, paths.ExitPath(kind), it != job_of.end(), &j);
       if (kind == "blend" && j.state == "done" &&
           !FileExists(JoinPath(paths.solve_dir, "curves.json"))) {
         j.state = "failed";

@@ -1,7 +1,8 @@
 #pragma once
 // A solve split into Slurm jobs (DESIGN §2 `farm/`, §5.8; docs/farm.md): per shot one job array
 // with a task per window, or per few windows (`sinew solve --window-index K,… --resume`, each
-// writing its window checkpoints), one blend job that depends on the whole array (`afterok`; `sinew solve --blend`),
+// writing its window checkpoints), one blend job that depends on the whole array (`afterok`;
+// `sinew solve --blend`; an array of one task runs the whole solve and blends, without one),
 // and on request a FACS-baseline job and an eval job after them. The window solves are the same
 // function of the same inputs as in a local solve and the blend is the same pure function of the
 // checkpoints, so the curves are bit-identical to a local `sinew solve` with the same options.
@@ -110,6 +111,8 @@ struct FarmShotSubmission {
   std::vector<int> skipped_windows;                      // checkpoints already there
   std::vector<int> submitted_windows;                    // in the array
   std::string array_job, blend_job, facs_job, eval_job;  // "" when not submitted
+  // The array is one task, which blends: blend_job is array_job and no blend job was submitted.
+  bool blend_in_array = false;
   // Why nothing was submitted for the shot ("" when something was): still queued, complete.
   std::string note;
 };

@@ -305,19 +305,28 @@ TEST_F(FarmSlurm, SeveralWindowsPerTaskIdenticalAndAFailureNamesItsWindow) {
   RerunToCompletion(out, obstacle, "--mem 1G --windows-per-task 2 --cpus-per-task 2", "0 1", "");
 }
 
-TEST_F(FarmSlurm, OneTaskForTheShotBlendsItselfAndTheBlendJobFindsItDone) {
+TEST_F(FarmSlurm, OneTaskForTheShotBlendsItselfWithoutABlendJob) {
   const std::string out = tmp_.File("farm");
   std::string log;
   ASSERT_EQ(RunCommand(FarmSolve(out, "--mem 1G --windows-per-task 4 --cpus-per-task 2"), &log), 0)
       << log;
+  EXPECT_NE(log.find("blend: by the array's one task"), std::string::npos) << log;
+  EXPECT_FALSE(FileExists(out + "/farm/sh010/blend.sbatch"));
+  const Json manifest = ReadJson(out + "/farm.json");
+  const Json& sub = manifest["shots"]["sh010"]["submissions"][0];
+  EXPECT_EQ(sub["blend_job"], sub["array_job"]);
   ASSERT_TRUE(WaitForFarm(out));
   int code = -1;
   const Json s = Status(out, &code);
   EXPECT_EQ(code, 0) << s.dump(1);
   EXPECT_TRUE(s["complete"].get<bool>()) << s.dump(1);
+  const Json& blend = s["shots"][0]["jobs"][0];
+  EXPECT_EQ(blend["name"], "blend");
+  EXPECT_EQ(blend["state"], "done") << blend.dump(1);
+  EXPECT_EQ(blend["job_id"], sub["array_job"].get<std::string>() + "_0");
+  EXPECT_EQ(blend["log"], out + "/farm/sh010/logs/window_000.log");
   ExpectIdenticalToLocal(out);
-  const std::string blend_log = ReadFileToString(out + "/farm/sh010/logs/blend.log");
-  EXPECT_NE(blend_log.find("already blended from the checkpoints"), std::string::npos) << blend_log;
+  EXPECT_FALSE(FileExists(out + "/farm/sh010/logs/blend.log"));
 }
 
 TEST_F(FarmSlurm, CancelThenRerun) {

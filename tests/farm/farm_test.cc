@@ -96,6 +96,51 @@ TEST(FarmScripts, SeveralWindowsPerTaskAreListedByTheTasksFirstWindow) {
   EXPECT_EQ(one.find("--window-index"), std::string::npos) << one;
   EXPECT_EQ(one.find("case "), std::string::npos) << one;
   EXPECT_NE(one.find(" --resume\n"), std::string::npos) << one;
+  // It is the shot's blend as well; a task of an array of several is not.
+  EXPECT_NE(one.find("echo \"$1\" > /data/farm/farm/sh010/exit/blend;"), std::string::npos) << one;
+  EXPECT_EQ(s.find("exit/blend"), std::string::npos) << s;
+}
+
+// The one task of an array records its exit status as its own and as the blend's, also when it
+// fails or is terminated; the scripts run here with `true`/`false`/`sleep` for sinew.
+TEST(FarmScripts, OneTaskRecordsItsExitStatusAsTheBlends) {
+  TempDir tmp;
+  FarmSolveOptions o = ScriptOptions();
+  o.out_dir = tmp.File("farm");
+  o.setup_lines.clear();
+  FarmScriptInputs in;
+  in.options = &o;
+  in.paths = ShotPaths(o.out_dir, "sh010", o.shot_dirs[0]);
+  in.puppet_dir = o.puppet_dir;
+  in.windows = {0, 1, 2};
+  o.windows_per_task = 3;
+  MakeDirectories(in.paths.exit_dir);
+  const std::string script = tmp.File("windows.sbatch");
+  const std::string window_exit = in.paths.ExitPath("window_000");
+  const std::string blend_exit = in.paths.ExitPath("blend");
+  for (const auto& [command, code] :
+       std::vector<std::pair<std::string, std::string>>{{"true", "0"}, {"false", "1"}}) {
+    o.sinew_command = command;
+    WriteFileAtomic(script, WindowArrayScript(in));
+    WriteFileAtomic(blend_exit, "stale");
+    std::string log;
+    RunCommand("SLURM_ARRAY_TASK_ID=0 bash " + script, &log);
+    EXPECT_EQ(ReadFileToString(window_exit), code + "\n") << command << "\n" << log;
+    EXPECT_EQ(ReadFileToString(blend_exit), code + "\n") << command << "\n" << log;
+  }
+  // SIGTERM (Slurm's cancel, preemption or requeue) mid-solve: 143 for both.
+  o.sinew_command = "sleep 30; true";
+  WriteFileAtomic(script, WindowArrayScript(in));
+  // As Slurm does, to the task's whole process group, once the trap is set (the start line).
+  const std::string task_log = tmp.File("task.log");
+  std::string log;
+  RunCommand("SLURM_ARRAY_TASK_ID=0 setsid bash " + script + " > " + task_log +
+                 " & pid=$!; until [ -s " + task_log + " ]; do sleep 0.05; done; "
+                 "/bin/kill -TERM -- -$pid; wait $pid",
+             &log);
+  log += ReadFileToString(task_log);
+  EXPECT_EQ(ReadFileToString(window_exit), "143\n") << log;
+  EXPECT_EQ(ReadFileToString(blend_exit), "143\n") << log;
 }
 
 TEST(FarmScripts, BlendWaitsForTheArrayAndDiesWithIt) {
