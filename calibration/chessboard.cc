@@ -10,6 +10,7 @@
 
 #include "core/error.h"
 #include "core/file.h"
+#include "core/media.h"
 
 namespace sinew {
 namespace {
@@ -289,7 +290,7 @@ ChessboardResult CalibrateChessboard(const ChessboardOptions& options,
       view.rejection = "cannot read image (no such file)";
       continue;
     }
-    const cv::Mat gray = cv::imread(image_paths[v], cv::IMREAD_GRAYSCALE);
+    const cv::Mat gray = media::ReadImage(image_paths[v], cv::IMREAD_GRAYSCALE);
     if (gray.empty()) {
       view.rejection = "cannot read image";
       continue;

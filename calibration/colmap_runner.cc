@@ -23,6 +23,7 @@
 #include "core/error.h"
 #include "core/file.h"
 #include "core/logging.h"
+#include "core/media.h"
 
 extern char** environ;
 
@@ -276,7 +277,7 @@ ColmapRunSummary RunColmap(const ColmapRunOptions& options) {
     }
     const Camera& known = options.known_intrinsics.cameras[k];
     const std::string image_path = JoinPath(options.image_dir, images[i]);
-    const cv::Mat probe = cv::imread(image_path, cv::IMREAD_UNCHANGED);
+    const cv::Mat probe = media::ReadImage(image_path, cv::IMREAD_UNCHANGED);
     if (probe.empty()) SINEW_THROW_INPUT() << image_path << ": cannot read image";
     if (probe.cols != known.width || probe.rows != known.height) {
       SINEW_THROW_INPUT() << image_path << ": image is " << probe.cols << "x" << probe.rows

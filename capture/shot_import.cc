@@ -13,7 +13,6 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
-#include <opencv2/videoio/registry.hpp>
 #include <sstream>
 
 #include "capture/c3d.h"
@@ -22,6 +21,7 @@
 #include "core/error.h"
 #include "core/file.h"
 #include "core/json.h"
+#include "core/media.h"
 #include "core/mesh.h"
 #include "core/parallel.h"
 #include "core/progress.h"
@@ -181,18 +181,18 @@ class FrameSource {
       *name = source_.path + " frame " + std::to_string(frame);
       SINEW_CHECK(frame >= next_video_frame_) << "video frames must be read in order";
       while (next_video_frame_ < frame) {
-        if (!video_.grab()) VideoEnded(next_video_frame_);
+        if (!video_.Grab()) VideoEnded(next_video_frame_);
         ++next_video_frame_;
       }
       cv::Mat image;
-      if (!video_.read(image) || image.empty()) VideoEnded(frame);
+      if (!video_.Read(&image) || image.empty()) VideoEnded(frame);
       ++next_video_frame_;
       return image;
     }
     const std::string path =
         kind_ == FootageKind::kPattern ? FormatFrame(source_.path, frame) : files_[frame];
     *name = path;
-    cv::Mat image = cv::imread(path, cv::IMREAD_UNCHANGED);
+    cv::Mat image = media::ReadImage(path, cv::IMREAD_UNCHANGED);
     if (image.empty()) SINEW_THROW_INPUT() << where_ << ": " << path << ": cannot read the image";
     return image;
   }
@@ -256,24 +256,22 @@ class FrameSource {
                           << " is a folder; expected a video, a printf pattern (frames/%06d.png) "
                              "or a glob (frames/*.png)";
     }
-    // FFmpeg when OpenCV has it: other backends print noise for files that are not videos.
-    api_ = cv::videoio_registry::hasBackend(cv::CAP_FFMPEG) ? cv::CAP_FFMPEG : cv::CAP_ANY;
-    if (!video_.open(source_.path, api_) || !video_.isOpened()) {
+    if (!video_.Open(source_.path)) {
       SINEW_THROW_INPUT() << where_ << ": " << source_.path
                           << ": cannot open as a video (expected a video file OpenCV can decode, "
                              "a printf pattern or a glob)";
     }
-    fps_ = video_.get(cv::CAP_PROP_FPS);
+    fps_ = video_.Get(cv::CAP_PROP_FPS);
     if (!std::isfinite(fps_) || fps_ <= 0 || fps_ > 10000) fps_ = 0;
-    const double n = video_.get(cv::CAP_PROP_FRAME_COUNT);
+    const double n = video_.Get(cv::CAP_PROP_FRAME_COUNT);
     if (std::isfinite(n) && n > 0 && n < 1e8) {
       video_count_ = int(std::lround(n));
     } else {
       // The container does not say: count by decoding, then start again.
       video_count_ = 0;
-      while (video_.grab()) ++video_count_;
-      video_.release();
-      video_.open(source_.path, api_);
+      while (video_.Grab()) ++video_count_;
+      video_.Release();
+      video_.Open(source_.path);
     }
     if (video_count_ <= 0)
       SINEW_THROW_INPUT() << where_ << ": " << source_.path << ": the video has no frames";
@@ -290,8 +288,7 @@ class FrameSource {
   FootageKind kind_ = FootageKind::kVideo;
   std::vector<int> numbers_;        // pattern: file numbers; glob: positions
   std::vector<std::string> files_;  // glob: paths in natural order
-  cv::VideoCapture video_;
-  int api_ = cv::CAP_ANY;
+  media::VideoReader video_;
   int video_first_ = 0, video_count_ = 0, next_video_frame_ = 0;
   double fps_ = 0.0;
 };
@@ -652,7 +649,7 @@ FootageImportSummary ImportFootage(const FootageImportOptions& options) {
       char file[32];
       std::snprintf(file, sizeof(file), "%06d.png", first + k);
       const std::string path = JoinPath(dir, file);
-      if (!cv::imwrite(path, plate)) SINEW_THROW_INPUT() << path << ": cannot write the plate";
+      if (!media::WriteImage(path, plate)) SINEW_THROW_INPUT() << path << ": cannot write the plate";
       progress.Advance();
     }
     s.channels = max_channels;

@@ -8,6 +8,7 @@
 #include "character/deformation_transfer.h"
 #include "core/error.h"
 #include "core/file.h"
+#include "core/media.h"
 #include "model/character_package.h"
 #include "model/dataset.h"
 #include "model/puppet.h"
@@ -114,7 +115,7 @@ std::vector<std::string> RenderCharacterPreview(const CharacterPreviewOptions& o
     char name[64];
     std::snprintf(name, sizeof(name), "frame_%06d.png", f);
     const std::string path = JoinPath(options.out_dir, name);
-    if (!cv::imwrite(path, row)) SINEW_THROW_INPUT() << path << ": cannot write";
+    if (!media::WriteImage(path, row)) SINEW_THROW_INPUT() << path << ": cannot write";
     written.push_back(path);
   }
   return written;

@@ -17,6 +17,7 @@
 #include "core/error.h"
 #include "core/file.h"
 #include "core/logging.h"
+#include "core/media.h"
 #include "export/curves.h"
 #include "model/actor.h"
 #include "model/dataset.h"
@@ -343,7 +344,7 @@ void RunInteractive(const ReviewArgs& a, LoadedReview* L) {
   if (!L->puppet) SINEW_THROW_INPUT() << "--interactive edits jaw keys of a solve: give --solve and --puppet";
   const std::string window = "sinew review";
   try {
-    cv::namedWindow(window, cv::WINDOW_AUTOSIZE);
+    media::NamedWindow(window, cv::WINDOW_AUTOSIZE);
   } catch (const cv::Exception& e) {
     SINEW_THROW_INPUT() << "--interactive: cannot open a window (" << e.what() << ")";
   }
@@ -386,8 +387,8 @@ void RunInteractive(const ReviewArgs& a, LoadedReview* L) {
     }
     srgb.convertTo(bgr, CV_8UC3, 255.0);
     cv::cvtColor(bgr, bgr, cv::COLOR_RGB2BGR);
-    cv::imshow(window, bgr);
-    const int key = cv::waitKey(0);
+    media::ShowImage(window, bgr);
+    const int key = media::WaitKey(0);
     if (key < 0 || key == 'q' || key == 27) break;
     const int last = in.first_frame + in.frame_count - 1;
     auto move = [&](int d) {
@@ -413,7 +414,7 @@ void RunInteractive(const ReviewArgs& a, LoadedReview* L) {
       default: break;
     }
   }
-  cv::destroyAllWindows();
+  media::DestroyAllWindows();
   if (dirty) {
     WriteJawKeys(out_path, L->keys);
     std::printf("wrote %d jaw keys to %s\n", L->keys.size(), out_path.c_str());

@@ -19,6 +19,7 @@
 
 #include "core/error.h"
 #include "core/file.h"
+#include "core/media.h"
 
 namespace sinew {
 namespace {
@@ -242,7 +243,7 @@ std::string EncodeInteger(const std::string& path,
   std::vector<uint8_t> bytes;
   bool ok = false;
   try {
-    ok = cv::imencode(ext, encoded, bytes, params);
+    ok = media::EncodeImage(ext, encoded, &bytes, params);
   } catch (const cv::Exception& e) {
     SINEW_THROW_INPUT() << path << ": cannot encode image: " << e.what();
   }
@@ -289,7 +290,7 @@ cv::Mat ReadPlate(const std::string& path) {
   }
   cv::Mat decoded;
   try {
-    decoded = cv::imread(path, cv::IMREAD_UNCHANGED);
+    decoded = media::ReadImage(path, cv::IMREAD_UNCHANGED);
   } catch (const cv::Exception& e) {
     SINEW_THROW_INPUT() << path << ": cannot decode image: " << e.what();
   }

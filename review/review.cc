@@ -16,6 +16,7 @@
 #include "core/file.h"
 #include "core/json.h"
 #include "core/logging.h"
+#include "core/media.h"
 #include "core/parallel.h"
 #include "core/progress.h"
 #include "review/draw.h"
@@ -78,7 +79,7 @@ void WriteOverlay(const std::string& path, const std::string& ext, const cv::Mat
   if (ext == "jpg") params = {cv::IMWRITE_JPEG_QUALITY, 90};
   if (ext == "png") params = {cv::IMWRITE_PNG_COMPRESSION, 1};
   std::vector<uint8_t> bytes;
-  if (!cv::imencode("." + ext, ToBgr8(rgb_linear), bytes, params)) SINEW_THROW_INPUT() << path << ": cannot encode image";
+  if (!media::EncodeImage("." + ext, ToBgr8(rgb_linear), &bytes, params)) SINEW_THROW_INPUT() << path << ": cannot encode image";
   WriteFileAtomic(path, std::string(bytes.begin(), bytes.end()));
 }
 
@@ -216,7 +217,7 @@ ReviewSummary RunReview(const ReviewOptions& options, const ReviewInputs& inputs
   for (const Camera* c : cameras) MakeDirectories(JoinPath(out.path(), "overlays", c->name));
 
   // Video writers.
-  std::vector<cv::VideoWriter> writers(C);
+  std::vector<media::VideoWriter> writers(C);
   ReviewSummary summary;
   std::vector<std::string> notes;
   if (options.video) {
@@ -226,18 +227,18 @@ ReviewSummary RunReview(const ReviewOptions& options, const ReviewInputs& inputs
     for (int c = 0; c < C && ok; ++c) {
       const std::string path = JoinPath(out.path(), "video", cameras[c]->name + ".mp4");
       try {
-        writers[c].open(path, cv::VideoWriter::fourcc('m', 'p', '4', 'v'), fps,
+        writers[c].Open(path, media::Fourcc('m', 'p', '4', 'v'), fps,
                         cv::Size(cameras[c]->width, cameras[c]->height), true);
       } catch (const cv::Exception&) {
       }
-      ok = writers[c].isOpened();
+      ok = writers[c].IsOpened();
     }
     if (!ok) {
       summary.video_note = "MP4 video not written: OpenCV's video writer could not open an mp4v encoder on this "
                            "system (install an OpenCV build with FFmpeg/GStreamer video support)";
       SINEW_LOG(Warning) << "review: " << summary.video_note << "; continuing without video";
       notes.push_back(summary.video_note);
-      writers.assign(C, cv::VideoWriter());
+      for (media::VideoWriter& w : writers) w.Release();
     }
   }
 
@@ -320,7 +321,7 @@ ReviewSummary RunReview(const ReviewOptions& options, const ReviewInputs& inputs
                               std::max(1, int(std::lround(cam.height * options.page_plate_scale)))),
                      0, 0, cv::INTER_AREA);
           std::vector<uint8_t> bytes;
-          if (!cv::imencode(".jpg", ToBgr8(small), bytes, {cv::IMWRITE_JPEG_QUALITY, options.page_plate_quality}))
+          if (!media::EncodeImage(".jpg", ToBgr8(small), &bytes, {cv::IMWRITE_JPEG_QUALITY, options.page_plate_quality}))
             SINEW_THROW_INPUT() << "review: cannot encode a page plate";
           WriteFileAtomic(JoinPath(out.path(), "page", cam.name + "/" + FrameName(frame, "jpg")),
                           std::string(bytes.begin(), bytes.end()));
@@ -341,7 +342,7 @@ ReviewSummary RunReview(const ReviewOptions& options, const ReviewInputs& inputs
                     &image);
         WriteOverlay(JoinPath(out.path(), "overlays", cam.name + "/" + FrameName(frame, ext)), ext, image);
         ++images;
-        if (writers[c].isOpened() && (i % options.every) == 0) video_frames[i - b0][c] = ToBgr8(image);
+        if (writers[c].IsOpened() && (i % options.every) == 0) video_frames[i - b0][c] = ToBgr8(image);
         if (contact_frames.count(frame)) {
           const double scale = double(options.contact_width_px) / cam.width;
           cv::Mat thumb;
@@ -356,15 +357,15 @@ ReviewSummary RunReview(const ReviewOptions& options, const ReviewInputs& inputs
     render_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     for (int i = b0; i < b1; ++i) {
       for (int c = 0; c < C; ++c) {
-        if (!video_frames[i - b0][c].empty()) writers[c].write(video_frames[i - b0][c]);
+        if (!video_frames[i - b0][c].empty()) writers[c].Write(video_frames[i - b0][c]);
       }
     }
   }
   progress.Finish();
   bool video_written = false;
   for (int c = 0; c < C; ++c) {
-    if (writers[c].isOpened()) {
-      writers[c].release();
+    if (writers[c].IsOpened()) {
+      writers[c].Release();
       video_written = true;
     }
   }

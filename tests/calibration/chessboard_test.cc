@@ -11,6 +11,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "core/media.h"
 #include "core/random.h"
 #include "core/file.h"
 #include "tests/testing/testing.h"
@@ -153,7 +154,7 @@ std::vector<std::string> RenderViews(const Camera& truth,
   int i = 0;
   for (const Rigid3d& pose : BoardPoses(options, count, 17)) {
     paths.push_back(tmp.File("view" + std::to_string(i++) + ".png"));
-    cv::imwrite(paths.back(), renderer.Render(pose, &random));
+    media::WriteImage(paths.back(), renderer.Render(pose, &random));
   }
   return paths;
 }
@@ -223,8 +224,8 @@ TEST(Chessboard, RejectsViewsWithAReason) {
   const Camera truth = TrueCamera(CameraModel::kOpenCV);
   const ChessboardOptions options = SmallBoard();
   std::vector<std::string> paths = RenderViews(truth, options, 6, tmp);
-  cv::imwrite(tmp.File("blank.png"), cv::Mat(480, 640, CV_8U, cv::Scalar(128)));
-  cv::imwrite(tmp.File("small.png"), cv::Mat(240, 320, CV_8U, cv::Scalar(128)));
+  media::WriteImage(tmp.File("blank.png"), cv::Mat(480, 640, CV_8U, cv::Scalar(128)));
+  media::WriteImage(tmp.File("small.png"), cv::Mat(240, 320, CV_8U, cv::Scalar(128)));
   paths.insert(paths.begin() + 2, tmp.File("blank.png"));
   paths.push_back(tmp.File("small.png"));
   paths.push_back(tmp.File("missing.png"));
@@ -312,7 +313,7 @@ OpenCvCalibration CalibrateAsOpenCvSample(const std::vector<std::string>& paths,
   std::vector<std::vector<cv::Point3f>> object;
   cv::Size size;
   for (const std::string& path : paths) {
-    const cv::Mat gray = cv::imread(path, cv::IMREAD_GRAYSCALE);
+    const cv::Mat gray = media::ReadImage(path, cv::IMREAD_GRAYSCALE);
     size = gray.size();
     std::vector<cv::Point2f> corners;
     if (!cv::findChessboardCorners(gray, cv::Size(9, 6), corners,
@@ -480,12 +481,12 @@ TEST(Chessboard, ReportNamesOutlierViews) {
   const ChessboardOptions options = SmallBoard();
   std::vector<std::string> paths = RenderViews(truth, options, 8, tmp);
   // View 3 seen through heavy sensor noise.
-  cv::Mat noisy = cv::imread(paths[3], cv::IMREAD_GRAYSCALE);
+  cv::Mat noisy = media::ReadImage(paths[3], cv::IMREAD_GRAYSCALE);
   cv::Mat noise(noisy.size(), CV_8S);
   cv::randn(noise, 0, 20);
   cv::Mat sum;
   cv::add(noisy, noise, sum, cv::noArray(), CV_8U);
-  cv::imwrite(paths[3], sum);
+  media::WriteImage(paths[3], sum);
   const ChessboardResult result = CalibrateChessboard(options, paths);
   EXPECT_EQ(result.num_accepted, 8);
   std::printf("[ measured ] outlier view RMS %.3f px, median %.3f px\n", result.views[3].rms_px,
@@ -525,8 +526,8 @@ TEST(Chessboard, CliCalibratesAStereoRig) {
   for (const Rigid3d& pose : BoardPoses(options, 12, 23)) {
     char name[32];
     std::snprintf(name, sizeof name, "view%02d.png", v++);
-    cv::imwrite(tmp.File(std::string("left/") + name), render_left.Render(pose, &random));
-    cv::imwrite(tmp.File(std::string("right/") + name), render_right.Render(right_from_left * pose, &random));
+    media::WriteImage(tmp.File(std::string("left/") + name), render_left.Render(pose, &random));
+    media::WriteImage(tmp.File(std::string("right/") + name), render_right.Render(right_from_left * pose, &random));
   }
   std::string out;
   const int rc = testing::RunCommand(sinew + " calibrate chessboard --images '" + tmp.File("left/*.png") +

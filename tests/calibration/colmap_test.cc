@@ -13,6 +13,7 @@
 
 #include "calibration/colmap_runner.h"
 #include "core/file.h"
+#include "core/media.h"
 #include "core/random.h"
 #include "tests/testing/testing.h"
 
@@ -589,7 +590,7 @@ TEST(ColmapProgram, RunnerRecoversARigsRelativePoses) {
   const TexturedScene scene(11);
   MakeDirectories(tmp.File("images"));
   for (const Camera& c : truth.cameras) {
-    ASSERT_TRUE(cv::imwrite(tmp.File("images/" + c.name + ".png"), scene.Render(c)));
+    ASSERT_TRUE(media::WriteImage(tmp.File("images/" + c.name + ".png"), scene.Render(c)));
   }
   ColmapRunOptions options;
   options.image_dir = tmp.File("images");

@@ -14,6 +14,7 @@
 #include "capture/stabilization.h"
 #include "core/file.h"
 #include "core/json.h"
+#include "core/media.h"
 #include "core/mesh.h"
 #include "core/random.h"
 #include "tests/testing/testing.h"
@@ -570,10 +571,10 @@ TEST(ShotImport, FootageFromPatternGlobAndOffsets) {
   for (int n = 5; n <= 16; ++n) {
     char name[64];
     std::snprintf(name, sizeof(name), "left/take_%03d.png", n);
-    cv::imwrite(tmp.File(name), NumberedImage(n, 0, W, H));
+    media::WriteImage(tmp.File(name), NumberedImage(n, 0, W, H));
   }
   for (int k = 0; k < 12; ++k) {
-    cv::imwrite(tmp.File("right/r" + std::to_string(9 + k) + ".png"),
+    media::WriteImage(tmp.File("right/r" + std::to_string(9 + k) + ".png"),
                 NumberedImage(k, 1, W, H, CV_16UC1));
   }
   std::ofstream(tmp.File("right/notes.txt")) << "not a frame";
@@ -605,8 +606,8 @@ TEST(ShotImport, FootageFromPatternGlobAndOffsets) {
   EXPECT_EQ(written.Names(), (std::vector<std::string>{"left", "right"}));
   EXPECT_EQ(written.Get("right").Intrinsics(), calibration.Get("right").Intrinsics());
   for (int f = 0; f < 10; ++f) {
-    const cv::Mat left = cv::imread(shot.PlatePath("left", f), cv::IMREAD_UNCHANGED);
-    const cv::Mat right = cv::imread(shot.PlatePath("right", f), cv::IMREAD_UNCHANGED);
+    const cv::Mat left = media::ReadImage(shot.PlatePath("left", f), cv::IMREAD_UNCHANGED);
+    const cv::Mat right = media::ReadImage(shot.PlatePath("right", f), cv::IMREAD_UNCHANGED);
     ASSERT_FALSE(left.empty());
     ASSERT_FALSE(right.empty());
     EXPECT_EQ(NumberOf(left, 0), f + 5) << f;
@@ -624,7 +625,7 @@ TEST(ShotImport, FootageFromPatternGlobAndOffsets) {
   const FootageImportSummary r = ImportFootage(o);
   EXPECT_EQ(r.first_frame, 3);
   EXPECT_EQ(
-      NumberOf(cv::imread(ReadShot(tmp.File("shot")).PlatePath("left", 3), cv::IMREAD_UNCHANGED),
+      NumberOf(media::ReadImage(ReadShot(tmp.File("shot")).PlatePath("left", 3), cv::IMREAD_UNCHANGED),
                0),
       8);
   EXPECT_FALSE(FileExists(ReadShot(tmp.File("shot")).PlatePath("left", 0)));
@@ -651,19 +652,19 @@ TEST(ShotImport, FootageFromVideo) {
   const int W = 64, H = 48;
   WriteCalibration(tmp.File("calibration.json"), TestCalibration(W, H));
   {
-    cv::VideoWriter video(tmp.File("left.avi"), cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 30.0,
-                          cv::Size(W, H), true);
-    ASSERT_TRUE(video.isOpened());
+    media::VideoWriter video;
+    ASSERT_TRUE(video.Open(tmp.File("left.avi"), media::Fourcc('M', 'J', 'P', 'G'), 30.0,
+                           cv::Size(W, H), true));
     for (int n = 0; n < 15; ++n) {
       cv::Mat grey = NumberedImage(n, 0, W, H), colour;
       cv::cvtColor(grey, colour, cv::COLOR_GRAY2BGR);
-      video.write(colour);
+      video.Write(colour);
     }
   }
   MakeDirectories(tmp.File("right"));
   for (int n = 0; n < 20; ++n) {
     cv::Mat colour(H, W, CV_8UC3, cv::Scalar(n * 5, 100, 200));  // colour stays colour
-    cv::imwrite(tmp.File("right/" + std::to_string(n) + ".png"), colour);
+    media::WriteImage(tmp.File("right/" + std::to_string(n) + ".png"), colour);
   }
   FootageImportOptions o;
   o.out_dir = tmp.File("shot");
@@ -680,7 +681,7 @@ TEST(ShotImport, FootageFromVideo) {
   EXPECT_EQ(s.cameras[1].channels, 3);
   const ShotInfo shot = ReadShot(tmp.File("shot"));
   for (int f = 0; f < 12; ++f) {
-    const cv::Mat left = cv::imread(shot.PlatePath("left", f), cv::IMREAD_UNCHANGED);
+    const cv::Mat left = media::ReadImage(shot.PlatePath("left", f), cv::IMREAD_UNCHANGED);
     EXPECT_EQ(left.channels(), 1);  // grey video frames are written grey
     const cv::Mat crop = left(cv::Rect(8, 8, W - 16, H - 16));
     EXPECT_NEAR(cv::mean(crop)[0], (f + 3) * 7 % 200, 3.0) << f;
@@ -698,8 +699,8 @@ TEST(ShotImport, FootageBadInputNamesWhatIsWrong) {
   WriteCalibration(tmp.File("calibration.json"), TestCalibration(W, H));
   MakeDirectories(tmp.File("seq"));
   for (int n = 0; n < 4; ++n)
-    cv::imwrite(tmp.File("seq/" + std::to_string(n) + ".png"), NumberedImage(n, 0, W, H));
-  cv::imwrite(tmp.File("seq/4.png"), NumberedImage(4, 0, W + 2, H));
+    media::WriteImage(tmp.File("seq/" + std::to_string(n) + ".png"), NumberedImage(n, 0, W, H));
+  media::WriteImage(tmp.File("seq/4.png"), NumberedImage(4, 0, W + 2, H));
   FootageImportOptions o;
   o.out_dir = tmp.File("shot");
   o.calibration.path = tmp.File("calibration.json");

@@ -25,6 +25,7 @@
 #include "capture/tracks.h"
 #include "core/file.h"
 #include "core/json.h"
+#include "core/media.h"
 #include "core/npy.h"
 #include "tests/testing/testing.h"
 
@@ -83,7 +84,7 @@ class ImportData {
 };
 
 cv::Mat Plate(const ShotInfo& shot, const std::string& camera, int frame) {
-  return cv::imread(shot.PlatePath(camera, frame), cv::IMREAD_UNCHANGED);
+  return media::ReadImage(shot.PlatePath(camera, frame), cv::IMREAD_UNCHANGED);
 }
 
 // Writes a camera's plates as a video: `leading` black frames first, one black frame last.
@@ -93,12 +94,12 @@ bool WriteVideo(const std::string& path,
                 const std::string& camera,
                 int leading) {
   const cv::Mat first = Plate(shot, camera, shot.first_frame);
-  cv::VideoWriter video(path, fourcc, shot.fps, first.size(), /*isColor=*/false);
-  if (!video.isOpened()) return false;
+  media::VideoWriter video;
+  if (!video.Open(path, fourcc, shot.fps, first.size(), /*color=*/false)) return false;
   const cv::Mat black = cv::Mat::zeros(first.size(), CV_8UC1);
-  for (int k = 0; k < leading; ++k) video.write(black);
-  for (int f = 0; f < shot.frame_count; ++f) video.write(Plate(shot, camera, shot.first_frame + f));
-  video.write(black);
+  for (int k = 0; k < leading; ++k) video.Write(black);
+  for (int f = 0; f < shot.frame_count; ++f) video.Write(Plate(shot, camera, shot.first_frame + f));
+  video.Write(black);
   return true;
 }
 
@@ -191,7 +192,7 @@ TEST(ShotImportEndToEnd, FootageTracksLikeTheSyntheticShot) {
   testing::TempDir tmp;
   const ShotInfo shot = ReadShot(d.plates_shot);
   const std::string video = tmp.File("upper_left.mkv");
-  ASSERT_TRUE(WriteVideo(video, cv::VideoWriter::fourcc('F', 'F', 'V', '1'), shot, d.cameras[0], 2))
+  ASSERT_TRUE(WriteVideo(video, media::Fourcc('F', 'F', 'V', '1'), shot, d.cameras[0], 2))
       << "OpenCV cannot write FFV1";
   MakeDirectories(tmp.File("seq"));
   MakeDirectories(tmp.File("glob"));
@@ -203,7 +204,7 @@ TEST(ShotImportEndToEnd, FootageTracksLikeTheSyntheticShot) {
     std::filesystem::copy_file(shot.PlatePath(d.cameras[2], f),
                                tmp.File("glob/frame_" + std::to_string(f + 1) + ".png"));
     std::snprintf(name, sizeof(name), "tif/%03d.tif", f);
-    ASSERT_TRUE(cv::imwrite(tmp.File(name), Plate(shot, d.cameras[3], f)));
+    ASSERT_TRUE(media::WriteImage(tmp.File(name), Plate(shot, d.cameras[3], f)));
   }
   const std::string out = tmp.File("imported");
   std::string log;
@@ -250,7 +251,7 @@ TEST(ShotImportEndToEnd, CompressedVideoTracksWithinTolerance) {
     const std::string path = tmp.File(d.cameras[c] + ".mp4");
     const int leading = c == 1 ? 3 : 0;
     ASSERT_TRUE(
-        WriteVideo(path, cv::VideoWriter::fourcc('m', 'p', '4', 'v'), shot, d.cameras[c], leading))
+        WriteVideo(path, media::Fourcc('m', 'p', '4', 'v'), shot, d.cameras[c], leading))
         << "OpenCV cannot write MPEG-4";
     cameras += " --camera " + d.cameras[c] + "=" + path + "@" + std::to_string(leading);
   }

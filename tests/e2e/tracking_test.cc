@@ -22,6 +22,7 @@
 #include "capture/tracks.h"
 #include "capture/triangulation.h"
 #include "core/file.h"
+#include "core/media.h"
 #include "core/npy.h"
 #include "core/random.h"
 #include "model/actor.h"
@@ -657,9 +658,9 @@ TEST(TrackCli, ACameraWithNoDotOnAnyFrameExitsTwo) {
   const ShotInfo info = ReadShot(shot);
   for (int f = 0; f < 2; ++f) {
     const std::string path = info.PlatePath("cam_upper_left", info.first_frame + f);
-    const cv::Mat plate = cv::imread(path, cv::IMREAD_UNCHANGED);
+    const cv::Mat plate = media::ReadImage(path, cv::IMREAD_UNCHANGED);
     ASSERT_FALSE(plate.empty()) << path;
-    ASSERT_TRUE(cv::imwrite(path, cv::Mat::zeros(plate.size(), plate.type())));
+    ASSERT_TRUE(media::WriteImage(path, cv::Mat::zeros(plate.size(), plate.type())));
   }
   const std::string csv = shot + "/tracks2d/cam_upper_left.csv";
   const std::string before = ReadFileToString(csv);

@@ -1,3 +1,4 @@
+#include "core/media.h"
 #include "review/image_io.h"
 
 #include <ImfChannelList.h>
@@ -88,7 +89,7 @@ TEST(ImageIo, Png8RoundTripIsExactOnCodeValues) {
     }
     const std::string path = dir.File("codes" + std::to_string(channels) + ".png");
     WritePlate(path, plate);
-    const cv::Mat raw = cv::imread(path, cv::IMREAD_UNCHANGED);
+    const cv::Mat raw = media::ReadImage(path, cv::IMREAD_UNCHANGED);
     EXPECT_EQ(raw.depth(), CV_8U);
     EXPECT_EQ(raw.channels(), channels);
     const cv::Mat back = ReadPlate(path);
@@ -107,7 +108,7 @@ TEST(ImageIo, Png8And16RoundTripWithinQuantisation) {
       const std::string path =
           dir.File("p" + std::to_string(bits) + std::to_string(channels) + ".png");
       WritePlate(path, plate, options);
-      EXPECT_EQ(cv::imread(path, cv::IMREAD_UNCHANGED).depth(), bits == 8 ? CV_8U : CV_16U);
+      EXPECT_EQ(media::ReadImage(path, cv::IMREAD_UNCHANGED).depth(), bits == 8 ? CV_8U : CV_16U);
       const cv::Mat back = ReadPlate(path);
       const double step = bits == 8 ? 1.0 / 255 : 1.0 / 65535;
       EXPECT_LE(MaxSrgbDifference(plate, back), 0.5 * step + 1e-6) << bits << " bits";
@@ -126,7 +127,7 @@ TEST(ImageIo, ChannelsAreRgbInMemoryBgrOnDisk) {
     EXPECT_NEAR(pixel[1], 0.0, 1e-6) << name;
     EXPECT_NEAR(pixel[2], 0.0, 1e-6) << name;
   }
-  const cv::Mat raw = cv::imread(dir.File("red.png"), cv::IMREAD_UNCHANGED);
+  const cv::Mat raw = media::ReadImage(dir.File("red.png"), cv::IMREAD_UNCHANGED);
   EXPECT_EQ(raw.at<cv::Vec3b>(0, 0), cv::Vec3b(0, 0, 255));  // OpenCV order is BGR
 }
 
@@ -219,7 +220,7 @@ TEST(ImageIo, JpegAndTiff) {
   PlateWriteOptions options;
   options.bit_depth = 16;
   WritePlate(dir.File("ramp.tiff"), ramp, options);
-  EXPECT_EQ(cv::imread(dir.File("ramp.tiff"), cv::IMREAD_UNCHANGED).depth(), CV_16U);
+  EXPECT_EQ(media::ReadImage(dir.File("ramp.tiff"), cv::IMREAD_UNCHANGED).depth(), CV_16U);
   EXPECT_LE(MaxSrgbDifference(ramp, ReadPlate(dir.File("ramp.tiff"))), 0.5 / 65535 + 1e-6);
   // Upper-case extensions are accepted.
   WritePlate(dir.File("RAMP.PNG"), ramp);
@@ -230,13 +231,13 @@ TEST(ImageIo, ReadsForeignIntegerLayouts) {
   testing::TempDir dir;
   // 16-bit gray written by OpenCV: decoded through the sRGB curve.
   cv::Mat gray16(3, 3, CV_16UC1, cv::Scalar(65535 / 2));
-  ASSERT_TRUE(cv::imwrite(dir.File("g16.png"), gray16));
+  ASSERT_TRUE(media::WriteImage(dir.File("g16.png"), gray16));
   cv::Mat plate = ReadPlate(dir.File("g16.png"));
   ASSERT_EQ(plate.type(), CV_32FC1);
   EXPECT_NEAR(plate.at<float>(1, 1), SrgbToLinear(32767.0 / 65535), 1e-6);
   // BGRA: alpha dropped, RGB order.
   cv::Mat bgra(3, 3, CV_8UC4, cv::Scalar(255, 0, 0, 128));  // blue
-  ASSERT_TRUE(cv::imwrite(dir.File("bgra.png"), bgra));
+  ASSERT_TRUE(media::WriteImage(dir.File("bgra.png"), bgra));
   plate = ReadPlate(dir.File("bgra.png"));
   ASSERT_EQ(plate.type(), CV_32FC3);
   EXPECT_EQ(plate.at<cv::Vec3f>(0, 0), cv::Vec3f(0, 0, 1));
