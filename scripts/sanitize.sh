@@ -6,7 +6,10 @@
 #
 # Without the Python module: it would load into an uninstrumented interpreter, where ASan's
 # runtime cannot come first (its pytest tests run in the ordinary suite).
-# -O1 -g without NDEBUG, so assert() and Eigen's index checks are on as well. Any sanitizer report
+# -O2 -g without NDEBUG, so assert() and Eigen's index checks are on as well. Not -O1: Eigen's
+# templates need -O2's inlining, and at -O1 the suite ran about 25 times slower than a Release
+# build (the character and end-to-end tests alone for hours); -O2 keeps ASan's reports exact
+# enough (a frame may be inlined into its caller). Any sanitizer report
 # ends the process with a non-zero status (halt_on_error, -fno-sanitize-recover=undefined), so the
 # test that met it fails; LeakSanitizer reports fail the test the same way. Suppressions for
 # third-party code, each with its reason, are in scripts/sanitize.supp (none are needed at present).
@@ -21,7 +24,7 @@ generator=()
 if command -v ninja >/dev/null 2>&1; then generator=(-G Ninja); fi
 if [ ! -f "$out/CMakeCache.txt" ]; then
   cmake -S . -B "$out" "${generator[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-      -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" -DSINEW_SANITIZE=address,undefined \
+      -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g" -DSINEW_SANITIZE=address,undefined \
       -DSINEW_BUILD_BENCH=OFF -DSINEW_PYTHON=OFF
 fi
 cmake --build "$out" --parallel "$jobs"
