@@ -311,6 +311,8 @@ struct Row {
   Stat sinew, facs, facs_unposed, targets;
   double sinew_s = 0, facs_s = 0;
   double seam_blend = 0, seam_other = 0, seam_truth = 0;
+  // Mean vertex acceleration on the face mask, mm/frame² (solver/evaluation.h).
+  double jitter_sinew = 0, jitter_facs = 0, jitter_truth = 0;
 };
 
 std::vector<Eigen::MatrixX3d> SinewMeshes(const Puppet& p, const SolveResult& r, int threads) {
@@ -344,6 +346,8 @@ Row SolveOne(const Puppet& puppet, const FacsRig& posed, const FacsRig& unposed,
   const SolveEvaluation es = EvaluateSolve(SinewMeshes(puppet, sr, threads), truth, puppet.face_mask, eo);
   row.sinew = ToStat(es.solve);
   row.targets = ToStat(es.targets);
+  row.jitter_sinew = es.jitter_solve;
+  row.jitter_truth = es.jitter_truth;
   if (es.has_seams)
     row.seam_blend = es.seams.max_acceleration_blend, row.seam_other = es.seams.max_acceleration_other,
     row.seam_truth = es.seams.truth_max_acceleration_blend;
@@ -352,7 +356,9 @@ Row SolveOne(const Puppet& puppet, const FacsRig& posed, const FacsRig& unposed,
   t0 = std::chrono::steady_clock::now();
   const FacsSolveResult fr = SolveFacsBaseline(posed, markers, fo);
   row.facs_s = Since(t0);
-  row.facs = ToStat(EvaluateSolve(FacsMeshes(posed, fr), truth, puppet.face_mask).solve);
+  const SolveEvaluation ef = EvaluateSolve(FacsMeshes(posed, fr), truth, puppet.face_mask);
+  row.facs = ToStat(ef.solve);
+  row.jitter_facs = ef.jitter_solve;
   const FacsSolveResult fu = SolveFacsBaseline(unposed, markers, fo);
   row.facs_unposed = ToStat(EvaluateSolve(FacsMeshes(unposed, fu), truth, puppet.face_mask).solve);
   return row;
@@ -566,7 +572,7 @@ int RunAccuracy(const Args& a) {
                                                     {"outliers", "3D + 5% outliers + 1% swaps"},
                                                     {"drop20", "3D, 20% dropouts"}};
   std::string md = "| shot | markers | sinew | FACS | FACS, puppet's shapes | sinew / best FACS | pseudo-inverse targets |"
-                   " sinew s | FACS s |\n|---|---|---|---|---|---|---|---|---|\n";
+                   " jitter sinew / FACS / truth | sinew s | FACS s |\n|---|---|---|---|---|---|---|---|---|---|\n";
   Json jrows = Json::array();
   std::printf("%-6s %-9s %-16s %-16s %-7s %-16s %-16s\n", "shot", "markers", "sinew", "FACS", "ratio", "FACS-puppet",
               "targets");
@@ -576,13 +582,15 @@ int RunAccuracy(const Args& a) {
     std::printf("%-6s %-9s %-16s %-16s %-7.2f %-16s %-16s\n", r.shot.c_str(), r.markers.c_str(), Cell(r.sinew).c_str(),
                 Cell(r.facs).c_str(), ratio, Cell(r.facs_unposed).c_str(), Cell(r.targets).c_str());
     char line[512];
-    std::snprintf(line, sizeof(line), "| %s | %s | %s | %s | %s | %.2f | %s | %.1f | %.1f |\n", r.shot.c_str(),
-                  label.at(r.markers).c_str(), Cell(r.sinew).c_str(), Cell(r.facs).c_str(),
-                  Cell(r.facs_unposed).c_str(), ratio, Cell(r.targets).c_str(), r.sinew_s, r.facs_s);
+    std::snprintf(line, sizeof(line), "| %s | %s | %s | %s | %s | %.2f | %s | %.4f / %.4f / %.4f | %.1f | %.1f |\n",
+                  r.shot.c_str(), label.at(r.markers).c_str(), Cell(r.sinew).c_str(), Cell(r.facs).c_str(),
+                  Cell(r.facs_unposed).c_str(), ratio, Cell(r.targets).c_str(), r.jitter_sinew, r.jitter_facs,
+                  r.jitter_truth, r.sinew_s, r.facs_s);
     md += line;
     jrows.push_back({{"shot", r.shot}, {"markers", r.markers}, {"sinew", r.sinew.ToJson()}, {"facs", r.facs.ToJson()},
                      {"facs_unposed", r.facs_unposed.ToJson()}, {"targets", r.targets.ToJson()},
                      {"sinew_over_facs_mean", ratio}, {"sinew_s", r.sinew_s}, {"facs_s", r.facs_s},
+                     {"jitter_mm_per_frame2", {{"sinew", r.jitter_sinew}, {"facs", r.jitter_facs}, {"truth", r.jitter_truth}}},
                      {"seams", {{"max_acceleration_blend", r.seam_blend}, {"max_acceleration_other", r.seam_other},
                                 {"truth_max_acceleration_blend", r.seam_truth}}}});
   }
