@@ -109,10 +109,19 @@ bool EncodeImage(const std::string& ext,
   return Api().encode_image(ext, image, bytes, params);
 }
 
-struct VideoReader::Impl {
+// An object the module makes and destroys (its cv::VideoCapture or cv::VideoWriter).
+struct ModuleObject {
+  ModuleObject(void* (*make)(), void (*destroy)(void*)) : object(make()), destroy(destroy) {}
+  ~ModuleObject() { destroy(object); }
+  ModuleObject(const ModuleObject&) = delete;
+  ModuleObject& operator=(const ModuleObject&) = delete;
   const ModuleApi& api = Api();
-  void* reader = api.reader_new();
-  ~Impl() { api.reader_delete(reader); }
+  void* object;
+  void (*destroy)(void*);
+};
+
+struct VideoReader::Impl : ModuleObject {
+  Impl() : ModuleObject(Api().reader_new, Api().reader_delete) {}
 };
 
 VideoReader::VideoReader() = default;
@@ -122,24 +131,22 @@ VideoReader& VideoReader::operator=(VideoReader&&) noexcept = default;
 
 bool VideoReader::Open(const std::string& path) {
   if (!impl_) impl_ = std::make_unique<Impl>();
-  return impl_->api.reader_open(impl_->reader, path);
+  return impl_->api.reader_open(impl_->object, path);
 }
-bool VideoReader::IsOpened() const { return impl_ && impl_->api.reader_is_opened(impl_->reader); }
+bool VideoReader::IsOpened() const { return impl_ && impl_->api.reader_is_opened(impl_->object); }
 double VideoReader::Get(int property) const {
-  return impl_ ? impl_->api.reader_get(impl_->reader, property) : 0.0;
+  return impl_ ? impl_->api.reader_get(impl_->object, property) : 0.0;
 }
-bool VideoReader::Grab() { return impl_ && impl_->api.reader_grab(impl_->reader); }
+bool VideoReader::Grab() { return impl_ && impl_->api.reader_grab(impl_->object); }
 bool VideoReader::Read(cv::Mat* frame) {
-  return impl_ && impl_->api.reader_read(impl_->reader, frame);
+  return impl_ && impl_->api.reader_read(impl_->object, frame);
 }
 void VideoReader::Release() {
-  if (impl_) impl_->api.reader_release(impl_->reader);
+  if (impl_) impl_->api.reader_release(impl_->object);
 }
 
-struct VideoWriter::Impl {
-  const ModuleApi& api = Api();
-  void* writer = api.writer_new();
-  ~Impl() { api.writer_delete(writer); }
+struct VideoWriter::Impl : ModuleObject {
+  Impl() : ModuleObject(Api().writer_new, Api().writer_delete) {}
 };
 
 VideoWriter::VideoWriter() = default;
@@ -149,14 +156,14 @@ VideoWriter& VideoWriter::operator=(VideoWriter&&) noexcept = default;
 
 bool VideoWriter::Open(const std::string& path, int fourcc, double fps, cv::Size size, bool color) {
   if (!impl_) impl_ = std::make_unique<Impl>();
-  return impl_->api.writer_open(impl_->writer, path, fourcc, fps, size, color);
+  return impl_->api.writer_open(impl_->object, path, fourcc, fps, size, color);
 }
-bool VideoWriter::IsOpened() const { return impl_ && impl_->api.writer_is_opened(impl_->writer); }
+bool VideoWriter::IsOpened() const { return impl_ && impl_->api.writer_is_opened(impl_->object); }
 void VideoWriter::Write(const cv::Mat& frame) {
-  if (impl_) impl_->api.writer_write(impl_->writer, frame);
+  if (impl_) impl_->api.writer_write(impl_->object, frame);
 }
 void VideoWriter::Release() {
-  if (impl_) impl_->api.writer_release(impl_->writer);
+  if (impl_) impl_->api.writer_release(impl_->object);
 }
 
 void NamedWindow(const std::string& name, int flags) { Api().named_window(name, flags); }
