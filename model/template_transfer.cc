@@ -676,9 +676,6 @@ TemplateTransferResult TransferTemplate(const Actor& tmpl,
   };
   // A template embedding onto the new skin, keeping its depth.
   auto transfer = [&](const SurfacePoint& sp, double* d) {
-    SurfacePoint on_skin = sp;
-    on_skin.depth_mm = 0.0;
-    const Eigen::Vector3d x = EvaluateSurfacePoint(on_skin, src.vertices, src.faces, src_normals);
     SurfacePoint out = project(carried(sp), warped_normal(sp), side_of(sp), true, d);
     out.depth_mm = sp.depth_mm;
     return out;
