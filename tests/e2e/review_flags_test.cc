@@ -152,8 +152,12 @@ TEST(Review, FlagsTheJawOpenedBy2mmAndTheGazeTurnedBy3Degrees) {
   const Json j = ReadJson(tmp.File("out/review.json"));
   for (const Json& f : j["flagged"]) {
     const std::string why = f["reasons"].dump();
-    if (kGazeFrames.count(f["frame"].get<int>() - 100)) EXPECT_NE(why.find("pupil"), std::string::npos) << why;
-    if (kJawFrames.count(f["frame"].get<int>() - 100)) EXPECT_NE(why.find("marker rms"), std::string::npos) << why;
+    if (kGazeFrames.count(f["frame"].get<int>() - 100)) {
+      EXPECT_NE(why.find("pupil"), std::string::npos) << why;
+    }
+    if (kJawFrames.count(f["frame"].get<int>() - 100)) {
+      EXPECT_NE(why.find("marker rms"), std::string::npos) << why;
+    }
   }
 }
 

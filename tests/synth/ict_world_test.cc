@@ -93,8 +93,12 @@ TEST(IctWorld, JawIsRigidWithTheCondylesSlidingAndTheEyesTurn) {
     EXPECT_LT((V.middleRows(17039, 2208) - rest.middleRows(17039, 2208)).cwiseAbs().maxCoeff(), 1e-12);
     // The hinge itself moves only by the condyle slide: none at small openings, forward beyond.
     const double slide = (J * w.hinge_point() - w.hinge_point()).norm();
-    if (open <= 0.1) EXPECT_LT(slide, 1e-9);
-    if (open >= 0.5) EXPECT_GT(slide, 1.0);
+    if (open <= 0.1) {
+      EXPECT_LT(slide, 1e-9);
+    }
+    if (open >= 0.5) {
+      EXPECT_GT(slide, 1.0);
+    }
   }
   IctState s = w.Neutral();
   s.eye_left = Eigen::Vector2d(0.3, 0.1);
