@@ -532,10 +532,21 @@ FarmSubmission SubmitFarmSolve(const FarmSolveOptions& options, const SlurmClien
     Json& entry = manifest["shots"][p.paths.name];
     const bool same_inputs =
         entry.contains("inputs") && entry["inputs"] == p.inputs && !options.restart;
-    // Jobs of an earlier submission still in the queue: leave the shot to them.
-    std::vector<std::string> live;
-    for (const SlurmTaskState& s : QueryJobs(slurm, ShotJobIds(entry)))
-      if (IsLiveState(s.state)) live.push_back(s.job_id);
+    // Jobs of an earlier submission still in the queue: leave the shot to them. When every such
+    // job only waits on a dependency, what it waits on has ended: after a failed window Slurm
+    // cancels the blend on its next pass (--kill-on-invalid-dep), after a successful array it
+    // starts it on that pass. The rerun cancels them and submits what is still to do, which
+    // includes them.
+    std::vector<std::string> live, waiting;
+    for (const SlurmTaskState& s : QueryJobs(slurm, ShotJobIds(entry))) {
+      if (!IsLiveState(s.state)) continue;
+      if (s.state == "PENDING" && s.reason.rfind("Dependency", 0) == 0)
+        waiting.push_back(s.job_id);
+      else
+        live.push_back(s.job_id);
+    }
+    if (live.empty() && !waiting.empty()) CancelJobs(slurm, waiting);
+    if (!live.empty()) live.insert(live.end(), waiting.begin(), waiting.end());
     if (!live.empty()) {
       std::sort(live.begin(), live.end());
       live.erase(std::unique(live.begin(), live.end()), live.end());
