@@ -157,7 +157,9 @@ TEST(NoSentinel, EveryCommandOfASmallPipeline) {
     EXPECT_NE(std::find(names.begin(), names.end(), expected), names.end()) << expected;
   }
   // Training stages that measure no vertex error have null errors, not 0.
-  for (const Json& stage : ReadJson(puppet + "/train_report.json")["stages"]) {
+  // Named: a range-for over ReadJson(...)["stages"] would read the temporary after its end.
+  const Json train_report = ReadJson(puppet + "/train_report.json");
+  for (const Json& stage : train_report["stages"]) {
     if (stage["name"] == "autoencoder") {
       EXPECT_TRUE(stage["train"]["mean_mm"].is_null()) << stage.dump();
       EXPECT_EQ(stage["train"]["samples"], 0) << stage.dump();
