@@ -1,7 +1,9 @@
 // Solver benchmarks (DESIGN §8, paper §8.1.2).
 //
-//   solver_bench accuracy  [--out DIR] [--scale demo|small] [--face template|B]
-//                          [--dataset-frames N] [--threads N] [--target-noise MM] [--reuse]
+//   solver_bench accuracy  [--out DIR] [--scale demo|small] [--face template|B|ict] [--ict DIR]
+//                          [--person N] [--dataset-frames N] [--threads N] [--target-noise MM]
+//                          [--reuse] [--floors-only | --no-floors] [--variants 3d,2d,outliers,drop20]
+//                          [--facs both|posed|none] [--set name=value ...]
 //   solver_bench tune-facs [--out DIR] [--scale demo|small] [--threads N] [--reuse]
 //   solver_bench speed     [--out DIR] [--scale paper|demo|small] [--threads N] [--reuse]
 //
@@ -21,7 +23,12 @@
 // chosen on the unposed deltas W⁻¹(V) − T as DESIGN §5.9 says ("FACS, puppet's shapes": what
 // `sinew solve --baseline facs` runs); the ratio is against the better of the two on each row.
 // The rig's floor per shot (RigFloor): every truth frame at its true pose with any strain
-// displacement (linear least squares on the face mask), more freedom than any solve has.
+// displacement (linear least squares on the face mask), more freedom than any solve has. The
+// markers' floors (MarkerFloors): the same, fitted to the truth's marker positions only, exact
+// and at 0.2 mm noise (MAP under the strain prior, frame by frame and jointly in time): what any
+// estimator through this rig with a Gaussian prior reads from these markers knowing the pose.
+// --floors-only / --no-floors: the floors alone, or the solves alone; --variants: these marker
+// sets only; --facs: which FACS rigs to solve; --set: solve options for experiments (ApplySet).
 // Table: mean (max) vertex error, mm, face mask; written to DIR/accuracy.{json,md}.
 // --face B (issue 7): the actor is a second face that is not the template (`synth actor --variant
 // B`: other proportions, a random triangulation, at the scale's vertex count), delivered as a
@@ -98,6 +105,12 @@ struct Args {
   // markers (the default)
   double target_noise_mm = 0;
   bool reuse = false;
+  bool floors_only = false;  // accuracy --floors-only: the floors, no solves
+  bool floors = true;        // accuracy --no-floors: the solves only
+  std::string variants;      // accuracy --variants 3d,outliers,...: these marker sets only
+  std::string facs = "both";  // accuracy --facs both|posed|none: which FACS rigs to solve
+  // accuracy --set name=value: solve options (both solvers where they share one), see ApplySet
+  std::vector<std::pair<std::string, double>> sets;
 };
 
 double Since(std::chrono::steady_clock::time_point t) {
@@ -108,7 +121,8 @@ int Usage() {
   std::fprintf(
       stderr,
       "usage: solver_bench accuracy|tune-facs|speed [--out DIR] [--scale paper|demo|small] "
-      "[--face template|B|ict] [--ict DIR] [--person N] [--dataset-frames N] [--threads N] [--target-noise MM] [--reuse]\n");
+      "[--face template|B|ict] [--ict DIR] [--person N] [--dataset-frames N] [--threads N] [--target-noise MM] [--reuse]\n"
+      "       [--floors-only|--no-floors] [--variants LIST] [--facs both|posed|none] [--set name=value]\n");
   return 2;
 }
 
@@ -326,11 +340,39 @@ std::vector<Eigen::MatrixX3d> FacsMeshes(const FacsRig& rig, const FacsSolveResu
   return m;
 }
 
+// --set name=value: mfilter (marker filter half-width, both solvers), mrobust, mrmin, mfill, madapt, mmax, smooth
+// (strain smoothness weight), snoise (its noise scale), prior (strain prior weight), pfloor (its
+// noise floor), smarker, starget, ridge, alt, fsmooth / fridge (the FACS baseline's).
+void ApplySet(const std::vector<std::pair<std::string, double>>& sets, SolveOptions* so, FacsBaselineOptions* fo) {
+  for (const auto& [k, v] : sets) {
+    if (k == "mfilter") so->marker_filter.half_width_frames = fo->marker_filter.half_width_frames = int(v);
+    else if (k == "mrobust") so->marker_filter.robust_iterations = fo->marker_filter.robust_iterations = int(v);
+    else if (k == "mfill") so->marker_filter.fill_gaps_frames = fo->marker_filter.fill_gaps_frames = int(v);
+    else if (k == "mrmin") so->marker_filter.robust_min_mm = fo->marker_filter.robust_min_mm = v;
+    else if (k == "mmax") so->marker_filter.max_half_width_frames = fo->marker_filter.max_half_width_frames = int(v);
+    else if (k == "madapt") so->marker_filter.adaptive_width = fo->marker_filter.adaptive_width = v != 0;
+    else if (k == "smooth") so->strain.smoothness_weight = v;
+    else if (k == "snoise") so->strain.smoothness_noise_mm = v;
+    else if (k == "prior") so->strain.prior_weight = v;
+    else if (k == "pfloor") so->strain.prior_noise_floor_mm = v;
+    else if (k == "smarker") so->strain.marker_weight = v;
+    else if (k == "starget") so->strain.target_weight = v;
+    else if (k == "ridge") so->strain.ridge_weight = v;
+    else if (k == "alt") so->alternations = int(v);
+    else if (k == "fsmooth") fo->smoothness_weight = v;
+    else if (k == "fridge") fo->ridge_weight = v;
+    else SINEW_THROW_INPUT() << "solver_bench: unknown --set " << k;
+  }
+}
+
 Row SolveOne(const Puppet& puppet, const FacsRig& posed, const FacsRig& unposed, const SolveMarkers& markers,
-             const std::vector<Eigen::MatrixX3d>& truth, int threads, double target_noise_mm) {
+             const std::vector<Eigen::MatrixX3d>& truth, int threads, double target_noise_mm, const Args& a) {
   Row row;
   SolveOptions so;
   so.threads = threads;
+  FacsBaselineOptions fo;
+  fo.threads = threads;
+  ApplySet(a.sets, &so, &fo);
   if (target_noise_mm > 0) {
     so.target_noise_from_markers = false;
     so.pseudo_inverse.noise_mm = target_noise_mm;
@@ -338,9 +380,13 @@ Row SolveOne(const Puppet& puppet, const FacsRig& posed, const FacsRig& unposed,
   auto t0 = std::chrono::steady_clock::now();
   const SolveResult sr = Solve(puppet, markers, so);
   row.sinew_s = Since(t0);
+  if (std::getenv("SINEW_BENCH_FILTER_STATS"))
+    std::fprintf(stderr, "  marker filter (%.3f s): %s\n", sr.summary.marker_filter_s,
+                 sr.summary.marker_filter.ToJson().dump().c_str());
   EvaluateSolveOptions eo;
   eo.puppet = &puppet;
   eo.markers = &markers;
+  eo.marker_filter = so.marker_filter;
   eo.pseudo_inverse.threads = threads;
   for (const WindowSolveSummary& w : sr.summary.windows) eo.windows.push_back(w.window);
   const SolveEvaluation es = EvaluateSolve(SinewMeshes(puppet, sr, threads), truth, puppet.face_mask, eo);
@@ -351,14 +397,17 @@ Row SolveOne(const Puppet& puppet, const FacsRig& posed, const FacsRig& unposed,
   if (es.has_seams)
     row.seam_blend = es.seams.max_acceleration_blend, row.seam_other = es.seams.max_acceleration_other,
     row.seam_truth = es.seams.truth_max_acceleration_blend;
-  FacsBaselineOptions fo;
-  fo.threads = threads;
+  if (a.facs == "none") return row;
   t0 = std::chrono::steady_clock::now();
   const FacsSolveResult fr = SolveFacsBaseline(posed, markers, fo);
   row.facs_s = Since(t0);
   const SolveEvaluation ef = EvaluateSolve(FacsMeshes(posed, fr), truth, puppet.face_mask);
   row.facs = ToStat(ef.solve);
   row.jitter_facs = ef.jitter_solve;
+  if (a.facs == "posed") {
+    row.facs_unposed = row.facs;
+    return row;
+  }
   const FacsSolveResult fu = SolveFacsBaseline(unposed, markers, fo);
   row.facs_unposed = ToStat(EvaluateSolve(FacsMeshes(unposed, fu), truth, puppet.face_mask).solve);
   return row;
@@ -395,6 +444,176 @@ Stat RigFloor(const Puppet& puppet,
     frames.push_back(truth[f]);
   }
   return ToStat(RigFloorErrors(puppet, theta, frames, puppet.face_mask, threads));
+}
+
+// The markers' floor on a shot: every truth frame (at most 120, strided) at its true pose, the
+// strain displacement g fitted to the truth's marker positions only (the marker embeddings of
+// `markers`: barycentric rows of the rig plus the head-space offset) and evaluated on the face
+// mask. noise_mm 0: plain least squares (what the markers determine at all); otherwise the
+// `observed` markers (F × 3M, head space) have noise of that σ and g is the MAP estimate under the puppet's strain prior,
+// ‖J g − r‖²/σ² + prior_scale (g − μ)ᵀ Σ⁻¹ (g − μ): the Bayes estimate when prior_scale is 1.
+// No solve through this puppet reads the markers better at the true pose when the prior holds.
+Stat MarkerFloor(const Puppet& puppet, const std::string& shot_dir, const std::vector<Eigen::MatrixX3d>& truth,
+                 const Eigen::Vector3d* generator_pivot, const SolveMarkers& markers, const Eigen::MatrixXd& observed,
+                 double noise_mm, double prior_scale, int threads) {
+  PoseTrack poses = ReadPoses(JoinPath(shot_dir, "truth/poses.json"));
+  if (generator_pivot != nullptr)
+    poses = WithCanonicalJawControls(std::move(poses), *generator_pivot,
+                                     puppet.joint_rest_positions[int(Joint::kJaw)]);
+  const int F = int(truth.size()), M = markers.num_markers(), S = puppet.num_strains();
+  std::vector<int> ids = puppet.face_mask;
+  for (const MarkerEmbedding& e : markers.embeddings)
+    for (int c = 0; c < 3; ++c) ids.push_back(e.vertices[c]);
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+  std::vector<int> slot(puppet.num_vertices(), -1);
+  for (int i = 0; i < int(ids.size()); ++i) slot[ids[i]] = i;
+  const PuppetRows rows = puppet.Rows(ids);
+  Eigen::MatrixXd precision = Eigen::MatrixXd::Zero(S, S);
+  Eigen::VectorXd mu = Eigen::VectorXd::Zero(S);
+  if (noise_mm > 0 && !puppet.strain_prior.empty()) {
+    const Eigen::MatrixXd& C = puppet.strain_prior.covariance;
+    precision = (C + 1e-6 * C.diagonal().mean() * Eigen::MatrixXd::Identity(S, S)).inverse() * prior_scale;
+    mu = puppet.strain_prior.mean;
+  }
+  const int stride = std::max(1, (F + 119) / 120);
+  std::vector<int> frames;
+  for (int f = 0; f < F; f += stride) frames.push_back(f);
+  std::vector<VertexErrorStats> per(frames.size());
+  ParallelFor(0, int(frames.size()), threads, [&](int i) {
+    const int f = frames[i];
+    PuppetJacobians j;
+    const Eigen::VectorXd base = puppet.Evaluate(rows, PoseParametersFromFrame(poses.frames[f]),
+                                                 Eigen::VectorXd::Zero(S), &j, StrainMapping::kLinear);
+    Eigen::MatrixXd Jm = Eigen::MatrixXd::Zero(3 * M, S);
+    Eigen::VectorXd r(3 * M);
+    for (int k = 0; k < M; ++k) {
+      const MarkerEmbedding& e = markers.embeddings[k];
+      Eigen::Vector3d b = e.offset_mm;
+      for (int c = 0; c < 3; ++c) {
+        const int s = slot[e.vertices[c]];
+        b += e.weights[c] * base.segment<3>(3 * s);
+        Jm.middleRows(3 * k, 3) += e.weights[c] * j.d_gamma.middleRows(3 * s, 3);
+      }
+      r.segment<3>(3 * k) = observed.row(f).segment<3>(3 * k).transpose() - b;
+    }
+    const double w = noise_mm > 0 ? 1.0 / (noise_mm * noise_mm) : 1.0;
+    Eigen::MatrixXd H = w * Jm.transpose() * Jm + precision;
+    H.diagonal().array() += 1e-10 * (1.0 + H.diagonal().maxCoeff());
+    const Eigen::VectorXd g = H.ldlt().solve(w * Jm.transpose() * r + precision * mu);
+    const Eigen::VectorXd x = base + j.d_gamma * g;
+    for (int v : puppet.face_mask) per[i].Add((x.segment<3>(3 * slot[v]) - truth[f].row(v).transpose()).norm());
+  });
+  VertexErrorStats s;
+  for (const VertexErrorStats& p : per) s.Merge(p);
+  return ToStat(s);
+}
+
+// The markers' floor with time: all frames at their true poses, g_t the joint MAP estimate under
+// the strain prior and a Gauss–Markov prior on the strains' change, whitened by the prior:
+//   Σ_t ‖J_t g_t − r_t‖²/σ² + s (g_t − μ)ᵀΣ⁻¹(g_t − μ) + λ Σ_t (Δᵏg_t)ᵀΣ⁻¹(Δᵏg_t),
+// k = 1 (velocity) or 2 (acceleration); solved by conjugate gradients with block-Jacobi
+// preconditioning; evaluated on the face mask at most 120 strided frames.
+Stat MarkerFloorTemporal(const Puppet& puppet, const std::string& shot_dir, const std::vector<Eigen::MatrixX3d>& truth,
+                         const Eigen::Vector3d* generator_pivot, const SolveMarkers& markers,
+                         const Eigen::MatrixXd& observed, double noise_mm, double prior_scale, double lambda,
+                         int order, int threads) {
+  PoseTrack poses = ReadPoses(JoinPath(shot_dir, "truth/poses.json"));
+  if (generator_pivot != nullptr)
+    poses = WithCanonicalJawControls(std::move(poses), *generator_pivot,
+                                     puppet.joint_rest_positions[int(Joint::kJaw)]);
+  const int F = int(truth.size()), M = markers.num_markers(), S = puppet.num_strains();
+  std::vector<int> ids;
+  for (const MarkerEmbedding& e : markers.embeddings)
+    for (int c = 0; c < 3; ++c) ids.push_back(e.vertices[c]);
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+  std::vector<int> slot(puppet.num_vertices(), -1);
+  for (int i = 0; i < int(ids.size()); ++i) slot[ids[i]] = i;
+  const PuppetRows rows = puppet.Rows(ids);
+  const Eigen::MatrixXd& C = puppet.strain_prior.covariance;
+  const Eigen::MatrixXd Pw = (C + 1e-6 * C.diagonal().mean() * Eigen::MatrixXd::Identity(S, S)).inverse();
+  const Eigen::VectorXd& mu = puppet.strain_prior.mean;
+  const double w = 1.0 / (noise_mm * noise_mm);
+  std::vector<Eigen::MatrixXd> A(F);
+  Eigen::MatrixXd b(S, F);
+  ParallelFor(0, F, threads, [&](int f) {
+    PuppetJacobians j;
+    const Eigen::VectorXd base = puppet.Evaluate(rows, PoseParametersFromFrame(poses.frames[f]),
+                                                 Eigen::VectorXd::Zero(S), &j, StrainMapping::kLinear);
+    Eigen::MatrixXd Jm = Eigen::MatrixXd::Zero(3 * M, S);
+    Eigen::VectorXd r(3 * M);
+    for (int k = 0; k < M; ++k) {
+      const MarkerEmbedding& e = markers.embeddings[k];
+      Eigen::Vector3d bk = e.offset_mm;
+      for (int c = 0; c < 3; ++c) {
+        const int sl = slot[e.vertices[c]];
+        bk += e.weights[c] * base.segment<3>(3 * sl);
+        Jm.middleRows(3 * k, 3) += e.weights[c] * j.d_gamma.middleRows(3 * sl, 3);
+      }
+      r.segment<3>(3 * k) = observed.row(f).segment<3>(3 * k).transpose() - bk;
+    }
+    A[f] = w * Jm.transpose() * Jm + prior_scale * Pw;
+    b.col(f) = w * Jm.transpose() * r + prior_scale * Pw * mu;
+  });
+  // The temporal operator D (rows of Δᵏ) applied as Dᵀ D through the stencil.
+  auto apply = [&](const Eigen::MatrixXd& x) {
+    Eigen::MatrixXd y(S, F);
+    for (int f = 0; f < F; ++f) y.col(f) = A[f] * x.col(f);
+    Eigen::MatrixXd d;
+    if (order == 1) {
+      d = x.rightCols(F - 1) - x.leftCols(F - 1);  // (F−1) differences
+      Eigen::MatrixXd dt = Eigen::MatrixXd::Zero(S, F);
+      dt.rightCols(F - 1) += d;
+      dt.leftCols(F - 1) -= d;
+      y += lambda * Pw * dt;
+    } else {
+      d = x.rightCols(F - 2) - 2 * x.middleCols(1, F - 2) + x.leftCols(F - 2);
+      Eigen::MatrixXd dt = Eigen::MatrixXd::Zero(S, F);
+      dt.rightCols(F - 2) += d;
+      dt.middleCols(1, F - 2) -= 2 * d;
+      dt.leftCols(F - 2) += d;
+      y += lambda * Pw * dt;
+    }
+    return y;
+  };
+  const double diag = order == 1 ? 2.0 : 6.0;
+  std::vector<Eigen::LDLT<Eigen::MatrixXd>> pre(F);
+  Eigen::MatrixXd x(S, F);
+  for (int f = 0; f < F; ++f) {
+    pre[f].compute(A[f] + diag * lambda * Pw);
+    x.col(f) = pre[f].solve(b.col(f));
+  }
+  Eigen::MatrixXd r = b - apply(x), z(S, F);
+  for (int f = 0; f < F; ++f) z.col(f) = pre[f].solve(r.col(f));
+  Eigen::MatrixXd p = z;
+  double rz = (r.array() * z.array()).sum();
+  const double r0 = r.norm();
+  for (int it = 0; it < 2000 && r.norm() > 1e-10 * r0; ++it) {
+    const Eigen::MatrixXd q = apply(p);
+    const double alpha = rz / (p.array() * q.array()).sum();
+    x += alpha * p;
+    r -= alpha * q;
+    for (int f = 0; f < F; ++f) z.col(f) = pre[f].solve(r.col(f));
+    const double rz_new = (r.array() * z.array()).sum();
+    p = z + (rz_new / rz) * p;
+    rz = rz_new;
+  }
+  const PuppetRows mask_rows = puppet.Rows(puppet.face_mask);
+  const int stride = std::max(1, (F + 119) / 120);
+  std::vector<int> frames;
+  for (int f = 0; f < F; f += stride) frames.push_back(f);
+  std::vector<VertexErrorStats> per(frames.size());
+  ParallelFor(0, int(frames.size()), threads, [&](int i) {
+    const int f = frames[i];
+    const Eigen::VectorXd m =
+        puppet.Evaluate(mask_rows, PoseParametersFromFrame(poses.frames[f]), x.col(f), nullptr, StrainMapping::kLinear);
+    for (int v = 0; v < int(puppet.face_mask.size()); ++v)
+      per[i].Add((m.segment<3>(3 * v) - truth[f].row(puppet.face_mask[v]).transpose()).norm());
+  });
+  VertexErrorStats st;
+  for (const VertexErrorStats& q : per) st.Merge(q);
+  return ToStat(st);
 }
 
 // A held-out shot of the ICT world (truth only: the benchmark makes its own marker conditions).
@@ -480,6 +699,43 @@ std::vector<std::pair<std::string, Stat>> LinearFloors(const Puppet& puppet,
   return out;
 }
 
+// The markers' floors of a shot (MarkerFloor, MarkerFloorTemporal): what these markers tell of
+// the face at the true pose, exactly and at 0.2 mm noise, frame by frame and over time, each the
+// best over its prior settings (chosen on the truth: a floor, not a method).
+struct MarkerFloorRow {
+  Stat exact, per_frame, in_time;
+  std::string per_frame_setting, in_time_setting;
+};
+MarkerFloorRow MarkerFloors(const Args& a, const Puppet& puppet, const Actor& actor, const std::string& shot_dir,
+                            const std::vector<Eigen::MatrixX3d>& truth, const Eigen::MatrixXd& head,
+                            const std::vector<std::string>& names, const Eigen::MatrixX3d& neutral_markers, double fps,
+                            const Eigen::Vector3d* pivot, int shot_index) {
+  const int F = int(head.rows());
+  const SolveMarkers exact =
+      MatchMarkers(puppet, actor.markers, Corrupt(head, names, neutral_markers, fps, {0.0, 0.0, 0, 0}, 1));
+  MarkerFloorRow row;
+  row.exact = MarkerFloor(puppet, shot_dir, truth, pivot, exact, head, 0.0, 0.0, a.threads);
+  Random rng(4242 + uint64_t(shot_index));
+  Eigen::MatrixXd noisy = head;
+  for (int f = 0; f < F; ++f)
+    for (int c = 0; c < int(head.cols()); ++c) noisy(f, c) += 0.2 * rng.Normal();
+  row.per_frame.mean = row.in_time.mean = 1e300;
+  char setting[96];
+  for (double scale : {0.3, 1.0}) {
+    const Stat st = MarkerFloor(puppet, shot_dir, truth, pivot, exact, noisy, 0.2, scale, a.threads);
+    std::snprintf(setting, sizeof(setting), "prior x%.1f", scale);
+    std::fprintf(stderr, "solver_bench: markers' floor, 0.2 mm, frame by frame, %s: %s\n", setting, Cell(st).c_str());
+    if (st.mean < row.per_frame.mean) row.per_frame = st, row.per_frame_setting = setting;
+  }
+  for (const auto& [order, lambda] : std::vector<std::pair<int, double>>{{1, 3.0}, {1, 10.0}, {2, 1.0}, {2, 3.0}, {2, 10.0}, {2, 30.0}}) {
+    const Stat st = MarkerFloorTemporal(puppet, shot_dir, truth, pivot, exact, noisy, 0.2, 0.3, lambda, order, a.threads);
+    std::snprintf(setting, sizeof(setting), "prior x0.3, %s x%g", order == 1 ? "velocity" : "acceleration", lambda);
+    std::fprintf(stderr, "solver_bench: markers' floor, 0.2 mm, in time, %s: %s\n", setting, Cell(st).c_str());
+    if (st.mean < row.in_time.mean) row.in_time = st, row.in_time_setting = setting;
+  }
+  return row;
+}
+
 int RunAccuracy(const Args& a) {
   const auto start = std::chrono::steady_clock::now();
   MakeDirectories(a.out);
@@ -508,6 +764,7 @@ int RunAccuracy(const Args& a) {
   // The rig's floor per shot (RigFloor): more freedom than any solve through this puppet has.
   std::vector<Stat> floors;
   std::vector<std::vector<std::pair<std::string, Stat>>> linear_floors;
+  std::vector<MarkerFloorRow> marker_floors;
   const uint64_t seeds[3] = {101, 202, 303};
   const int num_shots = Ict(a) ? 2 : 3;
   for (int si = 0; si < num_shots; ++si) {
@@ -534,6 +791,7 @@ int RunAccuracy(const Args& a) {
     } else {
       head = HeadSpaceTruthMarkers(ReadShot(shot_dir), F, M);
     }
+    if (a.floors) {
     floors.push_back(
         RigFloor(puppet, shot_dir, truth, Imported(a) ? &generator_pivot : nullptr, a.threads));
     linear_floors.push_back(LinearFloors(puppet, DatasetDir(a), ReportClips(puppet_dir, "train_clips"), posed, truth));
@@ -542,6 +800,10 @@ int RunAccuracy(const Args& a) {
                    Cell(st).c_str());
     std::fprintf(stderr, "solver_bench: %s: the rig fitted to every truth frame: %s\n", shot_name.c_str(),
                  Cell(floors.back()).c_str());
+    marker_floors.push_back(MarkerFloors(a, puppet, actor, shot_dir, truth, head, names, neutral_markers, fps,
+                                         Imported(a) ? &generator_pivot : nullptr, si));
+    }
+    if (a.floors_only) continue;
     struct Variant {
       std::string name;
       Corruption c;
@@ -549,6 +811,10 @@ int RunAccuracy(const Args& a) {
     std::vector<Variant> variants = {{"3d", {0.2, 0.03, 0, 0}}, {"2d", {}}, {"outliers", {0.2, 0.03, 0.05, 0.01}},
                                      {"drop20", {0.2, 0.20, 0, 0}}};
     if (Ict(a)) variants.erase(variants.begin() + 1);  // the ICT world has no cameras
+    if (!a.variants.empty())
+      variants.erase(std::remove_if(variants.begin(), variants.end(),
+                                    [&](const Variant& v) { return ("," + a.variants + ",").find("," + v.name + ",") == std::string::npos; }),
+                     variants.end());
     for (size_t vi = 0; vi < variants.size(); ++vi) {
       const Variant& v = variants[vi];
       Tracks3d tracks = v.name == "2d" ? ReadTracks3d(JoinPath(shot_dir, "markers_head.c3d"), fps)
@@ -556,7 +822,7 @@ int RunAccuracy(const Args& a) {
       const SolveMarkers markers = MatchMarkers(puppet, actor.markers, tracks);
       std::fprintf(stderr, "solver_bench: %s / %s: solving (%d frames, %d markers)\n", shot_name.c_str(),
                    v.name.c_str(), markers.num_frames(), markers.num_markers());
-      Row row = SolveOne(puppet, posed, unposed, markers, truth, a.threads, a.target_noise_mm);
+      Row row = SolveOne(puppet, posed, unposed, markers, truth, a.threads, a.target_noise_mm, a);
       row.shot = shot_name;
       row.markers = v.name;
       std::fprintf(stderr, "  sinew %s  FACS %s  FACS-puppet %s  targets %s  (sinew %.1f s, FACS %.1f s)\n",
@@ -628,6 +894,29 @@ int RunAccuracy(const Args& a) {
       md += "\n";
     }
   }
+  // Markers' floors: what the markers tell of the face at the true pose.
+  md += "\nThe markers' floors (every truth frame at its true pose, the strain displacement fitted to the truth's "
+        "marker positions only and evaluated on the face mask): exact markers by least squares; 0.2 mm noise by the "
+        "MAP estimate under the strain prior, frame by frame and jointly over the shot with a Gauss-Markov prior on "
+        "the strains' change, each the best of its settings:\n\n"
+        "| shot | exact markers | 0.2 mm, frame by frame | 0.2 mm, in time | in time / best FACS |\n|---|---|---|---|---|\n";
+  Json jmarker_floors = Json::array();
+  for (int si = 0; si < int(marker_floors.size()); ++si) {
+    const std::string shot_name = "shot" + std::to_string(si + 1);
+    const MarkerFloorRow& m = marker_floors[si];
+    double best = 1e300;
+    for (const Row& r : rows)
+      if (r.shot == shot_name) best = std::min({best, r.facs.mean, r.facs_unposed.mean});
+    char line[512], ratio[32] = "-";
+    if (best < 1e300) std::snprintf(ratio, sizeof(ratio), "%.2f", m.in_time.mean / best);
+    std::snprintf(line, sizeof(line), "| %s | %s | %s (%s) | %s (%s) | %s |\n", shot_name.c_str(), Cell(m.exact).c_str(),
+                  Cell(m.per_frame).c_str(), m.per_frame_setting.c_str(), Cell(m.in_time).c_str(),
+                  m.in_time_setting.c_str(), ratio);
+    md += line;
+    jmarker_floors.push_back({{"shot", shot_name}, {"exact", m.exact.ToJson()}, {"per_frame", m.per_frame.ToJson()},
+                              {"per_frame_setting", m.per_frame_setting}, {"in_time", m.in_time.ToJson()},
+                              {"in_time_setting", m.in_time_setting}});
+  }
   // Robustness: outliers vs clean 3D, 20 % dropouts vs FACS without dropouts.
   md += "\nRobustness (sinew): mean error with 5% outliers + 1% swaps relative to 3D markers; with 20% dropouts "
         "relative to the FACS baseline on 3D markers.\n\n| shot | outliers / 3d | drop20 sinew / FACS 3d |\n|---|---|---|\n";
@@ -656,6 +945,7 @@ int RunAccuracy(const Args& a) {
                          {"marker_loss_scale_mm", fo.marker_loss_scale_mm}};
   doc["rows"] = jrows;
   doc["floors"] = jfloors;
+  doc["marker_floors"] = jmarker_floors;
   doc["seconds"] = Since(start);
   WriteJson(JoinPath(a.out, "accuracy.json"), doc);
   WriteFileAtomic(JoinPath(a.out, "accuracy.md"), md);
@@ -829,6 +1119,16 @@ int Main(int argc, char** argv) {
     else if (k == "--ict") a.ict_dir = value();
     else if (k == "--person") a.person = std::strtoull(value().c_str(), nullptr, 10);
     else if (k == "--reuse") a.reuse = true;
+    else if (k == "--floors-only") a.floors_only = true;
+    else if (k == "--no-floors") a.floors = false;
+    else if (k == "--variants") a.variants = value();
+    else if (k == "--facs") a.facs = value();
+    else if (k == "--set") {
+      const std::string v = value();
+      const size_t eq = v.find('=');
+      if (eq == std::string::npos) SINEW_THROW_INPUT() << "solver_bench: --set expects name=value, got " << v;
+      a.sets.push_back({v.substr(0, eq), std::atof(v.substr(eq + 1).c_str())});
+    }
     else if (k == "--target-noise") a.target_noise_mm = std::atof(value().c_str());
     else if (k == "--dataset-frames") {
       a.dataset_frames = std::atoi(value().c_str());
