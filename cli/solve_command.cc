@@ -73,9 +73,15 @@ void AddSolveCommand(CLI::App& app) {
   cmd->add_option("--overlap", a->solve.window.overlap, "frames shared by neighbouring windows")->capture_default_str();
   cmd->add_option(
          "--marker-filter", a->solve.marker_filter.half_width_frames,
-         "half-width in frames at 60 fps of the robust local-quadratic marker filter (0: off)")
+         "half-width in frames at 60 fps of the robust local-quadratic marker filter's robustness passes (0: off)")
       ->capture_default_str()
       ->check(kNonNegative);
+  cmd->add_option("--marker-filter-max", a->solve.marker_filter.max_half_width_frames,
+                  "each marker's filter half-width is chosen from its samples, up to this many frames at 60 fps")
+      ->capture_default_str()
+      ->check(kPositive);
+  cmd->add_flag("--marker-filter-fixed", [a](int64_t) { a->solve.marker_filter.adaptive_width = false; },
+                "filter every marker at --marker-filter instead of choosing its half-width");
   cmd->add_option(
          "--fill-gaps", a->solve.marker_filter.fill_gaps_frames,
          "fill marker gaps of at most this many frames at 60 fps from the filter's curve (0: off)")

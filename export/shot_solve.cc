@@ -42,6 +42,8 @@ Json WriteSolveOutputs(const std::string& dir,
   report["fps"] = markers.fps;
   // The filter's options, so `sinew eval` reads the targets from the markers as the solve did.
   report["marker_filter"] = {{"half_width_frames", filter.half_width_frames},
+                             {"adaptive_width", filter.adaptive_width},
+                             {"max_half_width_frames", filter.max_half_width_frames},
                              {"robust_iterations", filter.robust_iterations},
                              {"robust_min_mm", filter.robust_min_mm},
                              {"fill_gaps_frames", filter.fill_gaps_frames},

@@ -18,6 +18,69 @@ double Median(std::vector<double>* v) {
   return (*v)[mid];
 }
 
+// The robust local quadratic of marker k at frame f (docs/solver.md, "Marker filtering"): the
+// value, the weight of the frame's own sample in it (the leverage L_ff) and Σ_s L_fs², the share
+// of white noise variance it keeps. `ok` false where the window, widened up to 3h, holds fewer
+// than four weighted samples (a gap frame: fewer than two on either side).
+struct LocalFit {
+  Eigen::Matrix<double, 1, 3> value;
+  double leverage = 0, weight_sq = 0;
+  bool ok = false;
+};
+LocalFit FitLocalQuadratic(const Eigen::MatrixXd& raw,
+                           const VisibilityMask& visible,
+                           const std::vector<double>& robust,
+                           int k,
+                           int f,
+                           int h,
+                           bool gap) {
+  const int F = int(visible.rows());
+  LocalFit out;
+  for (int width = h; width <= 3 * h; width += h) {
+    Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+    Eigen::Matrix3d B = Eigen::Matrix3d::Zero();  // rows: 1, u, u²; columns: x, y, z
+    int n = 0, before = 0, after = 0;
+    const int lo = std::max(0, f - width), hi = std::min(F - 1, f + width);
+    for (int s = lo; s <= hi; ++s) {
+      if (!visible(s, k)) continue;
+      const double u = double(s - f) / (width + 1), a = 1 - std::abs(u * u * u);
+      const double w = a * a * a * robust[s];
+      if (w <= 0) continue;
+      const Eigen::Vector3d phi(1, u, u * u);
+      A.noalias() += w * phi * phi.transpose();
+      B.noalias() += w * phi * raw.block<1, 3>(s, 3 * k);
+      ++n;
+      before += s < f;
+      after += s > f;
+    }
+    if (n < 4 || (gap && (before < 2 || after < 2))) continue;
+    const Eigen::LDLT<Eigen::Matrix3d> ldlt(A);
+    if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) continue;
+    const Eigen::Matrix3d c = ldlt.solve(B);
+    if (!c.allFinite()) continue;
+    // L_fs = w_s e₀ᵀ A⁻¹ φ_s: the row of the smoother that gives the value.
+    const Eigen::Vector3d e0 = ldlt.solve(Eigen::Vector3d(1, 0, 0));
+    double sq = 0;
+    for (int s = lo; s <= hi; ++s) {
+      if (!visible(s, k)) continue;
+      const double u = double(s - f) / (width + 1), a = 1 - std::abs(u * u * u);
+      const double w = a * a * a * robust[s];
+      if (w <= 0) continue;
+      const double l = w * e0.dot(Eigen::Vector3d(1, u, u * u));
+      sq += l * l;
+      if (s == f) out.leverage = l;
+    }
+    out.value = c.row(0);
+    out.weight_sq = sq;
+    out.ok = true;
+    return out;
+  }
+  return out;
+}
+
+// The half-widths adaptive_width chooses among (60 fps frames; 0: the samples themselves).
+constexpr int kAdaptiveHalfWidths[] = {0, 2, 3, 4, 6, 8, 12};
+
 }  // namespace
 
 void MarkerFilterOptions::Check() const {
@@ -39,6 +102,10 @@ void MarkerFilterOptions::Check() const {
         << "MarkerFilterOptions.fill_gaps_frames: expected >= 0 (0: no filling), got "
         << fill_gaps_frames;
   }
+  if (max_half_width_frames < 1) {
+    SINEW_THROW_INPUT() << "MarkerFilterOptions.max_half_width_frames: expected >= 1, got "
+                        << max_half_width_frames;
+  }
   if (!(robust_min_mm > 0) || !std::isfinite(robust_min_mm)) {
     SINEW_THROW_INPUT() << "MarkerFilterOptions.robust_min_mm: expected a finite value > 0 mm, got "
                         << robust_min_mm;
@@ -46,11 +113,15 @@ void MarkerFilterOptions::Check() const {
 }
 
 Json MarkerFilterStats::ToJson() const {
+  Json widths = Json::object();
+  for (const auto& [h, n] : adaptive_half_widths) widths[std::to_string(h)] = n;
   return {{"noise_mm", noise_mm},
           {"change_rms_mm", change_rms_mm},
           {"replaced_samples", replaced_samples},
           {"filled_samples", filled_samples},
-          {"half_width_frames", half_width_frames}};
+          {"half_width_frames", half_width_frames},
+          {"adaptive_half_widths", widths},
+          {"kept_noise_fraction", kept_noise_fraction}};
 }
 
 double EstimateMarkerNoise(const Eigen::MatrixXd& xyz, const VisibilityMask& visible) {
@@ -89,9 +160,52 @@ MarkerFilterStats FilterMarkerTracks(const MarkerFilterOptions& options,
   // per-marker sums added in marker order, so the result does not depend on the thread count.
   std::vector<double> change2(M, 0.0);
   std::vector<long> coords(M, 0);
-  std::vector<int> replaced(M, 0), filled(M, 0);
+  std::vector<int> replaced(M, 0), filled(M, 0), chosen(M, h);
+  std::vector<double> kept_sq(M, 0.0);
+  std::vector<long> kept_n(M, 0);
+  // adaptive_width: Stein's unbiased risk estimate of each candidate smoother L on the marker's
+  // inlying samples (robustness weight > 0), with the constant −nσ² left out,
+  //   R(L) = Σ_t ‖y_t − (L y)_t‖² + 2 · 3σ² Σ_t L_tt,
+  // the samples themselves (L = I) costing 6σ² n. The lowest wins; replaced and gap samples take
+  // the curve of the chosen width (the robustness passes' where the samples are kept).
+  const double sigma2 = stats.noise_mm * stats.noise_mm;
+  const bool adaptive = options.adaptive_width;
+  auto ChooseWidth = [&](int k, const std::vector<double>& robust, const std::vector<char>& fill,
+                         Eigen::MatrixXd* fit, std::vector<double>* weight_sq, int* width) {
+    long inliers = 0;
+    for (int f = 0; f < F; ++f) inliers += visible(f, k) && robust[f] > 0;
+    double best = 6 * sigma2 * double(inliers);  // the samples themselves
+    int best_h = 0;
+    Eigen::MatrixXd best_fit;
+    std::vector<double> best_sq;
+    Eigen::MatrixXd candidate(F, 3);
+    std::vector<double> sq(F, 1.0);
+    for (int base : kAdaptiveHalfWidths) {
+      if (base == 0 || base > options.max_half_width_frames) continue;
+      const int w = std::max(1, int(std::lround(base * rate)));
+      double risk = 0;
+      for (int f = 0; f < F; ++f) {
+        if (!visible(f, k) && !fill[f]) continue;
+        const LocalFit l = FitLocalQuadratic(raw, visible, robust, k, f, w, fill[f] != 0);
+        candidate.row(f) = l.ok ? l.value : fit->row(f);
+        sq[f] = l.ok ? l.weight_sq : (*weight_sq)[f];
+        if (visible(f, k) && robust[f] > 0)
+          risk += (raw.block<1, 3>(f, 3 * k) - candidate.row(f)).squaredNorm() +
+                  6 * sigma2 * (l.ok ? l.leverage : 1.0);
+      }
+      if (risk < best) best = risk, best_h = w, best_fit = candidate, best_sq = sq;
+    }
+    *width = best_h;
+    if (best_h > 0) {
+      *fit = best_fit;
+      *weight_sq = best_sq;
+      return;
+    }
+    for (int f = 0; f < F; ++f)
+      if (visible(f, k) && robust[f] > 0) fit->row(f) = raw.block<1, 3>(f, 3 * k), (*weight_sq)[f] = 1.0;
+  };
   ParallelFor(0, M, options.threads, [&](int k) {
-    std::vector<double> robust(F), residual(F);
+    std::vector<double> robust(F), residual(F), weight_sq(F, 1.0);
     std::vector<char> fill(F);
     // Gaps of at most max_gap frames with valid samples on both sides are evaluated too.
     std::fill(fill.begin(), fill.end(), 0);
@@ -114,34 +228,11 @@ MarkerFilterStats FilterMarkerTracks(const MarkerFilterOptions& options,
         // Samples the robustness weights left out (an outlier and, in the first passes, the
         // neighbours it was smeared into) can leave too few in the window: widen it, up to 3h.
         // A gap frame needs two samples on each side (an interpolation, never an extrapolation).
-        Eigen::Matrix<double, 1, 3> value =
-            visible(f, k) ? Eigen::Matrix<double, 1, 3>(raw.block<1, 3>(f, 3 * k))
-                          : Eigen::Matrix<double, 1, 3>::Constant(NAN);
-        for (int width = h; width <= 3 * h; width += h) {
-          Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
-          Eigen::Matrix3d B = Eigen::Matrix3d::Zero();  // rows: 1, u, u²; columns: x, y, z
-          int n = 0, before = 0, after = 0;
-          for (int s = std::max(0, f - width); s <= std::min(F - 1, f + width); ++s) {
-            if (!visible(s, k)) continue;
-            const double u = double(s - f) / (width + 1), a = 1 - std::abs(u * u * u);
-            const double w = a * a * a * robust[s];
-            if (w <= 0) continue;
-            const Eigen::Vector3d phi(1, u, u * u);
-            A.noalias() += w * phi * phi.transpose();
-            B.noalias() += w * phi * raw.block<1, 3>(s, 3 * k);
-            ++n;
-            before += s < f;
-            after += s > f;
-          }
-          if (n < 4 || (fill[f] && (before < 2 || after < 2))) continue;
-          const Eigen::LDLT<Eigen::Matrix3d> ldlt(A);
-          if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) continue;
-          const Eigen::Matrix3d c = ldlt.solve(B);
-          if (!c.allFinite()) continue;
-          value = c.row(0);
-          break;
-        }
-        fit.row(f) = value;
+        const LocalFit l = FitLocalQuadratic(raw, visible, robust, k, f, h, fill[f] != 0);
+        fit.row(f) = l.ok ? l.value
+                          : (visible(f, k) ? Eigen::Matrix<double, 1, 3>(raw.block<1, 3>(f, 3 * k))
+                                           : Eigen::Matrix<double, 1, 3>::Constant(NAN));
+        weight_sq[f] = l.ok ? l.weight_sq : 1.0;
       }
       if (pass == options.robust_iterations) break;
       // Bisquare weights from this pass's residuals, scaled by the marker's median residual.
@@ -160,8 +251,10 @@ MarkerFilterStats FilterMarkerTracks(const MarkerFilterOptions& options,
         robust[f] = x < 1 ? (1 - x * x) * (1 - x * x) : 0.0;
       }
     }
+    if (adaptive) ChooseWidth(k, robust, fill, &fit, &weight_sq, &chosen[k]);
     for (int f = 0; f < F; ++f) {
       if (visible(f, k)) {
+        if (robust[f] > 0) kept_sq[k] += weight_sq[f], ++kept_n[k];
         if (options.robust_iterations > 0 && robust[f] == 0) ++replaced[k];
         change2[k] += (fit.row(f) - raw.block<1, 3>(f, 3 * k)).squaredNorm();
         coords[k] += 3;
@@ -183,6 +276,14 @@ MarkerFilterStats FilterMarkerTracks(const MarkerFilterOptions& options,
     stats.filled_samples += filled[k];
   }
   stats.change_rms_mm = coord_sum ? std::sqrt(change_sum / double(coord_sum)) : 0.0;
+  double kept_sum = 0;
+  long kept_count = 0;
+  for (int k = 0; k < M; ++k) {
+    kept_sum += kept_sq[k];
+    kept_count += kept_n[k];
+    if (adaptive) ++stats.adaptive_half_widths[chosen[k]];
+  }
+  stats.kept_noise_fraction = kept_count ? std::sqrt(kept_sum / double(kept_count)) : 1.0;
   return stats;
 }
 

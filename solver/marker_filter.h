@@ -13,6 +13,7 @@
 // missing. Zero-phase (symmetric), so the filter adds no lag.
 
 #include <Eigen/Core>
+#include <map>
 
 #include "core/json.h"
 #include "solver/pseudo_inverse.h"  // VisibilityMask
@@ -20,8 +21,16 @@
 namespace sinew {
 
 struct MarkerFilterOptions {
-  // Half-width h of the window, frames at 60 fps (scaled by fps / 60, at least 1). 0: no filter.
+  // Half-width h of the window, frames at 60 fps (scaled by fps / 60, at least 1): of the
+  // robustness passes, and of the filter itself when `adaptive_width` is off. 0: no filter.
   int half_width_frames = 3;
+  // Each marker's own half-width, chosen by Stein's unbiased risk estimate among keeping its
+  // samples (0) and 2, 3, 4, 6, 8, 12 frames at 60 fps (scaled), at most max_half_width_frames:
+  // a fast lip keeps its samples or a narrow window, a slow brow a wider one. 4: the solve smooths
+  // in time itself, and wider windows' smooth bias cost it more than their lower noise gained
+  // (docs/solver.md, "Marker filtering"). Off: every marker at half_width_frames.
+  bool adaptive_width = true;
+  int max_half_width_frames = 4;
   // Robustness passes after the first fit, and the least residual (mm) that can weigh 0: on
   // clean markers 6m is a few tenths of a millimetre, which a fast lip can miss a local
   // quadratic by (validation shot, triangulated: 0.0247 mm against 0.0241 without robustness).
@@ -53,8 +62,13 @@ struct MarkerFilterStats {
   int replaced_samples = 0;
   // Missing samples filled (MarkerFilterOptions::fill_gaps_frames).
   int filled_samples = 0;
-  int half_width_frames = 0;  // the half-width used, after scaling by the frame rate
-  Json ToJson() const;        // solve_report.json's summary.marker_filter
+  int half_width_frames = 0;  // the robustness passes' half-width, after scaling by the frame rate
+  // adaptive_width: how many markers got each half-width (frames, scaled; 0: samples kept).
+  std::map<int, int> adaptive_half_widths;
+  // The share of white noise's standard deviation the filter keeps, sqrt of the mean over the
+  // filtered samples of Σ_s L_ts² (L the filter's weights; 1 where samples are kept).
+  double kept_noise_fraction = 1.0;
+  Json ToJson() const;  // solve_report.json's summary.marker_filter
 };
 
 // Noise estimate alone (MarkerFilterStats::noise_mm) of F × 3M samples with an F × M mask.

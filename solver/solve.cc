@@ -299,6 +299,8 @@ std::string SolveSignature(const Puppet& puppet,
                    double(o.window.overlap),
                    double(o.marker_filter.half_width_frames),
                    double(o.marker_filter.robust_iterations),
+                   double(o.marker_filter.adaptive_width),
+                   double(o.marker_filter.max_half_width_frames),
                    o.marker_filter.robust_min_mm,
                    double(o.marker_filter.fill_gaps_frames),
                    o.marker_filter.min_noise_mm,
@@ -519,7 +521,8 @@ TargetFit FitTargets(const Puppet& puppet,
   PseudoInverseOptions pio = options.pseudo_inverse;
   pio.threads = options.threads;
   if (options.target_noise_from_markers)
-    pio.noise_mm = std::max(kFilteredNoiseFraction * summary->marker_filter.noise_mm, options.target_noise_floor_mm);
+    pio.noise_mm = std::max(summary->marker_filter.kept_noise_fraction * summary->marker_filter.noise_mm,
+                            options.target_noise_floor_mm);
   summary->target_noise_mm = pio.noise_mm;
   TargetFit fit{MakePseudoInverse(puppet, markers, pio), {}, {}, {}, {}};
   if (int(frames.size()) == F) {

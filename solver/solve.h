@@ -32,10 +32,6 @@
 
 namespace sinew {
 
-// The share of white noise the marker filter keeps (solver/marker_filter.h: a local quadratic
-// over ±3 frames keeps about 0.6 of the standard deviation).
-inline constexpr double kFilteredNoiseFraction = 0.6;
-
 struct PoseStepOptions {
   // Weight of a target-vertex coordinate residual (per mm) on pose-sensitive solve vertices;
   // the sum is normalised by the number of those vertices, so this is a per-vertex mean.
@@ -176,11 +172,12 @@ struct StrainStepOptions {
 struct SolveOptions {
   WindowOptions window;  // length 240, overlap 24 (DESIGN §5.8)
   // The markers are filtered in time before anything reads them (solver/marker_filter.h: robust
-  // local quadratic over ±3 frames at 60 fps; half_width_frames 0 turns it off).
+  // local quadratic, each marker's half-width chosen from its samples; half_width_frames 0 turns
+  // it off).
   MarkerFilterOptions marker_filter;
   PseudoInverseOptions pseudo_inverse;
-  // The targets' σ_n from the markers: kFilteredNoiseFraction (the share of white noise the
-  // marker filter keeps) × the markers' estimated noise, at least target_noise_floor_mm, instead
+  // The targets' σ_n from the markers: MarkerFilterStats::kept_noise_fraction (the share of white
+  // noise the marker filter keeps) × the markers' estimated noise, at least target_noise_floor_mm, instead
   // of pseudo_inverse.noise_mm. A fixed 0.5 mm over-smoothed the ICT world's targets, whose
   // markers carry 0.2 mm (solve 0.172 → 0.143 mm at σ_n 0.2; docs/solver.md).
   bool target_noise_from_markers = true;

@@ -121,11 +121,61 @@ TEST(MarkerFilterTest, OutliersAreReplacedNotSmeared) {
   const MarkerFilterStats s = FilterMarkerTracks(always, 60.0, &visible, &robust);
   MarkerFilterOptions no_robustness = always;
   no_robustness.robust_iterations = 0;
+  no_robustness.adaptive_width = false;  // (the adaptive width would keep this marker's samples)
   FilterMarkerTracks(no_robustness, 60.0, &visible, &plain);
   EXPECT_GE(s.replaced_samples, 1);
   EXPECT_LT(std::abs(robust(40, 3) - truth(40, 3)), 0.1);  // the outlier is put back on the curve
   for (int f = 37; f <= 43; ++f) EXPECT_LT(std::abs(robust(f, 3) - truth(f, 3)), 0.1) << f;
   EXPECT_GT(std::abs(plain(41, 3) - truth(41, 3)), 1.0);  // without robustness it spreads
+}
+
+// Each marker's width from its own samples (MarkerFilterOptions::adaptive_width): a marker that
+// moves faster than a ±3-frame quadratic can follow keeps its samples or a narrow window, a slow
+// one gets a wider window than the fixed filter's, and each ends closer to the truth than the
+// fixed filter leaves it.
+TEST(MarkerFilterTest, AdaptiveWidthFollowsFastMarkersAndSmoothsSlowOnes) {
+  const int F = 400, M = 8;
+  Eigen::MatrixXd truth(F, 3 * M);
+  for (int f = 0; f < F; ++f)
+    for (int k = 0; k < M; ++k)
+      for (int i = 0; i < 3; ++i) {
+        // Markers 0–3 a slow brow (0.5 Hz), 4–7 a fast lip (8 Hz, 3 mm: 7.5 frames a cycle).
+        const double t = f / 60.0, hz = k < 4 ? 0.5 : 8.0, mm = k < 4 ? 2.0 : 3.0;
+        truth(f, 3 * k + i) = 10 * k + mm * std::sin(2 * M_PI * hz * t + k + i);
+      }
+  Random rng(11);
+  Eigen::MatrixXd noisy = truth;
+  for (int f = 0; f < F; ++f)
+    for (int c = 0; c < 3 * M; ++c) noisy(f, c) += 0.2 * rng.Normal();
+  const VisibilityMask all = VisibilityMask::Constant(F, M, true);
+  VisibilityMask visible = all;
+  Eigen::MatrixXd adaptive = noisy, fixed = noisy;
+  const MarkerFilterStats s = FilterMarkerTracks({}, 60.0, &visible, &adaptive);
+  MarkerFilterOptions fixed_options;
+  fixed_options.adaptive_width = false;
+  const MarkerFilterStats sf = FilterMarkerTracks(fixed_options, 60.0, &visible, &fixed);
+  EXPECT_TRUE(sf.adaptive_half_widths.empty());
+  // Four markers wide (4, the default most), four at most 2.
+  int wide = 0, narrow = 0;
+  for (const auto& [h, n] : s.adaptive_half_widths) {
+    if (h >= 4) wide += n;
+    if (h <= 2) narrow += n;
+  }
+  EXPECT_EQ(wide, 4) << s.ToJson().dump();
+  EXPECT_EQ(narrow, 4) << s.ToJson().dump();
+  VisibilityMask slow = VisibilityMask::Constant(F, M, false), fast = slow;
+  slow.leftCols(4).setConstant(true);
+  fast.rightCols(4).setConstant(true);
+  const double raw_fast = Rms(noisy, truth, fast);
+  EXPECT_LT(Rms(adaptive, truth, slow), Rms(fixed, truth, slow));
+  EXPECT_LT(Rms(adaptive, truth, fast), Rms(fixed, truth, fast));
+  EXPECT_GT(Rms(fixed, truth, fast), raw_fast);  // the fixed window cuts the lip's peaks
+  EXPECT_LT(Rms(adaptive, truth, fast), 1.02 * raw_fast);
+  // The kept share of the noise: below 1 (some markers smoothed), above the widest window's.
+  EXPECT_GT(s.kept_noise_fraction, 0.3);
+  EXPECT_LT(s.kept_noise_fraction, 1.0);
+  EXPECT_EQ(sf.kept_noise_fraction, sf.kept_noise_fraction);  // finite for the fixed filter too
+  EXPECT_LT(sf.kept_noise_fraction, 0.7);
 }
 
 TEST(MarkerFilterTest, ResultDoesNotDependOnThreads) {
