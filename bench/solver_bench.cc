@@ -340,7 +340,7 @@ std::vector<Eigen::MatrixX3d> FacsMeshes(const FacsRig& rig, const FacsSolveResu
   return m;
 }
 
-// --set name=value: mfilter (marker filter half-width, both solvers), mrobust, mrmin, mfill, madapt, mmax, smooth
+// --set name=value: mfilter (marker filter half-width, both solvers), mrobust, mrmin, mfill, madapt, mmax, mcoh, smooth
 // (strain smoothness weight), snoise (its noise scale), prior (strain prior weight), pfloor (its
 // noise floor), smarker, starget, ridge, alt, fsmooth / fridge (the FACS baseline's).
 void ApplySet(const std::vector<std::pair<std::string, double>>& sets, SolveOptions* so, FacsBaselineOptions* fo) {
@@ -350,6 +350,7 @@ void ApplySet(const std::vector<std::pair<std::string, double>>& sets, SolveOpti
     else if (k == "mfill") so->marker_filter.fill_gaps_frames = fo->marker_filter.fill_gaps_frames = int(v);
     else if (k == "mrmin") so->marker_filter.robust_min_mm = fo->marker_filter.robust_min_mm = v;
     else if (k == "mmax") so->marker_filter.max_half_width_frames = fo->marker_filter.max_half_width_frames = int(v);
+    else if (k == "mcoh") so->marker_filter.coherent_robustness = fo->marker_filter.coherent_robustness = v != 0;
     else if (k == "madapt") so->marker_filter.adaptive_width = fo->marker_filter.adaptive_width = v != 0;
     else if (k == "smooth") so->strain.smoothness_weight = v;
     else if (k == "snoise") so->strain.smoothness_noise_mm = v;
@@ -446,6 +447,65 @@ Stat RigFloor(const Puppet& puppet,
   return ToStat(RigFloorErrors(puppet, theta, frames, puppet.face_mask, threads));
 }
 
+// The rig at the markers, for the markers' floors: the truth poses (in the puppet's canonical
+// jaw controls when the generator's pivot is given) and the puppet's rows of `extra` vertices plus
+// every marker-triangle vertex.
+struct MarkerRig {
+  PoseTrack poses;
+  PuppetRows rows;
+  std::vector<int> slot;  // vertex id → row, −1 when not a row
+};
+MarkerRig MakeMarkerRig(const Puppet& puppet, const std::string& shot_dir, const Eigen::Vector3d* generator_pivot,
+                        const SolveMarkers& markers, std::vector<int> ids) {
+  MarkerRig m;
+  m.poses = ReadPoses(JoinPath(shot_dir, "truth/poses.json"));
+  if (generator_pivot != nullptr)
+    m.poses = WithCanonicalJawControls(std::move(m.poses), *generator_pivot,
+                                       puppet.joint_rest_positions[int(Joint::kJaw)]);
+  for (const MarkerEmbedding& e : markers.embeddings)
+    for (int c = 0; c < 3; ++c) ids.push_back(e.vertices[c]);
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+  m.slot.assign(puppet.num_vertices(), -1);
+  for (int i = 0; i < int(ids.size()); ++i) m.slot[ids[i]] = i;
+  m.rows = puppet.Rows(ids);
+  return m;
+}
+// At frame f: the rig's rows at γ = 0 (`base`, `d_gamma`) and, at the markers, ∂/∂γ (Jm, 3M × S)
+// and the observed positions less the rig's (r).
+struct MarkerFrame {
+  Eigen::VectorXd base, r;
+  Eigen::MatrixXd d_gamma, Jm;
+};
+MarkerFrame EvaluateMarkerFrame(const Puppet& puppet, const MarkerRig& rig, const SolveMarkers& markers,
+                                const Eigen::MatrixXd& observed, int f) {
+  const int M = markers.num_markers(), S = puppet.num_strains();
+  MarkerFrame out;
+  PuppetJacobians j;
+  out.base = puppet.Evaluate(rig.rows, PoseParametersFromFrame(rig.poses.frames[f]), Eigen::VectorXd::Zero(S), &j,
+                             StrainMapping::kLinear);
+  out.d_gamma = std::move(j.d_gamma);
+  out.Jm = Eigen::MatrixXd::Zero(3 * M, S);
+  out.r.resize(3 * M);
+  for (int k = 0; k < M; ++k) {
+    const MarkerEmbedding& e = markers.embeddings[k];
+    Eigen::Vector3d b = e.offset_mm;
+    for (int c = 0; c < 3; ++c) {
+      const int s = rig.slot[e.vertices[c]];
+      b += e.weights[c] * out.base.segment<3>(3 * s);
+      out.Jm.middleRows(3 * k, 3) += e.weights[c] * out.d_gamma.middleRows(3 * s, 3);
+    }
+    out.r.segment<3>(3 * k) = observed.row(f).segment<3>(3 * k).transpose() - b;
+  }
+  return out;
+}
+// The strain prior's precision (Σ + 10⁻⁶ mean(diag Σ) I)⁻¹.
+Eigen::MatrixXd StrainPrecision(const Puppet& puppet) {
+  const Eigen::MatrixXd& C = puppet.strain_prior.covariance;
+  const int S = int(C.rows());
+  return (C + 1e-6 * C.diagonal().mean() * Eigen::MatrixXd::Identity(S, S)).inverse();
+}
+
 // The markers' floor on a shot: every truth frame (at most 120, strided) at its true pose, the
 // strain displacement g fitted to the truth's marker positions only (the marker embeddings of
 // `markers`: barycentric rows of the rig plus the head-space offset) and evaluated on the face
@@ -456,24 +516,12 @@ Stat RigFloor(const Puppet& puppet,
 Stat MarkerFloor(const Puppet& puppet, const std::string& shot_dir, const std::vector<Eigen::MatrixX3d>& truth,
                  const Eigen::Vector3d* generator_pivot, const SolveMarkers& markers, const Eigen::MatrixXd& observed,
                  double noise_mm, double prior_scale, int threads) {
-  PoseTrack poses = ReadPoses(JoinPath(shot_dir, "truth/poses.json"));
-  if (generator_pivot != nullptr)
-    poses = WithCanonicalJawControls(std::move(poses), *generator_pivot,
-                                     puppet.joint_rest_positions[int(Joint::kJaw)]);
-  const int F = int(truth.size()), M = markers.num_markers(), S = puppet.num_strains();
-  std::vector<int> ids = puppet.face_mask;
-  for (const MarkerEmbedding& e : markers.embeddings)
-    for (int c = 0; c < 3; ++c) ids.push_back(e.vertices[c]);
-  std::sort(ids.begin(), ids.end());
-  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
-  std::vector<int> slot(puppet.num_vertices(), -1);
-  for (int i = 0; i < int(ids.size()); ++i) slot[ids[i]] = i;
-  const PuppetRows rows = puppet.Rows(ids);
+  const MarkerRig rig = MakeMarkerRig(puppet, shot_dir, generator_pivot, markers, puppet.face_mask);
+  const int F = int(truth.size()), S = puppet.num_strains();
   Eigen::MatrixXd precision = Eigen::MatrixXd::Zero(S, S);
   Eigen::VectorXd mu = Eigen::VectorXd::Zero(S);
   if (noise_mm > 0 && !puppet.strain_prior.empty()) {
-    const Eigen::MatrixXd& C = puppet.strain_prior.covariance;
-    precision = (C + 1e-6 * C.diagonal().mean() * Eigen::MatrixXd::Identity(S, S)).inverse() * prior_scale;
+    precision = prior_scale * StrainPrecision(puppet);
     mu = puppet.strain_prior.mean;
   }
   const int stride = std::max(1, (F + 119) / 120);
@@ -482,27 +530,13 @@ Stat MarkerFloor(const Puppet& puppet, const std::string& shot_dir, const std::v
   std::vector<VertexErrorStats> per(frames.size());
   ParallelFor(0, int(frames.size()), threads, [&](int i) {
     const int f = frames[i];
-    PuppetJacobians j;
-    const Eigen::VectorXd base = puppet.Evaluate(rows, PoseParametersFromFrame(poses.frames[f]),
-                                                 Eigen::VectorXd::Zero(S), &j, StrainMapping::kLinear);
-    Eigen::MatrixXd Jm = Eigen::MatrixXd::Zero(3 * M, S);
-    Eigen::VectorXd r(3 * M);
-    for (int k = 0; k < M; ++k) {
-      const MarkerEmbedding& e = markers.embeddings[k];
-      Eigen::Vector3d b = e.offset_mm;
-      for (int c = 0; c < 3; ++c) {
-        const int s = slot[e.vertices[c]];
-        b += e.weights[c] * base.segment<3>(3 * s);
-        Jm.middleRows(3 * k, 3) += e.weights[c] * j.d_gamma.middleRows(3 * s, 3);
-      }
-      r.segment<3>(3 * k) = observed.row(f).segment<3>(3 * k).transpose() - b;
-    }
+    const MarkerFrame m = EvaluateMarkerFrame(puppet, rig, markers, observed, f);
     const double w = noise_mm > 0 ? 1.0 / (noise_mm * noise_mm) : 1.0;
-    Eigen::MatrixXd H = w * Jm.transpose() * Jm + precision;
+    Eigen::MatrixXd H = w * m.Jm.transpose() * m.Jm + precision;
     H.diagonal().array() += 1e-10 * (1.0 + H.diagonal().maxCoeff());
-    const Eigen::VectorXd g = H.ldlt().solve(w * Jm.transpose() * r + precision * mu);
-    const Eigen::VectorXd x = base + j.d_gamma * g;
-    for (int v : puppet.face_mask) per[i].Add((x.segment<3>(3 * slot[v]) - truth[f].row(v).transpose()).norm());
+    const Eigen::VectorXd g = H.ldlt().solve(w * m.Jm.transpose() * m.r + precision * mu);
+    const Eigen::VectorXd x = m.base + m.d_gamma * g;
+    for (int v : puppet.face_mask) per[i].Add((x.segment<3>(3 * rig.slot[v]) - truth[f].row(v).transpose()).norm());
   });
   VertexErrorStats s;
   for (const VertexErrorStats& p : per) s.Merge(p);
@@ -518,43 +552,17 @@ Stat MarkerFloorTemporal(const Puppet& puppet, const std::string& shot_dir, cons
                          const Eigen::Vector3d* generator_pivot, const SolveMarkers& markers,
                          const Eigen::MatrixXd& observed, double noise_mm, double prior_scale, double lambda,
                          int order, int threads) {
-  PoseTrack poses = ReadPoses(JoinPath(shot_dir, "truth/poses.json"));
-  if (generator_pivot != nullptr)
-    poses = WithCanonicalJawControls(std::move(poses), *generator_pivot,
-                                     puppet.joint_rest_positions[int(Joint::kJaw)]);
-  const int F = int(truth.size()), M = markers.num_markers(), S = puppet.num_strains();
-  std::vector<int> ids;
-  for (const MarkerEmbedding& e : markers.embeddings)
-    for (int c = 0; c < 3; ++c) ids.push_back(e.vertices[c]);
-  std::sort(ids.begin(), ids.end());
-  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
-  std::vector<int> slot(puppet.num_vertices(), -1);
-  for (int i = 0; i < int(ids.size()); ++i) slot[ids[i]] = i;
-  const PuppetRows rows = puppet.Rows(ids);
-  const Eigen::MatrixXd& C = puppet.strain_prior.covariance;
-  const Eigen::MatrixXd Pw = (C + 1e-6 * C.diagonal().mean() * Eigen::MatrixXd::Identity(S, S)).inverse();
+  const MarkerRig rig = MakeMarkerRig(puppet, shot_dir, generator_pivot, markers, {});
+  const int F = int(truth.size()), S = puppet.num_strains();
+  const Eigen::MatrixXd Pw = StrainPrecision(puppet);
   const Eigen::VectorXd& mu = puppet.strain_prior.mean;
   const double w = 1.0 / (noise_mm * noise_mm);
   std::vector<Eigen::MatrixXd> A(F);
   Eigen::MatrixXd b(S, F);
   ParallelFor(0, F, threads, [&](int f) {
-    PuppetJacobians j;
-    const Eigen::VectorXd base = puppet.Evaluate(rows, PoseParametersFromFrame(poses.frames[f]),
-                                                 Eigen::VectorXd::Zero(S), &j, StrainMapping::kLinear);
-    Eigen::MatrixXd Jm = Eigen::MatrixXd::Zero(3 * M, S);
-    Eigen::VectorXd r(3 * M);
-    for (int k = 0; k < M; ++k) {
-      const MarkerEmbedding& e = markers.embeddings[k];
-      Eigen::Vector3d bk = e.offset_mm;
-      for (int c = 0; c < 3; ++c) {
-        const int sl = slot[e.vertices[c]];
-        bk += e.weights[c] * base.segment<3>(3 * sl);
-        Jm.middleRows(3 * k, 3) += e.weights[c] * j.d_gamma.middleRows(3 * sl, 3);
-      }
-      r.segment<3>(3 * k) = observed.row(f).segment<3>(3 * k).transpose() - bk;
-    }
-    A[f] = w * Jm.transpose() * Jm + prior_scale * Pw;
-    b.col(f) = w * Jm.transpose() * r + prior_scale * Pw * mu;
+    const MarkerFrame m = EvaluateMarkerFrame(puppet, rig, markers, observed, f);
+    A[f] = w * m.Jm.transpose() * m.Jm + prior_scale * Pw;
+    b.col(f) = w * m.Jm.transpose() * m.r + prior_scale * Pw * mu;
   });
   // The temporal operator D (rows of Δᵏ) applied as Dᵀ D through the stencil.
   auto apply = [&](const Eigen::MatrixXd& x) {
@@ -606,8 +614,8 @@ Stat MarkerFloorTemporal(const Puppet& puppet, const std::string& shot_dir, cons
   std::vector<VertexErrorStats> per(frames.size());
   ParallelFor(0, int(frames.size()), threads, [&](int i) {
     const int f = frames[i];
-    const Eigen::VectorXd m =
-        puppet.Evaluate(mask_rows, PoseParametersFromFrame(poses.frames[f]), x.col(f), nullptr, StrainMapping::kLinear);
+    const Eigen::VectorXd m = puppet.Evaluate(mask_rows, PoseParametersFromFrame(rig.poses.frames[f]), x.col(f),
+                                              nullptr, StrainMapping::kLinear);
     for (int v = 0; v < int(puppet.face_mask.size()); ++v)
       per[i].Add((m.segment<3>(3 * v) - truth[f].row(puppet.face_mask[v]).transpose()).norm());
   });

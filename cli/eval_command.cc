@@ -99,8 +99,10 @@ void RunEval(const EvalArgs& a) {
       options.marker_filter.robust_min_mm =
           mf.value("robust_min_mm", options.marker_filter.robust_min_mm);
       options.marker_filter.fill_gaps_frames = mf.value("fill_gaps_frames", 0);
-      // A report without the fields is from a solve whose filter had one width for every marker.
+      // A report without the fields is from a filter of one width for every marker, whose
+      // robustness passes did not look at the neighbours.
       options.marker_filter.adaptive_width = mf.value("adaptive_width", false);
+      options.marker_filter.coherent_robustness = mf.value("coherent_robustness", false);
       options.marker_filter.max_half_width_frames =
           mf.value("max_half_width_frames", options.marker_filter.max_half_width_frames);
       options.marker_filter.min_noise_mm = mf.value("min_noise_mm", 0.0);

@@ -82,6 +82,8 @@ void AddSolveCommand(CLI::App& app) {
       ->check(kPositive);
   cmd->add_flag("--marker-filter-fixed", [a](int64_t) { a->solve.marker_filter.adaptive_width = false; },
                 "filter every marker at --marker-filter instead of choosing its half-width");
+  cmd->add_flag("--marker-filter-alone", [a](int64_t) { a->solve.marker_filter.coherent_robustness = false; },
+                "the filter's robustness passes judge each marker alone, not against its neighbours' motion");
   cmd->add_option(
          "--fill-gaps", a->solve.marker_filter.fill_gaps_frames,
          "fill marker gaps of at most this many frames at 60 fps from the filter's curve (0: off)")

@@ -45,6 +45,7 @@ Json WriteSolveOutputs(const std::string& dir,
                              {"adaptive_width", filter.adaptive_width},
                              {"max_half_width_frames", filter.max_half_width_frames},
                              {"robust_iterations", filter.robust_iterations},
+                             {"coherent_robustness", filter.coherent_robustness},
                              {"robust_min_mm", filter.robust_min_mm},
                              {"fill_gaps_frames", filter.fill_gaps_frames},
                              {"min_noise_mm", filter.min_noise_mm}};

@@ -94,6 +94,7 @@ const std::map<std::string, Setter<ShotSolveOptions>>& SolveKeywords() {
       {"marker_filter", [](O* o, const py::handle& v) { o->solve.marker_filter.half_width_frames = v.cast<double>(); }},
       {"marker_filter_max", [](O* o, const py::handle& v) { o->solve.marker_filter.max_half_width_frames = v.cast<int>(); }},
       {"marker_filter_fixed", [](O* o, const py::handle& v) { o->solve.marker_filter.adaptive_width = !v.cast<bool>(); }},
+      {"marker_filter_alone", [](O* o, const py::handle& v) { o->solve.marker_filter.coherent_robustness = !v.cast<bool>(); }},
       {"fill_gaps", [](O* o, const py::handle& v) { o->solve.marker_filter.fill_gaps_frames = v.cast<double>(); }},
       {"solve_vertices", [](O* o, const py::handle& v) { o->solve.max_solve_vertices = v.cast<int>(); }},
       {"ae_weight", [](O* o, const py::handle& v) { o->solve.strain.autoencoder_weight = v.cast<double>(); }},

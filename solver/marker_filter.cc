@@ -121,7 +121,8 @@ Json MarkerFilterStats::ToJson() const {
           {"filled_samples", filled_samples},
           {"half_width_frames", half_width_frames},
           {"adaptive_half_widths", widths},
-          {"kept_noise_fraction", kept_noise_fraction}};
+          {"kept_noise_fraction", kept_noise_fraction},
+          {"restored_samples", restored_samples}};
 }
 
 double EstimateMarkerNoise(const Eigen::MatrixXd& xyz, const VisibilityMask& visible) {
@@ -137,6 +138,181 @@ double EstimateMarkerNoise(const Eigen::MatrixXd& xyz, const VisibilityMask& vis
   if (d.empty()) return -1;
   return 1.4826 * Median(&d) / std::sqrt(6.0);
 }
+
+namespace {
+
+// One marker through the filter's stages: its robustness weights, the frames of short gaps it
+// fills, its curve (F × 3) and the noise share kept per frame (Σ_s L_ts²), its chosen width.
+struct MarkerTrack {
+  std::vector<double> robust, weight_sq;
+  std::vector<char> fill;
+  Eigen::MatrixXd fit;
+  int width = 0;
+};
+
+// The frames of gaps of at most max_gap frames with valid samples on both sides.
+std::vector<char> ShortGaps(const VisibilityMask& visible, int k, int max_gap) {
+  const int F = int(visible.rows());
+  std::vector<char> fill(F, 0);
+  for (int f = 0; f < F;) {
+    if (visible(f, k)) {
+      ++f;
+      continue;
+    }
+    int end = f;
+    while (end < F && !visible(end, k)) ++end;
+    if (f > 0 && end < F && end - f <= max_gap) std::fill(fill.begin() + f, fill.begin() + end, 1);
+    f = end;
+  }
+  return fill;
+}
+
+// The curve of marker k at half-width h with its current robustness weights.
+void FitCurve(const Eigen::MatrixXd& raw, const VisibilityMask& visible, int k, int h, MarkerTrack* m) {
+  const int F = int(visible.rows());
+  for (int f = 0; f < F; ++f) {
+    if (!visible(f, k) && !m->fill[f]) continue;
+    // Samples the robustness weights left out can leave too few in the window: it widens, up to
+    // 3h. A gap frame needs two samples on each side (an interpolation, never an extrapolation).
+    const LocalFit l = FitLocalQuadratic(raw, visible, m->robust, k, f, h, m->fill[f] != 0);
+    m->fit.row(f) = l.ok ? l.value
+                         : (visible(f, k) ? Eigen::Matrix<double, 1, 3>(raw.block<1, 3>(f, 3 * k))
+                                          : Eigen::Matrix<double, 1, 3>::Constant(NAN));
+    m->weight_sq[f] = l.ok ? l.weight_sq : 1.0;
+  }
+}
+
+// Stage 1: the curve at h and robustness_iterations passes of bisquare weights from its
+// residuals, scaled by the marker's median residual, never below robust_min_mm (on clean markers
+// a fast lip that a local quadratic misses by a few tenths would otherwise read as an outlier).
+MarkerTrack RobustCurve(const Eigen::MatrixXd& raw, const VisibilityMask& visible, const MarkerFilterOptions& options,
+                        int k, int h, int max_gap) {
+  const int F = int(visible.rows());
+  MarkerTrack m;
+  m.robust.assign(F, 1.0);
+  m.weight_sq.assign(F, 1.0);
+  m.fill = ShortGaps(visible, k, max_gap);
+  m.fit.resize(F, 3);
+  m.width = h;
+  std::vector<double> residual(F, 0.0);
+  for (int pass = 0; pass <= options.robust_iterations; ++pass) {
+    FitCurve(raw, visible, k, h, &m);
+    if (pass == options.robust_iterations) break;
+    std::vector<double> r;
+    for (int f = 0; f < F; ++f)
+      if (visible(f, k)) {
+        residual[f] = (raw.block<1, 3>(f, 3 * k) - m.fit.row(f)).norm();
+        r.push_back(residual[f]);
+      }
+    const double scale = std::max(6 * Median(&r), options.robust_min_mm);
+    for (int f = 0; f < F; ++f) {
+      if (!visible(f, k)) continue;
+      const double x = residual[f] / scale;
+      m.robust[f] = x < 1 ? (1 - x * x) * (1 - x * x) : 0.0;
+    }
+  }
+  return m;
+}
+
+// Each marker's nearest `count` others by their mean position over the valid samples.
+std::vector<std::vector<int>> NearestMarkers(const Eigen::MatrixXd& raw, const VisibilityMask& visible, int count) {
+  const int F = int(visible.rows()), M = int(visible.cols());
+  Eigen::MatrixX3d mean = Eigen::MatrixX3d::Zero(M, 3);
+  std::vector<int> n(M, 0);
+  for (int k = 0; k < M; ++k)
+    for (int f = 0; f < F; ++f)
+      if (visible(f, k)) mean.row(k) += raw.block<1, 3>(f, 3 * k), ++n[k];
+  std::vector<std::vector<int>> near(M);
+  for (int k = 0; k < M; ++k) {
+    if (n[k] == 0) continue;
+    mean.row(k) /= n[k];
+  }
+  for (int k = 0; k < M; ++k) {
+    if (n[k] == 0) continue;
+    std::vector<std::pair<double, int>> d;
+    for (int j = 0; j < M; ++j)
+      if (j != k && n[j] > 0) d.push_back({(mean.row(j) - mean.row(k)).squaredNorm(), j});
+    const int c = std::min(count, int(d.size()));
+    std::partial_sort(d.begin(), d.begin() + c, d.end());
+    for (int i = 0; i < c; ++i) near[k].push_back(d[i].second);
+  }
+  return near;
+}
+
+// Stage 2: a sample the robustness passes weighed down is given back its full weight when a
+// neighbouring marker misses its own curve the same way at that frame (at least half as far,
+// within 60° of the same direction): the face moved faster than the curves follow, which moves
+// neighbours together, where an outlier or a label swap moves one marker alone. Returns how many.
+int RestoreCoherentSamples(const Eigen::MatrixXd& raw, const VisibilityMask& visible,
+                           const std::vector<std::vector<int>>& near, std::vector<MarkerTrack>* tracks,
+                           std::vector<char>* changed) {
+  const int F = int(visible.rows()), M = int(visible.cols());
+  auto residual = [&](int f, int k) -> Eigen::Vector3d {
+    return (raw.block<1, 3>(f, 3 * k) - (*tracks)[k].fit.row(f)).transpose();
+  };
+  std::vector<std::vector<int>> restore(M);
+  for (int k = 0; k < M; ++k)
+    for (int f = 0; f < F; ++f) {
+      if (!visible(f, k) || (*tracks)[k].robust[f] >= 1) continue;
+      const Eigen::Vector3d rk = residual(f, k);
+      const double nk = rk.norm();
+      int coherent = 0;
+      for (int j : near[k]) {
+        if (!visible(f, j)) continue;
+        const Eigen::Vector3d rj = residual(f, j);
+        const double nj = rj.norm();
+        coherent += nj >= 0.5 * nk && rj.dot(rk) >= 0.5 * nj * nk;
+      }
+      if (coherent >= 2) restore[k].push_back(f);
+    }
+  int restored = 0;
+  for (int k = 0; k < M; ++k) {
+    for (int f : restore[k]) (*tracks)[k].robust[f] = 1.0;
+    (*changed)[k] = !restore[k].empty();
+    restored += int(restore[k].size());
+  }
+  return restored;
+}
+
+// Stage 3 (adaptive_width): Stein's unbiased risk estimate of each candidate smoother L on the
+// marker's inlying samples (robustness weight > 0), with the constant −nσ² left out,
+//   R(L) = Σ_t ‖y_t − (L y)_t‖² + 2 · 3σ² Σ_t L_tt,
+// the samples themselves (L = I) costing 6σ² n. The lowest wins; replaced and gap samples take
+// the curve of the chosen width (the robustness passes' where the samples are kept).
+void ChooseWidth(const Eigen::MatrixXd& raw, const VisibilityMask& visible, const MarkerFilterOptions& options,
+                 double rate, double sigma2, int k, MarkerTrack* m) {
+  const int F = int(visible.rows());
+  long inliers = 0;
+  for (int f = 0; f < F; ++f) inliers += visible(f, k) && m->robust[f] > 0;
+  double best = 6 * sigma2 * double(inliers);  // the samples themselves
+  int best_h = 0;
+  Eigen::MatrixXd best_fit, candidate(F, 3);
+  std::vector<double> best_sq, sq(F, 1.0);
+  for (int base : kAdaptiveHalfWidths) {
+    if (base == 0 || base > options.max_half_width_frames) continue;
+    const int w = std::max(1, int(std::lround(base * rate)));
+    double risk = 0;
+    for (int f = 0; f < F; ++f) {
+      if (!visible(f, k) && !m->fill[f]) continue;
+      const LocalFit l = FitLocalQuadratic(raw, visible, m->robust, k, f, w, m->fill[f] != 0);
+      candidate.row(f) = l.ok ? l.value : m->fit.row(f);
+      sq[f] = l.ok ? l.weight_sq : m->weight_sq[f];
+      if (visible(f, k) && m->robust[f] > 0)
+        risk += (raw.block<1, 3>(f, 3 * k) - candidate.row(f)).squaredNorm() + 6 * sigma2 * (l.ok ? l.leverage : 1.0);
+    }
+    if (risk < best) best = risk, best_h = w, best_fit = candidate, best_sq = sq;
+  }
+  m->width = best_h;
+  if (best_h > 0) {
+    m->fit = best_fit;
+    m->weight_sq = best_sq;
+    return;
+  }
+  for (int f = 0; f < F; ++f)
+    if (visible(f, k) && m->robust[f] > 0) m->fit.row(f) = raw.block<1, 3>(f, 3 * k), m->weight_sq[f] = 1.0;
+}
+
+}  // namespace
 
 MarkerFilterStats FilterMarkerTracks(const MarkerFilterOptions& options,
                                      double fps,
@@ -156,133 +332,43 @@ MarkerFilterStats FilterMarkerTracks(const MarkerFilterOptions& options,
   const int max_gap = int(std::lround(options.fill_gaps_frames * rate));
   stats.half_width_frames = h;
   const Eigen::MatrixXd raw = *xyz;
-  // Markers are independent (each reads and writes only its own columns): in parallel, with
-  // per-marker sums added in marker order, so the result does not depend on the thread count.
-  std::vector<double> change2(M, 0.0);
-  std::vector<long> coords(M, 0);
-  std::vector<int> replaced(M, 0), filled(M, 0), chosen(M, h);
-  std::vector<double> kept_sq(M, 0.0);
-  std::vector<long> kept_n(M, 0);
-  // adaptive_width: Stein's unbiased risk estimate of each candidate smoother L on the marker's
-  // inlying samples (robustness weight > 0), with the constant −nσ² left out,
-  //   R(L) = Σ_t ‖y_t − (L y)_t‖² + 2 · 3σ² Σ_t L_tt,
-  // the samples themselves (L = I) costing 6σ² n. The lowest wins; replaced and gap samples take
-  // the curve of the chosen width (the robustness passes' where the samples are kept).
+  // Each stage runs over markers in parallel; a marker reads and writes only its own track (the
+  // coherence stage reads its neighbours' curves of the stage before), and sums are added in
+  // marker order, so the result does not depend on the thread count.
+  std::vector<MarkerTrack> tracks(M);
+  ParallelFor(0, M, options.threads, [&](int k) { tracks[k] = RobustCurve(raw, visible, options, k, h, max_gap); });
+  if (options.robust_iterations > 0 && options.coherent_robustness) {
+    std::vector<char> changed(M, 0);
+    stats.restored_samples = RestoreCoherentSamples(raw, visible, NearestMarkers(raw, visible, 6), &tracks, &changed);
+    ParallelFor(0, M, options.threads, [&](int k) {
+      if (changed[k]) FitCurve(raw, visible, k, h, &tracks[k]);
+    });
+  }
   const double sigma2 = stats.noise_mm * stats.noise_mm;
-  const bool adaptive = options.adaptive_width;
-  auto ChooseWidth = [&](int k, const std::vector<double>& robust, const std::vector<char>& fill,
-                         Eigen::MatrixXd* fit, std::vector<double>* weight_sq, int* width) {
-    long inliers = 0;
-    for (int f = 0; f < F; ++f) inliers += visible(f, k) && robust[f] > 0;
-    double best = 6 * sigma2 * double(inliers);  // the samples themselves
-    int best_h = 0;
-    Eigen::MatrixXd best_fit;
-    std::vector<double> best_sq;
-    Eigen::MatrixXd candidate(F, 3);
-    std::vector<double> sq(F, 1.0);
-    for (int base : kAdaptiveHalfWidths) {
-      if (base == 0 || base > options.max_half_width_frames) continue;
-      const int w = std::max(1, int(std::lround(base * rate)));
-      double risk = 0;
-      for (int f = 0; f < F; ++f) {
-        if (!visible(f, k) && !fill[f]) continue;
-        const LocalFit l = FitLocalQuadratic(raw, visible, robust, k, f, w, fill[f] != 0);
-        candidate.row(f) = l.ok ? l.value : fit->row(f);
-        sq[f] = l.ok ? l.weight_sq : (*weight_sq)[f];
-        if (visible(f, k) && robust[f] > 0)
-          risk += (raw.block<1, 3>(f, 3 * k) - candidate.row(f)).squaredNorm() +
-                  6 * sigma2 * (l.ok ? l.leverage : 1.0);
-      }
-      if (risk < best) best = risk, best_h = w, best_fit = candidate, best_sq = sq;
-    }
-    *width = best_h;
-    if (best_h > 0) {
-      *fit = best_fit;
-      *weight_sq = best_sq;
-      return;
-    }
-    for (int f = 0; f < F; ++f)
-      if (visible(f, k) && robust[f] > 0) fit->row(f) = raw.block<1, 3>(f, 3 * k), (*weight_sq)[f] = 1.0;
-  };
-  ParallelFor(0, M, options.threads, [&](int k) {
-    std::vector<double> robust(F), residual(F), weight_sq(F, 1.0);
-    std::vector<char> fill(F);
-    // Gaps of at most max_gap frames with valid samples on both sides are evaluated too.
-    std::fill(fill.begin(), fill.end(), 0);
-    for (int f = 0; f < F;) {
-      if (visible(f, k)) {
-        ++f;
-        continue;
-      }
-      int end = f;
-      while (end < F && !visible(end, k)) ++end;
-      if (f > 0 && end < F && end - f <= max_gap)
-        std::fill(fill.begin() + f, fill.begin() + end, 1);
-      f = end;
-    }
-    std::fill(robust.begin(), robust.end(), 1.0);
-    Eigen::MatrixXd fit(F, 3);
-    for (int pass = 0; pass <= options.robust_iterations; ++pass) {
-      for (int f = 0; f < F; ++f) {
-        if (!visible(f, k) && !fill[f]) continue;
-        // Samples the robustness weights left out (an outlier and, in the first passes, the
-        // neighbours it was smeared into) can leave too few in the window: widen it, up to 3h.
-        // A gap frame needs two samples on each side (an interpolation, never an extrapolation).
-        const LocalFit l = FitLocalQuadratic(raw, visible, robust, k, f, h, fill[f] != 0);
-        fit.row(f) = l.ok ? l.value
-                          : (visible(f, k) ? Eigen::Matrix<double, 1, 3>(raw.block<1, 3>(f, 3 * k))
-                                           : Eigen::Matrix<double, 1, 3>::Constant(NAN));
-        weight_sq[f] = l.ok ? l.weight_sq : 1.0;
-      }
-      if (pass == options.robust_iterations) break;
-      // Bisquare weights from this pass's residuals, scaled by the marker's median residual.
-      std::vector<double> r;
-      for (int f = 0; f < F; ++f)
-        if (visible(f, k)) {
-          residual[f] = (raw.block<1, 3>(f, 3 * k) - fit.row(f)).norm();
-          r.push_back(residual[f]);
-        }
-      // Never below robust_min_mm: on clean markers a fast lip that a local quadratic misses by
-      // a few tenths would otherwise read as an outlier (and round-off, on exact data).
-      const double scale = std::max(6 * Median(&r), options.robust_min_mm);
-      for (int f = 0; f < F; ++f) {
-        if (!visible(f, k)) continue;
-        const double x = residual[f] / scale;
-        robust[f] = x < 1 ? (1 - x * x) * (1 - x * x) : 0.0;
-      }
-    }
-    if (adaptive) ChooseWidth(k, robust, fill, &fit, &weight_sq, &chosen[k]);
+  if (options.adaptive_width)
+    ParallelFor(0, M, options.threads, [&](int k) { ChooseWidth(raw, visible, options, rate, sigma2, k, &tracks[k]); });
+  // Stage 4: the curves replace the samples; filled gap frames become visible only now, so no fit
+  // read another gap frame's estimate.
+  double change_sum = 0, kept_sum = 0;
+  long coord_sum = 0, kept_count = 0;
+  for (int k = 0; k < M; ++k) {
+    const MarkerTrack& m = tracks[k];
     for (int f = 0; f < F; ++f) {
       if (visible(f, k)) {
-        if (robust[f] > 0) kept_sq[k] += weight_sq[f], ++kept_n[k];
-        if (options.robust_iterations > 0 && robust[f] == 0) ++replaced[k];
-        change2[k] += (fit.row(f) - raw.block<1, 3>(f, 3 * k)).squaredNorm();
-        coords[k] += 3;
-        xyz->block<1, 3>(f, 3 * k) = fit.row(f);
-      } else if (fill[f] && fit.row(f).allFinite()) {
-        // Visible only now that the marker is done, so no fit read another gap frame's estimate.
-        xyz->block<1, 3>(f, 3 * k) = fit.row(f);
+        if (m.robust[f] > 0) kept_sum += m.weight_sq[f], ++kept_count;
+        if (options.robust_iterations > 0 && m.robust[f] == 0) ++stats.replaced_samples;
+        change_sum += (m.fit.row(f) - raw.block<1, 3>(f, 3 * k)).squaredNorm();
+        coord_sum += 3;
+        xyz->block<1, 3>(f, 3 * k) = m.fit.row(f);
+      } else if (m.fill[f] && m.fit.row(f).allFinite()) {
+        xyz->block<1, 3>(f, 3 * k) = m.fit.row(f);
         visible(f, k) = true;
-        ++filled[k];
+        ++stats.filled_samples;
       }
     }
-  });
-  double change_sum = 0;
-  long coord_sum = 0;
-  for (int k = 0; k < M; ++k) {
-    change_sum += change2[k];
-    coord_sum += coords[k];
-    stats.replaced_samples += replaced[k];
-    stats.filled_samples += filled[k];
+    if (options.adaptive_width) ++stats.adaptive_half_widths[m.width];
   }
   stats.change_rms_mm = coord_sum ? std::sqrt(change_sum / double(coord_sum)) : 0.0;
-  double kept_sum = 0;
-  long kept_count = 0;
-  for (int k = 0; k < M; ++k) {
-    kept_sum += kept_sq[k];
-    kept_count += kept_n[k];
-    if (adaptive) ++stats.adaptive_half_widths[chosen[k]];
-  }
   stats.kept_noise_fraction = kept_count ? std::sqrt(kept_sum / double(kept_count)) : 1.0;
   return stats;
 }

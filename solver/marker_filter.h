@@ -36,6 +36,11 @@ struct MarkerFilterOptions {
   // quadratic by (validation shot, triangulated: 0.0247 mm against 0.0241 without robustness).
   int robust_iterations = 2;
   double robust_min_mm = 1.0;
+  // A sample the robustness passes weighed down gets its full weight back when one of its six
+  // nearest markers misses its own curve the same way at that frame (the face moved faster than
+  // the curve follows; an outlier or a swap moves one marker alone): on the ICT world's speech the
+  // passes otherwise replace real samples of fast lips (docs/solver.md, "Marker filtering").
+  bool coherent_robustness = true;
   // Gaps of at most this many frames at 60 fps (scaled by fps / 60) with two valid samples on
   // each side within the window are filled with the local quadratic there and become visible.
   // 0: missing samples stay missing. Longer gaps (an occlusion) are left to the pseudo-inverse's
@@ -60,6 +65,8 @@ struct MarkerFilterStats {
   double change_rms_mm = 0;
   // Samples whose final robustness weight was 0 (replaced by their neighbours' curve).
   int replaced_samples = 0;
+  // Samples given back their full weight because a neighbouring marker moved the same way.
+  int restored_samples = 0;
   // Missing samples filled (MarkerFilterOptions::fill_gaps_frames).
   int filled_samples = 0;
   int half_width_frames = 0;  // the robustness passes' half-width, after scaling by the frame rate

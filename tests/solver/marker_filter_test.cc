@@ -178,6 +178,47 @@ TEST(MarkerFilterTest, AdaptiveWidthFollowsFastMarkersAndSmoothsSlowOnes) {
   EXPECT_LT(sf.kept_noise_fraction, 0.7);
 }
 
+// Fast events that move neighbouring markers together (a lip opening and closing within two
+// frames) are motion, not outliers: their samples keep their weight (coherent_robustness), so
+// the lip's width is chosen on them and its track keeps them. An outlier on one marker alone is
+// still replaced.
+TEST(MarkerFilterTest, NeighboursMovingTogetherAreNotOutliers) {
+  const int F = 120, M = 8;
+  Eigen::MatrixXd truth(F, 3 * M);
+  for (int f = 0; f < F; ++f)
+    for (int k = 0; k < M; ++k) {
+      // Markers 0–3 a lip 2 mm apart, 4–7 a cheek 20 mm away; the lip moves 6 mm every 15
+      // frames, each time within two, which a ±3-frame quadratic misses by more than 1 mm.
+      double lip = 0;
+      for (int e = 15; e < F; e += 15) lip += ((e / 15) % 2 ? -6.0 : 6.0) / (1.0 + std::exp(-(f - e) / 0.35));
+      truth.block<1, 3>(f, 3 * k) = Eigen::RowVector3d(2.0 * k + (k >= 4 ? 20.0 : 0.0), 0.1 * f, k < 4 ? lip : 0.0);
+    }
+  Random rng(21);
+  Eigen::MatrixXd noisy = truth;
+  for (int f = 0; f < F; ++f)
+    for (int c = 0; c < 3 * M; ++c) noisy(f, c) += 0.05 * rng.Normal();
+  noisy(30, 3 * 6 + 2) += 6.0;  // one cheek marker, one frame 6 mm off
+  VisibilityMask visible = VisibilityMask::Constant(F, M, true);
+  MarkerFilterOptions on;
+  on.min_noise_mm = 0;  // 0.05 mm noise: at the default gate
+  MarkerFilterOptions off = on;
+  off.coherent_robustness = false;
+  Eigen::MatrixXd with = noisy, without = noisy;
+  const MarkerFilterStats s = FilterMarkerTracks(on, 60.0, &visible, &with);
+  const MarkerFilterStats s_off = FilterMarkerTracks(off, 60.0, &visible, &without);
+  EXPECT_GT(s.restored_samples, 0);
+  EXPECT_EQ(s_off.restored_samples, 0);
+  EXPECT_LT(s.replaced_samples, s_off.replaced_samples);
+  VisibilityMask lip = VisibilityMask::Constant(F, M, false);
+  lip.leftCols(4).setConstant(true);
+  const double raw = Rms(noisy, truth, lip);
+  EXPECT_LT(Rms(with, truth, lip), 1.5 * raw) << "the lip keeps its motion";
+  EXPECT_GT(Rms(without, truth, lip), 1.5 * Rms(with, truth, lip))
+      << "without its neighbours the passes cut it";
+  for (const Eigen::MatrixXd* out : {&with, &without})  // the outlier is put back on the curve
+    EXPECT_LT(std::abs((*out)(30, 3 * 6 + 2) - truth(30, 3 * 6 + 2)), 0.2);
+}
+
 TEST(MarkerFilterTest, ResultDoesNotDependOnThreads) {
   const int F = 200, M = 30;
   Eigen::MatrixXd xyz = SmoothTracks(F, M);
