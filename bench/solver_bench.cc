@@ -499,6 +499,13 @@ MarkerFrame EvaluateMarkerFrame(const Puppet& puppet, const MarkerRig& rig, cons
   }
   return out;
 }
+// The frames a floor is evaluated on: at most 120 of F, evenly strided.
+std::vector<int> FloorFrames(int F) {
+  const int stride = std::max(1, (F + 119) / 120);
+  std::vector<int> frames;
+  for (int f = 0; f < F; f += stride) frames.push_back(f);
+  return frames;
+}
 // The strain prior's precision (Σ + 10⁻⁶ mean(diag Σ) I)⁻¹.
 Eigen::MatrixXd StrainPrecision(const Puppet& puppet) {
   const Eigen::MatrixXd& C = puppet.strain_prior.covariance;
@@ -524,9 +531,7 @@ Stat MarkerFloor(const Puppet& puppet, const std::string& shot_dir, const std::v
     precision = prior_scale * StrainPrecision(puppet);
     mu = puppet.strain_prior.mean;
   }
-  const int stride = std::max(1, (F + 119) / 120);
-  std::vector<int> frames;
-  for (int f = 0; f < F; f += stride) frames.push_back(f);
+  const std::vector<int> frames = FloorFrames(F);
   std::vector<VertexErrorStats> per(frames.size());
   ParallelFor(0, int(frames.size()), threads, [&](int i) {
     const int f = frames[i];
@@ -608,9 +613,7 @@ Stat MarkerFloorTemporal(const Puppet& puppet, const std::string& shot_dir, cons
     rz = rz_new;
   }
   const PuppetRows mask_rows = puppet.Rows(puppet.face_mask);
-  const int stride = std::max(1, (F + 119) / 120);
-  std::vector<int> frames;
-  for (int f = 0; f < F; f += stride) frames.push_back(f);
+  const std::vector<int> frames = FloorFrames(F);
   std::vector<VertexErrorStats> per(frames.size());
   ParallelFor(0, int(frames.size()), threads, [&](int i) {
     const int f = frames[i];
