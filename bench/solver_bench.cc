@@ -29,6 +29,8 @@
 // estimator through this rig with a Gaussian prior reads from these markers knowing the pose.
 // --floors-only / --no-floors: the floors alone, or the solves alone; --variants: these marker
 // sets only; --facs: which FACS rigs to solve; --set: solve options for experiments (ApplySet).
+// Environment: SINEW_BENCH_FILTER_STATS prints the marker filter's outcome per solve;
+// SINEW_BENCH_POSE_FLOOR the markers' floors at sinew's solved poses (3D rows).
 // Table: mean (max) vertex error, mm, face mask; written to DIR/accuracy.{json,md}.
 // --face B (issue 7): the actor is a second face that is not the template (`synth actor --variant
 // B`: other proportions, a random triangulation, at the scale's vertex count), delivered as a
@@ -327,6 +329,7 @@ struct Row {
   double seam_blend = 0, seam_other = 0, seam_truth = 0;
   // Mean vertex acceleration on the face mask, mm/frame² (solver/evaluation.h).
   double jitter_sinew = 0, jitter_facs = 0, jitter_truth = 0;
+  std::vector<PoseParameters> theta;  // sinew's solved poses
 };
 
 std::vector<Eigen::MatrixX3d> SinewMeshes(const Puppet& p, const SolveResult& r, int threads) {
@@ -381,6 +384,7 @@ Row SolveOne(const Puppet& puppet, const FacsRig& posed, const FacsRig& unposed,
   auto t0 = std::chrono::steady_clock::now();
   const SolveResult sr = Solve(puppet, markers, so);
   row.sinew_s = Since(t0);
+  row.theta = sr.theta;
   if (std::getenv("SINEW_BENCH_FILTER_STATS"))
     std::fprintf(stderr, "  marker filter (%.3f s): %s\n", sr.summary.marker_filter_s,
                  sr.summary.marker_filter.ToJson().dump().c_str());
@@ -451,17 +455,18 @@ Stat RigFloor(const Puppet& puppet,
 // jaw controls when the generator's pivot is given) and the puppet's rows of `extra` vertices plus
 // every marker-triangle vertex.
 struct MarkerRig {
-  PoseTrack poses;
+  std::vector<PoseParameters> theta;  // per frame
   PuppetRows rows;
   std::vector<int> slot;  // vertex id → row, −1 when not a row
 };
 MarkerRig MakeMarkerRig(const Puppet& puppet, const std::string& shot_dir, const Eigen::Vector3d* generator_pivot,
                         const SolveMarkers& markers, std::vector<int> ids) {
   MarkerRig m;
-  m.poses = ReadPoses(JoinPath(shot_dir, "truth/poses.json"));
+  PoseTrack poses = ReadPoses(JoinPath(shot_dir, "truth/poses.json"));
   if (generator_pivot != nullptr)
-    m.poses = WithCanonicalJawControls(std::move(m.poses), *generator_pivot,
-                                       puppet.joint_rest_positions[int(Joint::kJaw)]);
+    poses = WithCanonicalJawControls(std::move(poses), *generator_pivot,
+                                     puppet.joint_rest_positions[int(Joint::kJaw)]);
+  for (const auto& frame : poses.frames) m.theta.push_back(PoseParametersFromFrame(frame));
   for (const MarkerEmbedding& e : markers.embeddings)
     for (int c = 0; c < 3; ++c) ids.push_back(e.vertices[c]);
   std::sort(ids.begin(), ids.end());
@@ -482,7 +487,7 @@ MarkerFrame EvaluateMarkerFrame(const Puppet& puppet, const MarkerRig& rig, cons
   const int M = markers.num_markers(), S = puppet.num_strains();
   MarkerFrame out;
   PuppetJacobians j;
-  out.base = puppet.Evaluate(rig.rows, PoseParametersFromFrame(rig.poses.frames[f]), Eigen::VectorXd::Zero(S), &j,
+  out.base = puppet.Evaluate(rig.rows, rig.theta[f], Eigen::VectorXd::Zero(S), &j,
                              StrainMapping::kLinear);
   out.d_gamma = std::move(j.d_gamma);
   out.Jm = Eigen::MatrixXd::Zero(3 * M, S);
@@ -520,10 +525,13 @@ Eigen::MatrixXd StrainPrecision(const Puppet& puppet) {
 // `observed` markers (F × 3M, head space) have noise of that σ and g is the MAP estimate under the puppet's strain prior,
 // ‖J g − r‖²/σ² + prior_scale (g − μ)ᵀ Σ⁻¹ (g − μ): the Bayes estimate when prior_scale is 1.
 // No solve through this puppet reads the markers better at the true pose when the prior holds.
+// `theta`: these poses instead of the truth's (e.g. a solve's, to see what its pose costs).
 Stat MarkerFloor(const Puppet& puppet, const std::string& shot_dir, const std::vector<Eigen::MatrixX3d>& truth,
                  const Eigen::Vector3d* generator_pivot, const SolveMarkers& markers, const Eigen::MatrixXd& observed,
-                 double noise_mm, double prior_scale, int threads) {
-  const MarkerRig rig = MakeMarkerRig(puppet, shot_dir, generator_pivot, markers, puppet.face_mask);
+                 double noise_mm, double prior_scale, int threads,
+                 const std::vector<PoseParameters>* theta = nullptr) {
+  MarkerRig rig = MakeMarkerRig(puppet, shot_dir, generator_pivot, markers, puppet.face_mask);
+  if (theta != nullptr) rig.theta = *theta;
   const int F = int(truth.size()), S = puppet.num_strains();
   Eigen::MatrixXd precision = Eigen::MatrixXd::Zero(S, S);
   Eigen::VectorXd mu = Eigen::VectorXd::Zero(S);
@@ -617,7 +625,7 @@ Stat MarkerFloorTemporal(const Puppet& puppet, const std::string& shot_dir, cons
   std::vector<VertexErrorStats> per(frames.size());
   ParallelFor(0, int(frames.size()), threads, [&](int i) {
     const int f = frames[i];
-    const Eigen::VectorXd m = puppet.Evaluate(mask_rows, PoseParametersFromFrame(rig.poses.frames[f]), x.col(f),
+    const Eigen::VectorXd m = puppet.Evaluate(mask_rows, rig.theta[f], x.col(f),
                                               nullptr, StrainMapping::kLinear);
     for (int v = 0; v < int(puppet.face_mask.size()); ++v)
       per[i].Add((m.segment<3>(3 * v) - truth[f].row(puppet.face_mask[v]).transpose()).norm());
@@ -836,6 +844,21 @@ int RunAccuracy(const Args& a) {
       Row row = SolveOne(puppet, posed, unposed, markers, truth, a.threads, a.target_noise_mm, a);
       row.shot = shot_name;
       row.markers = v.name;
+      // SINEW_BENCH_POSE_FLOOR: the markers' floors at sinew's solved poses instead of the truth's,
+      // what the pose step costs the strains (3D rows).
+      if (std::getenv("SINEW_BENCH_POSE_FLOOR") && v.name == "3d" && int(row.theta.size()) == F) {
+        const Eigen::Vector3d* pivot = Imported(a) ? &generator_pivot : nullptr;
+        const SolveMarkers exact =
+            MatchMarkers(puppet, actor.markers, Corrupt(head, names, neutral_markers, fps, {0.0, 0.0, 0, 0}, 1));
+        Random rng(4242 + uint64_t(si));
+        Eigen::MatrixXd noisy = head;
+        for (int f = 0; f < F; ++f)
+          for (int c = 0; c < int(head.cols()); ++c) noisy(f, c) += 0.2 * rng.Normal();
+        const Stat e = MarkerFloor(puppet, shot_dir, truth, pivot, exact, head, 0.0, 0.0, a.threads, &row.theta);
+        const Stat n = MarkerFloor(puppet, shot_dir, truth, pivot, exact, noisy, 0.2, 0.3, a.threads, &row.theta);
+        std::fprintf(stderr, "  markers' floor at sinew's poses: exact %s, 0.2 mm per frame (prior x0.3) %s\n",
+                     Cell(e).c_str(), Cell(n).c_str());
+      }
       std::fprintf(stderr, "  sinew %s  FACS %s  FACS-puppet %s  targets %s  (sinew %.1f s, FACS %.1f s)\n",
                    Cell(row.sinew).c_str(), Cell(row.facs).c_str(), Cell(row.facs_unposed).c_str(),
                    Cell(row.targets).c_str(), row.sinew_s, row.facs_s);
