@@ -725,19 +725,31 @@ struct MarkerFloorRow {
   Stat exact, per_frame, in_time;
   std::string per_frame_setting, in_time_setting;
 };
-MarkerFloorRow MarkerFloors(const Args& a, const Puppet& puppet, const Actor& actor, const std::string& shot_dir,
-                            const std::vector<Eigen::MatrixX3d>& truth, const Eigen::MatrixXd& head,
-                            const std::vector<std::string>& names, const Eigen::MatrixX3d& neutral_markers, double fps,
-                            const Eigen::Vector3d* pivot, int shot_index) {
-  const int F = int(head.rows());
-  const SolveMarkers exact =
-      MatchMarkers(puppet, actor.markers, Corrupt(head, names, neutral_markers, fps, {0.0, 0.0, 0, 0}, 1));
-  MarkerFloorRow row;
-  row.exact = MarkerFloor(puppet, shot_dir, truth, pivot, exact, head, 0.0, 0.0, a.threads);
+// The markers the floors read: the truth's head-space positions (F × 3M), matched to the puppet
+// (all visible), and the same with 0.2 mm Gaussian noise (seeded by the shot).
+struct FloorMarkers {
+  SolveMarkers exact;
+  Eigen::MatrixXd head, noisy;
+};
+FloorMarkers MakeFloorMarkers(const Puppet& puppet, const Actor& actor, const Eigen::MatrixXd& head,
+                              const std::vector<std::string>& names, const Eigen::MatrixX3d& neutral_markers,
+                              double fps, int shot_index) {
+  FloorMarkers m;
+  m.exact = MatchMarkers(puppet, actor.markers, Corrupt(head, names, neutral_markers, fps, {0.0, 0.0, 0, 0}, 1));
+  m.head = head;
+  m.noisy = head;
   Random rng(4242 + uint64_t(shot_index));
-  Eigen::MatrixXd noisy = head;
-  for (int f = 0; f < F; ++f)
-    for (int c = 0; c < int(head.cols()); ++c) noisy(f, c) += 0.2 * rng.Normal();
+  for (int f = 0; f < int(head.rows()); ++f)
+    for (int c = 0; c < int(head.cols()); ++c) m.noisy(f, c) += 0.2 * rng.Normal();
+  return m;
+}
+MarkerFloorRow MarkerFloors(const Args& a, const Puppet& puppet, const std::string& shot_dir,
+                            const std::vector<Eigen::MatrixX3d>& truth, const FloorMarkers& m,
+                            const Eigen::Vector3d* pivot) {
+  const SolveMarkers& exact = m.exact;
+  const Eigen::MatrixXd& noisy = m.noisy;
+  MarkerFloorRow row;
+  row.exact = MarkerFloor(puppet, shot_dir, truth, pivot, exact, m.head, 0.0, 0.0, a.threads);
   row.per_frame.mean = row.in_time.mean = 1e300;
   char setting[96];
   for (double scale : {0.3, 1.0}) {
@@ -810,6 +822,7 @@ int RunAccuracy(const Args& a) {
     } else {
       head = HeadSpaceTruthMarkers(ReadShot(shot_dir), F, M);
     }
+    const FloorMarkers floor_markers = MakeFloorMarkers(puppet, actor, head, names, neutral_markers, fps, si);
     if (a.floors) {
     floors.push_back(
         RigFloor(puppet, shot_dir, truth, Imported(a) ? &generator_pivot : nullptr, a.threads));
@@ -819,8 +832,8 @@ int RunAccuracy(const Args& a) {
                    Cell(st).c_str());
     std::fprintf(stderr, "solver_bench: %s: the rig fitted to every truth frame: %s\n", shot_name.c_str(),
                  Cell(floors.back()).c_str());
-    marker_floors.push_back(MarkerFloors(a, puppet, actor, shot_dir, truth, head, names, neutral_markers, fps,
-                                         Imported(a) ? &generator_pivot : nullptr, si));
+    marker_floors.push_back(MarkerFloors(a, puppet, shot_dir, truth, floor_markers,
+                                         Imported(a) ? &generator_pivot : nullptr));
     }
     if (a.floors_only) continue;
     struct Variant {
@@ -848,14 +861,9 @@ int RunAccuracy(const Args& a) {
       // what the pose step costs the strains (3D rows).
       if (std::getenv("SINEW_BENCH_POSE_FLOOR") && v.name == "3d" && int(row.theta.size()) == F) {
         const Eigen::Vector3d* pivot = Imported(a) ? &generator_pivot : nullptr;
-        const SolveMarkers exact =
-            MatchMarkers(puppet, actor.markers, Corrupt(head, names, neutral_markers, fps, {0.0, 0.0, 0, 0}, 1));
-        Random rng(4242 + uint64_t(si));
-        Eigen::MatrixXd noisy = head;
-        for (int f = 0; f < F; ++f)
-          for (int c = 0; c < int(head.cols()); ++c) noisy(f, c) += 0.2 * rng.Normal();
-        const Stat e = MarkerFloor(puppet, shot_dir, truth, pivot, exact, head, 0.0, 0.0, a.threads, &row.theta);
-        const Stat n = MarkerFloor(puppet, shot_dir, truth, pivot, exact, noisy, 0.2, 0.3, a.threads, &row.theta);
+        const FloorMarkers& m = floor_markers;
+        const Stat e = MarkerFloor(puppet, shot_dir, truth, pivot, m.exact, m.head, 0.0, 0.0, a.threads, &row.theta);
+        const Stat n = MarkerFloor(puppet, shot_dir, truth, pivot, m.exact, m.noisy, 0.2, 0.3, a.threads, &row.theta);
         std::fprintf(stderr, "  markers' floor at sinew's poses: exact %s, 0.2 mm per frame (prior x0.3) %s\n",
                      Cell(e).c_str(), Cell(n).c_str());
       }

@@ -20,8 +20,9 @@ double Median(std::vector<double>* v) {
 
 // The robust local quadratic of marker k at frame f (docs/solver.md, "Marker filtering"): the
 // value, the weight of the frame's own sample in it (the leverage L_ff) and Σ_s L_fs², the share
-// of white noise variance it keeps. `ok` false where the window, widened up to 3h, holds fewer
-// than four weighted samples (a gap frame: fewer than two on either side).
+// of white noise variance it keeps (those two only with `weights`). `ok` false where the window,
+// widened up to 3h, holds fewer than four weighted samples (a gap frame: fewer than two on
+// either side).
 struct LocalFit {
   Eigen::Matrix<double, 1, 3> value;
   double leverage = 0, weight_sq = 0;
@@ -33,7 +34,8 @@ LocalFit FitLocalQuadratic(const Eigen::MatrixXd& raw,
                            int k,
                            int f,
                            int h,
-                           bool gap) {
+                           bool gap,
+                           bool weights) {
   const int F = int(visible.rows());
   LocalFit out;
   for (int width = h; width <= 3 * h; width += h) {
@@ -58,6 +60,9 @@ LocalFit FitLocalQuadratic(const Eigen::MatrixXd& raw,
     if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) continue;
     const Eigen::Matrix3d c = ldlt.solve(B);
     if (!c.allFinite()) continue;
+    out.value = c.row(0);
+    out.ok = true;
+    if (!weights) return out;
     // L_fs = w_s e₀ᵀ A⁻¹ φ_s: the row of the smoother that gives the value.
     const Eigen::Vector3d e0 = ldlt.solve(Eigen::Vector3d(1, 0, 0));
     double sq = 0;
@@ -70,9 +75,7 @@ LocalFit FitLocalQuadratic(const Eigen::MatrixXd& raw,
       sq += l * l;
       if (s == f) out.leverage = l;
     }
-    out.value = c.row(0);
     out.weight_sq = sq;
-    out.ok = true;
     return out;
   }
   return out;
@@ -167,14 +170,20 @@ std::vector<char> ShortGaps(const VisibilityMask& visible, int k, int max_gap) {
   return fill;
 }
 
-// The curve of marker k at half-width h with its current robustness weights.
-void FitCurve(const Eigen::MatrixXd& raw, const VisibilityMask& visible, int k, int h, MarkerTrack* m) {
+// The curve of marker k at half-width h with its current robustness weights; with `weights`, the
+// noise share kept per frame too (the robustness passes before the last need only the curve).
+void FitCurve(const Eigen::MatrixXd& raw,
+              const VisibilityMask& visible,
+              int k,
+              int h,
+              bool weights,
+              MarkerTrack* m) {
   const int F = int(visible.rows());
   for (int f = 0; f < F; ++f) {
     if (!visible(f, k) && !m->fill[f]) continue;
     // Samples the robustness weights left out can leave too few in the window: it widens, up to
     // 3h. A gap frame needs two samples on each side (an interpolation, never an extrapolation).
-    const LocalFit l = FitLocalQuadratic(raw, visible, m->robust, k, f, h, m->fill[f] != 0);
+    const LocalFit l = FitLocalQuadratic(raw, visible, m->robust, k, f, h, m->fill[f] != 0, weights);
     m->fit.row(f) = l.ok ? l.value
                          : (visible(f, k) ? Eigen::Matrix<double, 1, 3>(raw.block<1, 3>(f, 3 * k))
                                           : Eigen::Matrix<double, 1, 3>::Constant(NAN));
@@ -196,7 +205,7 @@ MarkerTrack RobustCurve(const Eigen::MatrixXd& raw, const VisibilityMask& visibl
   m.width = h;
   std::vector<double> residual(F, 0.0);
   for (int pass = 0; pass <= options.robust_iterations; ++pass) {
-    FitCurve(raw, visible, k, h, &m);
+    FitCurve(raw, visible, k, h, pass == options.robust_iterations, &m);
     if (pass == options.robust_iterations) break;
     std::vector<double> r;
     for (int f = 0; f < F; ++f)
@@ -294,7 +303,7 @@ void ChooseWidth(const Eigen::MatrixXd& raw, const VisibilityMask& visible, cons
     double risk = 0;
     for (int f = 0; f < F; ++f) {
       if (!visible(f, k) && !m->fill[f]) continue;
-      const LocalFit l = FitLocalQuadratic(raw, visible, m->robust, k, f, w, m->fill[f] != 0);
+      const LocalFit l = FitLocalQuadratic(raw, visible, m->robust, k, f, w, m->fill[f] != 0, true);
       candidate.row(f) = l.ok ? l.value : m->fit.row(f);
       sq[f] = l.ok ? l.weight_sq : m->weight_sq[f];
       if (visible(f, k) && m->robust[f] > 0)
@@ -341,7 +350,7 @@ MarkerFilterStats FilterMarkerTracks(const MarkerFilterOptions& options,
     std::vector<char> changed(M, 0);
     stats.restored_samples = RestoreCoherentSamples(raw, visible, NearestMarkers(raw, visible, 6), &tracks, &changed);
     ParallelFor(0, M, options.threads, [&](int k) {
-      if (changed[k]) FitCurve(raw, visible, k, h, &tracks[k]);
+      if (changed[k]) FitCurve(raw, visible, k, h, true, &tracks[k]);
     });
   }
   const double sigma2 = stats.noise_mm * stats.noise_mm;
