@@ -30,7 +30,9 @@
 // --floors-only / --no-floors: the floors alone, or the solves alone; --variants: these marker
 // sets only; --facs: which FACS rigs to solve; --set: solve options for experiments (ApplySet).
 // Environment: SINEW_BENCH_FILTER_STATS prints the marker filter's outcome per solve;
-// SINEW_BENCH_POSE_FLOOR the markers' floors at sinew's solved poses (3D rows).
+// SINEW_BENCH_POSE_FLOOR the markers' floors at sinew's solved poses (3D and exact rows), the pose
+// error per control and the poses (DIR/pose_SHOT.csv: truth θ, then sinew's); SINEW_BENCH_TRUE_JAW
+// holds every frame's jaw at the truth's (jaw keys). --variants exact: markers without noise.
 // Table: mean (max) vertex error, mm, face mask; written to DIR/accuracy.{json,md}.
 // --face B (issue 7): the actor is a second face that is not the template (`synth actor --variant
 // B`: other proportions, a random triangulation, at the scale's vertex count), delivered as a
@@ -363,6 +365,19 @@ void ApplySet(const std::vector<std::pair<std::string, double>>& sets, SolveOpti
     else if (k == "starget") so->strain.target_weight = v;
     else if (k == "ridge") so->strain.ridge_weight = v;
     else if (k == "alt") so->alternations = int(v);
+    else if (k == "pstart") so->pose_start_from_targets = v != 0;
+    else if (k == "pproj") so->pose.project_strains = v != 0;
+    else if (k == "pridge") so->pose.projection_ridge = v;
+    else if (k == "pjaw") so->pose.jaw_prior_weight = v;
+    else if (k == "pjawacc") so->pose.jaw_acceleration_weight = v;
+    else if (k == "pprotacc") so->pose.jaw_protrusion_acceleration_weight = v;
+    else if (k == "peyeacc") so->pose.eye_acceleration_weight = v;
+    else if (k == "peyeprior") so->pose.eye_prior_weight = v;
+    else if (k == "piter") so->pose.max_iterations = int(v);
+    else if (k == "phuber") so->pose.marker_loss_scale_mm = v;
+    else if (k == "ptarget") so->pose.target_weight = v;
+    else if (k == "paltall") so->alternation_all_vertices = v != 0;
+    else if (k == "paltit") so->alternation_pose_iterations = int(v);
     else if (k == "fsmooth") fo->smoothness_weight = v;
     else if (k == "fridge") fo->ridge_weight = v;
     else SINEW_THROW_INPUT() << "solver_bench: unknown --set " << k;
@@ -370,13 +385,16 @@ void ApplySet(const std::vector<std::pair<std::string, double>>& sets, SolveOpti
 }
 
 Row SolveOne(const Puppet& puppet, const FacsRig& posed, const FacsRig& unposed, const SolveMarkers& markers,
-             const std::vector<Eigen::MatrixX3d>& truth, int threads, double target_noise_mm, const Args& a) {
+             const std::vector<Eigen::MatrixX3d>& truth, int threads, double target_noise_mm, const Args& a,
+             const std::vector<PoseParameters>* jaw_keys = nullptr) {
   Row row;
   SolveOptions so;
   so.threads = threads;
   FacsBaselineOptions fo;
   fo.threads = threads;
   ApplySet(a.sets, &so, &fo);
+  if (jaw_keys != nullptr)
+    for (int f = 0; f < int(jaw_keys->size()); ++f) so.jaw_keys[f] = (*jaw_keys)[f].segment<3>(kThetaJaw);
   if (target_noise_mm > 0) {
     so.target_noise_from_markers = false;
     so.pseudo_inverse.noise_mm = target_noise_mm;
@@ -767,6 +785,43 @@ MarkerFloorRow MarkerFloors(const Args& a, const Puppet& puppet, const std::stri
   return row;
 }
 
+// SINEW_BENCH_POSE_FLOOR: what the pose step costs the strains. The markers' floors at sinew's
+// solved poses instead of the truth's, θ's rms error and bias per control, the exact floor with
+// the jaw or the eyes alone taken from the solve, and the poses (DIR/pose_NAME.csv: the truth's
+// θ, then sinew's, a frame per line).
+void ReportPoseDiagnostics(const Puppet& puppet, const Args& a, const std::string& shot_dir, const std::string& name,
+                           const std::vector<Eigen::MatrixX3d>& truth, const Eigen::Vector3d* pivot,
+                           const FloorMarkers& m, const std::vector<PoseParameters>& theta) {
+  const int F = int(truth.size());
+  auto floor = [&](const Eigen::MatrixXd& observed, double noise_mm, double prior_scale,
+                   const std::vector<PoseParameters>& poses) {
+    return Cell(MarkerFloor(puppet, shot_dir, truth, pivot, m.exact, observed, noise_mm, prior_scale, a.threads, &poses));
+  };
+  std::fprintf(stderr, "  markers' floor at sinew's poses: exact %s, 0.2 mm per frame (prior x0.3) %s\n",
+               floor(m.head, 0.0, 0.0, theta).c_str(), floor(m.noisy, 0.2, 0.3, theta).c_str());
+  const std::vector<PoseParameters> truth_theta = MakeMarkerRig(puppet, shot_dir, pivot, m.exact, {}).theta;
+  PoseParameters rms = PoseParameters::Zero(), bias = PoseParameters::Zero();
+  std::vector<PoseParameters> solved_jaw = truth_theta, solved_eyes = theta;
+  std::string csv;
+  for (int f = 0; f < F; ++f) {
+    const PoseParameters d = theta[f] - truth_theta[f];
+    rms += d.cwiseAbs2() / F;
+    bias += d / F;
+    solved_jaw[f].segment<3>(kThetaJaw) = theta[f].segment<3>(kThetaJaw);
+    solved_eyes[f].segment<3>(kThetaJaw) = truth_theta[f].segment<3>(kThetaJaw);
+    for (int i = 0; i < kNumPoseParameters; ++i) csv += std::to_string(truth_theta[f][i]) + ",";
+    for (int i = 0; i < kNumPoseParameters; ++i)
+      csv += std::to_string(theta[f][i]) + (i + 1 < kNumPoseParameters ? "," : "\n");
+  }
+  WriteFileAtomic(JoinPath(a.out, "pose_" + name + ".csv"), csv);
+  rms = rms.cwiseSqrt();
+  std::fprintf(stderr, "  pose error rms (bias): jaw %.4f (%.4f) %.4f (%.4f) %.4f (%.4f), eyes %.4f %.4f %.4f %.4f rad\n",
+               rms[0], bias[0], rms[1], bias[1], rms[2], bias[2], rms[3], rms[4], rms[5], rms[6]);
+  std::fprintf(stderr, "  exact floor with sinew's jaw only %s, with sinew's eyes only %s\n",
+               floor(m.head, 0.0, 0.0, solved_jaw).c_str(), floor(m.head, 0.0, 0.0, solved_eyes).c_str());
+}
+
+
 int RunAccuracy(const Args& a) {
   const auto start = std::chrono::steady_clock::now();
   MakeDirectories(a.out);
@@ -843,6 +898,8 @@ int RunAccuracy(const Args& a) {
     std::vector<Variant> variants = {{"3d", {0.2, 0.03, 0, 0}}, {"2d", {}}, {"outliers", {0.2, 0.03, 0.05, 0.01}},
                                      {"drop20", {0.2, 0.20, 0, 0}}};
     if (Ict(a)) variants.erase(variants.begin() + 1);  // the ICT world has no cameras
+    // Exact markers (no noise, none missing), on request only: what the solve does without noise.
+    if (!a.variants.empty()) variants.push_back({"exact", {0, 0, 0, 0}});
     if (!a.variants.empty())
       variants.erase(std::remove_if(variants.begin(), variants.end(),
                                     [&](const Variant& v) { return ("," + a.variants + ",").find("," + v.name + ",") == std::string::npos; }),
@@ -854,19 +911,17 @@ int RunAccuracy(const Args& a) {
       const SolveMarkers markers = MatchMarkers(puppet, actor.markers, tracks);
       std::fprintf(stderr, "solver_bench: %s / %s: solving (%d frames, %d markers)\n", shot_name.c_str(),
                    v.name.c_str(), markers.num_frames(), markers.num_markers());
-      Row row = SolveOne(puppet, posed, unposed, markers, truth, a.threads, a.target_noise_mm, a);
+      // SINEW_BENCH_TRUE_JAW: every frame's jaw held at the truth's (jaw keys), what a perfect jaw is worth.
+      std::vector<PoseParameters> true_theta;
+      if (std::getenv("SINEW_BENCH_TRUE_JAW"))
+        true_theta = MakeMarkerRig(puppet, shot_dir, Imported(a) ? &generator_pivot : nullptr, floor_markers.exact, {}).theta;
+      Row row = SolveOne(puppet, posed, unposed, markers, truth, a.threads, a.target_noise_mm, a,
+                         true_theta.empty() ? nullptr : &true_theta);
       row.shot = shot_name;
       row.markers = v.name;
-      // SINEW_BENCH_POSE_FLOOR: the markers' floors at sinew's solved poses instead of the truth's,
-      // what the pose step costs the strains (3D rows).
-      if (std::getenv("SINEW_BENCH_POSE_FLOOR") && v.name == "3d" && int(row.theta.size()) == F) {
-        const Eigen::Vector3d* pivot = Imported(a) ? &generator_pivot : nullptr;
-        const FloorMarkers& m = floor_markers;
-        const Stat e = MarkerFloor(puppet, shot_dir, truth, pivot, m.exact, m.head, 0.0, 0.0, a.threads, &row.theta);
-        const Stat n = MarkerFloor(puppet, shot_dir, truth, pivot, m.exact, m.noisy, 0.2, 0.3, a.threads, &row.theta);
-        std::fprintf(stderr, "  markers' floor at sinew's poses: exact %s, 0.2 mm per frame (prior x0.3) %s\n",
-                     Cell(e).c_str(), Cell(n).c_str());
-      }
+      if (std::getenv("SINEW_BENCH_POSE_FLOOR") && (v.name == "3d" || v.name == "exact") && int(row.theta.size()) == F)
+        ReportPoseDiagnostics(puppet, a, shot_dir, shot_name + "_" + v.name, truth,
+                              Imported(a) ? &generator_pivot : nullptr, floor_markers, row.theta);
       std::fprintf(stderr, "  sinew %s  FACS %s  FACS-puppet %s  targets %s  (sinew %.1f s, FACS %.1f s)\n",
                    Cell(row.sinew).c_str(), Cell(row.facs).c_str(), Cell(row.facs_unposed).c_str(),
                    Cell(row.targets).c_str(), row.sinew_s, row.facs_s);
@@ -878,7 +933,8 @@ int RunAccuracy(const Args& a) {
   const std::map<std::string, std::string> label = {{"3d", "3D markers, 0.2 mm noise, 3% dropouts"},
                                                     {"2d", "triangulated, 0.2 px 2D noise, 3% dropouts"},
                                                     {"outliers", "3D + 5% outliers + 1% swaps"},
-                                                    {"drop20", "3D, 20% dropouts"}};
+                                                    {"drop20", "3D, 20% dropouts"},
+                                                    {"exact", "exact markers"}};
   std::string md = "| shot | markers | sinew | FACS | FACS, puppet's shapes | sinew / best FACS | pseudo-inverse targets |"
                    " jitter sinew / FACS / truth | sinew s | FACS s |\n|---|---|---|---|---|---|---|---|---|---|\n";
   Json jrows = Json::array();

@@ -119,7 +119,12 @@ void AddSolveCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--strain-iterations", a->solve.strain.max_iterations, "strain step sweeps")->capture_default_str();
   cmd->add_flag("--pose-only", [a](int64_t) { a->solve.solve_strains = false; }, "skip the strain step (γ = 0)");
-  cmd->add_option("--jaw-acceleration", a->solve.pose.jaw_acceleration_weight, "jaw acceleration penalty")->capture_default_str();
+  cmd->add_option("--jaw-acceleration", a->solve.pose.jaw_acceleration_weight,
+                  "acceleration penalty of the jaw's opening and lateral angles (per rad/frame²)")
+      ->capture_default_str();
+  cmd->add_option("--jaw-protrusion-acceleration", a->solve.pose.jaw_protrusion_acceleration_weight,
+                  "acceleration penalty of the jaw's protrusion (per mm/frame²)")
+      ->capture_default_str();
   cmd->add_option("--jaw-prior", a->solve.pose.jaw_prior_weight,
                   "prior on lateral/protrusion jaw controls (mm^2 against the target error; 0: off)")
       ->capture_default_str();

@@ -106,6 +106,8 @@ const std::map<std::string, Setter<ShotSolveOptions>>& SolveKeywords() {
       {"strain_iterations", [](O* o, const py::handle& v) { o->solve.strain.max_iterations = v.cast<int>(); }},
       {"pose_only", [](O* o, const py::handle& v) { o->solve.solve_strains = !v.cast<bool>(); }},
       {"jaw_acceleration", [](O* o, const py::handle& v) { o->solve.pose.jaw_acceleration_weight = v.cast<double>(); }},
+      {"jaw_protrusion_acceleration",
+       [](O* o, const py::handle& v) { o->solve.pose.jaw_protrusion_acceleration_weight = v.cast<double>(); }},
       {"jaw_prior", [](O* o, const py::handle& v) { o->solve.pose.jaw_prior_weight = v.cast<double>(); }},
       {"eye_prior", [](O* o, const py::handle& v) { o->solve.pose.eye_prior_weight = v.cast<double>(); }},
       {"pose_target_weight", [](O* o, const py::handle& v) { o->solve.pose.target_weight = v.cast<double>(); }},

@@ -966,7 +966,8 @@ PoseWindowResult SolvePoseWindow(const PoseStepModel& model,
   }
   const double rate = (fps / 60.0) * (fps / 60.0);
   PoseParameters acc_w;
-  acc_w << Eigen::Vector3d::Constant(std::sqrt(options.jaw_acceleration_weight) * rate),
+  acc_w << Eigen::Vector2d::Constant(std::sqrt(options.jaw_acceleration_weight) * rate),
+      std::sqrt(options.jaw_protrusion_acceleration_weight) * rate,
       Eigen::Vector4d::Constant(std::sqrt(options.eye_acceleration_weight) * rate);
   if (acc_w.maxCoeff() > 0) {
     for (int t = 1; t + 1 < n; ++t) {

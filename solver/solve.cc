@@ -35,6 +35,7 @@ void PoseStepOptions::Check() const {
   RequireFiniteNonNegative(target_weight, "pose.target_weight");
   RequireFiniteNonNegative(marker_weight, "pose.marker_weight");
   RequireFiniteNonNegative(jaw_acceleration_weight, "pose.jaw_acceleration_weight");
+  RequireFiniteNonNegative(jaw_protrusion_acceleration_weight, "pose.jaw_protrusion_acceleration_weight");
   RequireFiniteNonNegative(eye_acceleration_weight, "pose.eye_acceleration_weight");
   RequireFiniteNonNegative(eye_prior_weight, "pose.eye_prior_weight");
   RequireFiniteNonNegative(jaw_prior_weight, "pose.jaw_prior_weight");
@@ -315,6 +316,7 @@ std::string SolveSignature(const Puppet& puppet,
                    o.pose.marker_weight,
                    o.pose.marker_loss_scale_mm,
                    o.pose.jaw_acceleration_weight,
+                   o.pose.jaw_protrusion_acceleration_weight,
                    o.pose.eye_acceleration_weight,
                    o.pose.eye_prior_weight,
                    o.pose.jaw_prior_weight,

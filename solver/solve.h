@@ -43,9 +43,16 @@ struct PoseStepOptions {
   // Huber scale of marker residuals (mm): a marker further than this pulls linearly, not
   // quadratically, so one bad marker cannot drag the jaw.
   double marker_loss_scale_mm = 1.0;
-  // Acceleration penalties (per unit of control / rad per frame², at 60 fps; scaled by
-  // (fps/60)² so the same weight means the same physical smoothness at other rates).
-  double jaw_acceleration_weight = 50.0;  // measured: 2 → 50 cut demo error 0.118 → 0.107 mm
+  // Acceleration penalties w‖θ_{t−1} − 2θ_t + θ_{t+1}‖² at 60 fps (scaled by (fps/60)², so the
+  // same weight means the same physical smoothness at other rates): the jaw's opening and
+  // lateral angles per rad/frame², its protrusion per mm/frame², the eyes per rad/frame². Speech
+  // opens and shuts the jaw within a dozen frames and stops it hard at closure: 50 on every
+  // control rounded the ICT world's closures to 0.14 rad open and flattened protrusion (jaw open
+  // error 0.043 / 0.055 rad rms, protrusion 0.37 / 0.43 mm; solve 0.142 / 0.156 mm). Swept on
+  // that world's two shots (docs/solver.md, "The jaw's smoothness"): 3 and 0.03 give 0.007 /
+  // 0.010 rad, 0.074 / 0.082 mm and 0.118 / 0.125 mm, the demo shots as good or better.
+  double jaw_acceleration_weight = 3.0;
+  double jaw_protrusion_acceleration_weight = 0.03;
   double eye_acceleration_weight = 0.0;  // saccades are fast
   // Pull of the eye angles towards straight ahead (per rad², normalised like the targets). Without
   // pupil tracks the eyes are seen only through the lids, which expressions move as well.

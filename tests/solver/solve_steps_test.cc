@@ -220,7 +220,7 @@ TEST(PoseStep, TeethLandmarksSetTheJaw) {
   lm.Check(n);
   PoseStepOptions o;
   o.jaw_prior_weight = 0;
-  o.jaw_acceleration_weight = 0;
+  o.jaw_acceleration_weight = o.jaw_protrusion_acceleration_weight = 0;
   o.project_strains = false;
   const Eigen::MatrixXd targets(n, 0), markers(n, 0);
   const VisibilityMask visible(n, 0);
@@ -433,7 +433,7 @@ TEST(PoseStep, ProjectedPoseIsNotBiasedByStrains) {
   PoseStepOptions o;
   o.target_weight = 0.0;
   o.jaw_prior_weight = 0.0;
-  o.jaw_acceleration_weight = 0.0;
+  o.jaw_acceleration_weight = o.jaw_protrusion_acceleration_weight = 0.0;
   o.max_iterations = 100;
   o.projected_max_iterations =
       0;  // from the rest pose, run to convergence (not the production cap)
@@ -446,6 +446,47 @@ TEST(PoseStep, ProjectedPoseIsNotBiasedByStrains) {
   std::printf("max |θ error|: projected %.2e, at γ = 0 %.2e\n", error[1], error[0]);
   EXPECT_LT(error[1], 1e-4) << "projected";
   EXPECT_GT(error[0], 100 * error[1]) << "at γ = 0";
+}
+
+TEST(PoseStep, FastJawClosureIsNotRounded) {
+  // Speech: the jaw opens and shuts in 14 frames and stops hard at closure (a V in the opening,
+  // the condyles' slide a V in protrusion). Exact markers see every frame, so the default
+  // acceleration weights must leave the V's alone; the earlier 50 per unit of every control
+  // rounded them off (ICT world: closed frames solved 0.14 rad open, protrusion flattened).
+  const Puppet p = LinearTestPuppet();
+  const std::vector<MarkerEmbedding> markers = MarkersAtVertices(p);
+  const PoseStepModel model = MakePoseStepModel(p, {}, markers, 0.05);
+  const int n = 42, M = int(markers.size());
+  std::vector<PoseParameters> truth(n);
+  Eigen::MatrixXd observed(n, 3 * M);
+  for (int t = 0; t < n; ++t) {
+    const double s = std::abs(std::sin(M_PI * t / 14.0));
+    truth[t] = PoseParameters::Zero();
+    truth[t][kThetaJaw] = 0.5 * s;
+    truth[t][kThetaJaw + 2] = -0.6 * s;
+    const Eigen::MatrixX3d V = p.EvaluateMesh(truth[t], Eigen::VectorXd::Zero(p.num_strains()));
+    for (int k = 0; k < M; ++k) observed.row(t).segment<3>(3 * k) = V.row(markers[k].vertices[0]) + markers[k].offset_mm.transpose();
+  }
+  const Eigen::MatrixXd no_targets(n, 0);
+  const VisibilityMask visible = VisibilityMask::Constant(n, M, true);
+  auto worst = [&](const PoseStepOptions& o) {
+    const PoseWindowResult r = SolvePoseWindow(model, no_targets, observed, visible, 60.0, o);
+    double e = 0;
+    for (int t = 0; t < n; ++t) e = std::max(e, (r.theta[t] - truth[t]).head<3>().cwiseAbs().maxCoeff());
+    return e;
+  };
+  PoseStepOptions o;
+  o.jaw_prior_weight = 0.0;  // the test puppet has no jaw coupling
+  o.project_strains = false;
+  o.max_iterations = 100;
+  const double now = worst(o);
+  o.jaw_acceleration_weight = o.jaw_protrusion_acceleration_weight = 50.0;
+  const double before = worst(o);
+  std::printf("max |jaw control error|: defaults %.4f, 50 on every control %.4f\n", now, before);
+  // The test puppet's jaw moves its skin only a few mm per unit of control, so some rounding is
+  // left at the defaults; a fifth of the amplitude is the bound, the old weights miss by 0.4.
+  EXPECT_LT(now, 0.1);
+  EXPECT_GT(before, 4 * now);
 }
 
 TEST(PoseStep, AccelerationCostIsLinear) {
