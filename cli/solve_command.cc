@@ -125,6 +125,9 @@ void AddSolveCommand(CLI::App& app) {
   cmd->add_option("--jaw-protrusion-acceleration", a->solve.pose.jaw_protrusion_acceleration_weight,
                   "acceleration penalty of the jaw's protrusion (per mm/frame²)")
       ->capture_default_str();
+  cmd->add_option("--eye-acceleration", a->solve.pose.eye_acceleration_weight,
+                  "acceleration penalty of the eye angles (per rad/frame²)")
+      ->capture_default_str();
   cmd->add_option("--jaw-prior", a->solve.pose.jaw_prior_weight,
                   "prior on lateral/protrusion jaw controls (mm^2 against the target error; 0: off)")
       ->capture_default_str();

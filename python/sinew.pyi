@@ -69,8 +69,7 @@ def solve(puppet: str, shot: str, out: str, **options: Any) -> Dict[str, Any]:
     baseline ('sinew' | 'facs'), threads, window, overlap, marker_filter, fill_gaps,
     solve_vertices, ae_weight, strain_bound_margin, strain_smoothness, strain_smoothness_noise,
     strain_ridge, strain_iterations, pose_only, jaw_acceleration, jaw_protrusion_acceleration,
-    jaw_prior, eye_prior,
-    pose_target_weight, strain_target_weight, strain_marker_weight, alternations, pupil_weight,
+    eye_acceleration, jaw_prior, eye_prior, pose_target_weight, strain_target_weight, strain_marker_weight, alternations, pupil_weight,
     teeth_weight, pose_iterations, resume, blend.
     """
 

@@ -108,6 +108,7 @@ const std::map<std::string, Setter<ShotSolveOptions>>& SolveKeywords() {
       {"jaw_acceleration", [](O* o, const py::handle& v) { o->solve.pose.jaw_acceleration_weight = v.cast<double>(); }},
       {"jaw_protrusion_acceleration",
        [](O* o, const py::handle& v) { o->solve.pose.jaw_protrusion_acceleration_weight = v.cast<double>(); }},
+      {"eye_acceleration", [](O* o, const py::handle& v) { o->solve.pose.eye_acceleration_weight = v.cast<double>(); }},
       {"jaw_prior", [](O* o, const py::handle& v) { o->solve.pose.jaw_prior_weight = v.cast<double>(); }},
       {"eye_prior", [](O* o, const py::handle& v) { o->solve.pose.eye_prior_weight = v.cast<double>(); }},
       {"pose_target_weight", [](O* o, const py::handle& v) { o->solve.pose.target_weight = v.cast<double>(); }},

@@ -53,7 +53,10 @@ struct PoseStepOptions {
   // 0.010 rad, 0.074 / 0.082 mm and 0.118 / 0.125 mm, the demo shots as good or better.
   double jaw_acceleration_weight = 3.0;
   double jaw_protrusion_acceleration_weight = 0.03;
-  double eye_acceleration_weight = 0.0;  // saccades are fast
+  // The eyes: small, since saccades are fast, but not 0, so that the lids alone (without pupil
+  // tracks) do not shake the gaze: 0 / 1 / 3 / 10 on the ICT world 0.118 / 0.116 / 0.116 /
+  // 0.117 and 0.125 / 0.123 / 0.123 / 0.123 mm, the demo shots equal or 0.001 mm lower at 1.
+  double eye_acceleration_weight = 1.0;
   // Pull of the eye angles towards straight ahead (per rad², normalised like the targets). Without
   // pupil tracks the eyes are seen only through the lids, which expressions move as well.
   double eye_prior_weight = 0.0;

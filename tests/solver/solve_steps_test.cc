@@ -220,7 +220,7 @@ TEST(PoseStep, TeethLandmarksSetTheJaw) {
   lm.Check(n);
   PoseStepOptions o;
   o.jaw_prior_weight = 0;
-  o.jaw_acceleration_weight = o.jaw_protrusion_acceleration_weight = 0;
+  o.jaw_acceleration_weight = o.jaw_protrusion_acceleration_weight = o.eye_acceleration_weight = 0;
   o.project_strains = false;
   const Eigen::MatrixXd targets(n, 0), markers(n, 0);
   const VisibilityMask visible(n, 0);
@@ -433,7 +433,7 @@ TEST(PoseStep, ProjectedPoseIsNotBiasedByStrains) {
   PoseStepOptions o;
   o.target_weight = 0.0;
   o.jaw_prior_weight = 0.0;
-  o.jaw_acceleration_weight = o.jaw_protrusion_acceleration_weight = 0.0;
+  o.jaw_acceleration_weight = o.jaw_protrusion_acceleration_weight = o.eye_acceleration_weight = 0.0;
   o.max_iterations = 100;
   o.projected_max_iterations =
       0;  // from the rest pose, run to convergence (not the production cap)
