@@ -323,6 +323,18 @@ std::vector<MarkerEmbedding> MarkersAtVertices(const Puppet& p) {
   return markers;
 }
 
+// The markers' head-space positions (frames × 3M) on the puppet at each frame's θ and γ.
+Eigen::MatrixXd MarkersOf(const Puppet& p, const std::vector<MarkerEmbedding>& markers,
+                          const std::vector<PoseParameters>& theta, const std::vector<Eigen::VectorXd>& gamma) {
+  const int M = int(markers.size());
+  Eigen::MatrixXd observed(int(theta.size()), 3 * M);
+  for (int t = 0; t < int(theta.size()); ++t) {
+    const Eigen::MatrixX3d V = p.EvaluateMesh(theta[t], gamma[t]);
+    for (int k = 0; k < M; ++k) observed.row(t).segment<3>(3 * k) = V.row(markers[k].vertices[0]) + markers[k].offset_mm.transpose();
+  }
+  return observed;
+}
+
 TEST(PoseStep, UnposedResidualIsTheStrainDisplacement) {
   // y(θ) of the posed linear model LBS(T + B_P(θ) + E γ, θ) is E γ on every row.
   const Puppet p = MakeTestPuppet();
@@ -421,13 +433,13 @@ TEST(PoseStep, ProjectedPoseIsNotBiasedByStrains) {
   const PoseStepModel model = MakePoseStepModel(p, {}, markers, 0.05);
   const int n = 4, M = int(markers.size());
   std::vector<PoseParameters> truth(n);
-  Eigen::MatrixXd observed(n, 3 * M);
+  std::vector<Eigen::VectorXd> gamma(n);
   for (int t = 0; t < n; ++t) {
     truth[t] = RandomTheta(&rng);
     truth[t][kThetaJaw] = std::clamp(truth[t][kThetaJaw], 0.1, 0.9);
-    const Eigen::MatrixX3d V = p.EvaluateMesh(truth[t], RandomGamma(p.num_strains(), &rng));
-    for (int k = 0; k < M; ++k) observed.row(t).segment<3>(3 * k) = V.row(markers[k].vertices[0]) + markers[k].offset_mm.transpose();
+    gamma[t] = RandomGamma(p.num_strains(), &rng);
   }
+  const Eigen::MatrixXd observed = MarkersOf(p, markers, truth, gamma);
   const Eigen::MatrixXd no_targets(n, 0);
   const VisibilityMask visible = VisibilityMask::Constant(n, M, true);
   PoseStepOptions o;
@@ -457,16 +469,14 @@ TEST(PoseStep, FastJawClosureIsNotRounded) {
   const std::vector<MarkerEmbedding> markers = MarkersAtVertices(p);
   const PoseStepModel model = MakePoseStepModel(p, {}, markers, 0.05);
   const int n = 42, M = int(markers.size());
-  std::vector<PoseParameters> truth(n);
-  Eigen::MatrixXd observed(n, 3 * M);
+  std::vector<PoseParameters> truth(n, PoseParameters::Zero());
   for (int t = 0; t < n; ++t) {
     const double s = std::abs(std::sin(M_PI * t / 14.0));
-    truth[t] = PoseParameters::Zero();
     truth[t][kThetaJaw] = 0.5 * s;
     truth[t][kThetaJaw + 2] = -0.6 * s;
-    const Eigen::MatrixX3d V = p.EvaluateMesh(truth[t], Eigen::VectorXd::Zero(p.num_strains()));
-    for (int k = 0; k < M; ++k) observed.row(t).segment<3>(3 * k) = V.row(markers[k].vertices[0]) + markers[k].offset_mm.transpose();
   }
+  const Eigen::MatrixXd observed =
+      MarkersOf(p, markers, truth, std::vector<Eigen::VectorXd>(n, Eigen::VectorXd::Zero(p.num_strains())));
   const Eigen::MatrixXd no_targets(n, 0);
   const VisibilityMask visible = VisibilityMask::Constant(n, M, true);
   auto worst = [&](const PoseStepOptions& o) {
