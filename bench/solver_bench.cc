@@ -364,6 +364,7 @@ void ApplySet(const std::vector<std::pair<std::string, double>>& sets, SolveOpti
     else if (k == "smarker") so->strain.marker_weight = v;
     else if (k == "starget") so->strain.target_weight = v;
     else if (k == "ridge") so->strain.ridge_weight = v;
+    else if (k == "smargin") so->strain.bound_margin = v;
     else if (k == "alt") so->alternations = int(v);
     else if (k == "pstart") so->pose_start_from_targets = v != 0;
     else if (k == "pproj") so->pose.project_strains = v != 0;
