@@ -443,6 +443,19 @@ std::string Cell(const Stat& s) {
   return b;
 }
 
+// A shot's true θ per frame (truth/poses.json); with the generator's pivot, its head_from_jaw in
+// the imported puppet's canonical jaw controls.
+std::vector<PoseParameters> TruePoses(const Puppet& puppet, const std::string& shot_dir,
+                                      const Eigen::Vector3d* generator_pivot) {
+  PoseTrack poses = ReadPoses(JoinPath(shot_dir, "truth/poses.json"));
+  if (generator_pivot != nullptr)
+    poses = WithCanonicalJawControls(std::move(poses), *generator_pivot,
+                                     puppet.joint_rest_positions[int(Joint::kJaw)]);
+  std::vector<PoseParameters> theta;
+  for (const auto& frame : poses.frames) theta.push_back(PoseParametersFromFrame(frame));
+  return theta;
+}
+
 // The rig's floor on a shot (RigFloorErrors, solver/evaluation.h): every truth frame at its
 // true pose with the strain displacement free, fitted by least squares to the truth mesh on the
 // face mask, over at most 120 evenly strided frames.
@@ -451,20 +464,15 @@ Stat RigFloor(const Puppet& puppet,
               const std::vector<Eigen::MatrixX3d>& truth,
               const Eigen::Vector3d* generator_pivot,
               int threads) {
-  const std::string poses_path = JoinPath(shot_dir, "truth/poses.json");
-  PoseTrack poses = ReadPoses(poses_path);
-  // The generator's head_from_jaw in the imported puppet's canonical controls.
-  if (generator_pivot != nullptr)
-    poses = WithCanonicalJawControls(std::move(poses), *generator_pivot,
-                                     puppet.joint_rest_positions[int(Joint::kJaw)]);
+  const std::vector<PoseParameters> all = TruePoses(puppet, shot_dir, generator_pivot);
   const int F = int(truth.size());
-  if (int(poses.frames.size()) != F)
-    SINEW_THROW_INPUT() << poses_path << ": expected " << F << " frames";
+  if (int(all.size()) != F)
+    SINEW_THROW_INPUT() << JoinPath(shot_dir, "truth/poses.json") << ": expected " << F << " frames";
   const int stride = std::max(1, (F + 119) / 120);
   std::vector<PoseParameters> theta;
   std::vector<Eigen::MatrixX3d> frames;
   for (int f = 0; f < F; f += stride) {
-    theta.push_back(PoseParametersFromFrame(poses.frames[f]));
+    theta.push_back(all[f]);
     frames.push_back(truth[f]);
   }
   return ToStat(RigFloorErrors(puppet, theta, frames, puppet.face_mask, threads));
@@ -481,11 +489,7 @@ struct MarkerRig {
 MarkerRig MakeMarkerRig(const Puppet& puppet, const std::string& shot_dir, const Eigen::Vector3d* generator_pivot,
                         const SolveMarkers& markers, std::vector<int> ids) {
   MarkerRig m;
-  PoseTrack poses = ReadPoses(JoinPath(shot_dir, "truth/poses.json"));
-  if (generator_pivot != nullptr)
-    poses = WithCanonicalJawControls(std::move(poses), *generator_pivot,
-                                     puppet.joint_rest_positions[int(Joint::kJaw)]);
-  for (const auto& frame : poses.frames) m.theta.push_back(PoseParametersFromFrame(frame));
+  m.theta = TruePoses(puppet, shot_dir, generator_pivot);
   for (const MarkerEmbedding& e : markers.embeddings)
     for (int c = 0; c < 3; ++c) ids.push_back(e.vertices[c]);
   std::sort(ids.begin(), ids.end());
@@ -800,7 +804,7 @@ void ReportPoseDiagnostics(const Puppet& puppet, const Args& a, const std::strin
   };
   std::fprintf(stderr, "  markers' floor at sinew's poses: exact %s, 0.2 mm per frame (prior x0.3) %s\n",
                floor(m.head, 0.0, 0.0, theta).c_str(), floor(m.noisy, 0.2, 0.3, theta).c_str());
-  const std::vector<PoseParameters> truth_theta = MakeMarkerRig(puppet, shot_dir, pivot, m.exact, {}).theta;
+  const std::vector<PoseParameters> truth_theta = TruePoses(puppet, shot_dir, pivot);
   PoseParameters rms = PoseParameters::Zero(), bias = PoseParameters::Zero();
   std::vector<PoseParameters> solved_jaw = truth_theta, solved_eyes = theta;
   std::string csv;
@@ -915,7 +919,7 @@ int RunAccuracy(const Args& a) {
       // SINEW_BENCH_TRUE_JAW: every frame's jaw held at the truth's (jaw keys), what a perfect jaw is worth.
       std::vector<PoseParameters> true_theta;
       if (std::getenv("SINEW_BENCH_TRUE_JAW"))
-        true_theta = MakeMarkerRig(puppet, shot_dir, Imported(a) ? &generator_pivot : nullptr, floor_markers.exact, {}).theta;
+        true_theta = TruePoses(puppet, shot_dir, Imported(a) ? &generator_pivot : nullptr);
       Row row = SolveOne(puppet, posed, unposed, markers, truth, a.threads, a.target_noise_mm, a,
                          true_theta.empty() ? nullptr : &true_theta);
       row.shot = shot_name;
