@@ -109,13 +109,27 @@ void AddSolveCommand(CLI::App& app) {
          "marker noise (mm) the pseudo-inverse targets assume (default: 0.6 × the markers' estimated noise, "
          "at least 0.1)");
   cmd->add_option("--strain-prior", a->solve.strain.prior_weight,
-                  "weight of the puppet's strain prior, in units of its MAP weight (0: off)")
+                  "weight of the training strains' Gaussian with --no-window-prior, in units of its MAP weight (0: off)")
       ->capture_default_str();
   cmd->add_option("--strain-prior-noise", a->solve.strain.prior_noise_floor_mm,
                   "least marker noise (mm) the strain prior's weight assumes")
       ->capture_default_str();
   cmd->add_option("--strain-prior-floor", a->solve.strain.prior_floor,
                   "variance added to the strain prior, as a fraction of its mean strain variance")
+      ->capture_default_str();
+  cmd->add_flag("--no-window-prior", [a](int64_t) { a->solve.strain.window_prior = false; },
+                "use the training strains' Gaussian (--strain-prior) instead of each window's own strain prior");
+  cmd->add_option("--window-prior", a->solve.strain.window_prior_weight,
+                  "weight of each window's strain prior (empirical Bayes from its markers), in units of its MAP weight")
+      ->capture_default_str();
+  cmd->add_option("--window-prior-min-noise", a->solve.strain.window_prior_min_noise_mm,
+                  "least estimated marker noise (mm) for which each window fits its own strain prior")
+      ->capture_default_str();
+  cmd->add_option("--window-prior-floor", a->solve.strain.window_prior_floor,
+                  "variance added to the window's strain prior, as a fraction of its mean strain variance")
+      ->capture_default_str();
+  cmd->add_option("--window-prior-iterations", a->solve.strain.window_prior_iterations,
+                  "EM steps fitting each window's strain prior, from the training strains' Gaussian")
       ->capture_default_str();
   cmd->add_option("--strain-iterations", a->solve.strain.max_iterations, "strain step sweeps")->capture_default_str();
   cmd->add_flag("--pose-only", [a](int64_t) { a->solve.solve_strains = false; }, "skip the strain step (γ = 0)");

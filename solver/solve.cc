@@ -68,6 +68,11 @@ void StrainStepOptions::Check() const {
   RequireFiniteNonNegative(prior_weight, "strain.prior_weight");
   RequireFiniteNonNegative(prior_noise_floor_mm, "strain.prior_noise_floor_mm");
   RequireFiniteNonNegative(prior_floor, "strain.prior_floor");
+  RequireFiniteNonNegative(window_prior_weight, "strain.window_prior_weight");
+  RequireFiniteNonNegative(window_prior_min_noise_mm, "strain.window_prior_min_noise_mm");
+  RequireFiniteNonNegative(window_prior_floor, "strain.window_prior_floor");
+  if (window_prior_iterations < 0)
+    SINEW_THROW_INPUT() << "solve options: strain.window_prior_iterations must be >= 0";
   RequireFiniteNonNegative(function_tolerance, "strain.function_tolerance");
   if (target_weight <= 0) SINEW_THROW_INPUT() << "solve options: strain.target_weight must be > 0";
   if (max_iterations < 0) SINEW_THROW_INPUT() << "solve options: strain.max_iterations must be >= 0";
@@ -215,6 +220,7 @@ Json SolveSummary::ToJson() const {
   j["marker_filter"] = marker_filter.ToJson();
   j["strain_smoothness_weight"] = strain_smoothness_weight;
   j["strain_prior_weight"] = strain_prior_weight;
+  j["window_prior"] = window_prior;
   j["target_noise_mm"] = target_noise_mm;
   j["mean_marker_residual_mm"] = MeasuredOrNull(mean_marker_residual_mm());
   j["frames_without_markers"] = frames_without_markers();
@@ -341,6 +347,11 @@ std::string SolveSignature(const Puppet& puppet,
                    o.strain.prior_weight,
                    o.strain.prior_noise_floor_mm,
                    o.strain.prior_floor,
+                   double(o.strain.window_prior),
+                   o.strain.window_prior_min_noise_mm,
+                   o.strain.window_prior_weight,
+                   o.strain.window_prior_floor,
+                   double(o.strain.window_prior_iterations),
                    double(o.strain.max_iterations),
                    double(o.strain.hessian_interval),
                    double(o.strain.single_precision_hessian),
@@ -366,48 +377,41 @@ std::string SolveSignature(const Puppet& puppet,
 
 namespace {
 
-// Adds the frame's markers to the strain step's data term, in the targets' units (ratio = marker
-// weight per marker / target weight per solve vertex): b += ratio Σ_k E_kᵀy_k, yᵀy += ratio
-// Σ_k ‖y_k‖² over the inlier markers, y_k the unposed observation. G += ratio Σ_k E_kᵀE_k is
-// MarkerStrainGram's (it does not depend on the pose, so it is built once per window).
-void AddMarkerStrainTerm(const Puppet& puppet,
-                         const PuppetRows& rows,
-                         double ratio,
-                         const SolveMarkers& markers,
-                         const VisibilityMask& inliers,
-                         int f,
-                         StrainFrameData* frame) {
+// The frame's markers as strain data in unposed space at θ: Σ_k E_kᵀy_k and Σ_k ‖y_k‖² over the
+// inlier markers, y_k the unposed observation less T + B_P(θ) (b, yy of a StrainFrameData of the
+// markers alone). Their Gram Σ_k E_kᵀE_k does not depend on the pose: the window's marker Gram
+// less the frame's OutlierMarkerGram.
+void MarkerStrainData(const Puppet& puppet,
+                      const PuppetRows& rows,
+                      const SolveMarkers& markers,
+                      const VisibilityMask& inliers,
+                      int f,
+                      const PoseParameters& theta,
+                      Eigen::VectorXd* b,
+                      double* yy) {
   const int M = markers.num_markers();
   Eigen::VectorXd posed = Eigen::VectorXd::Zero(3 * M);
   for (int k = 0; k < M; ++k)
     if (inliers(f, k)) posed.segment<3>(3 * k) = markers.xyz.row(f).segment<3>(3 * k).transpose() - markers.embeddings[k].offset_mm;
   Eigen::VectorXd y;
-  UnposedPoseResidual(puppet, rows, frame->theta, posed, &y, nullptr);
+  UnposedPoseResidual(puppet, rows, theta, posed, &y, nullptr);
   for (int k = 0; k < M; ++k)
     if (!inliers(f, k)) y.segment<3>(3 * k).setZero();
-  frame->b.noalias() += ratio * (rows.strain_basis.transpose() * y);
-  frame->yy += ratio * y.squaredNorm();
+  *b = rows.strain_basis.transpose() * y;
+  *yy = y.squaredNorm();
 }
 
-// G + ratio Σ_k E_kᵀE_k over the frame's inlier markers: the full marker Gram less the outliers'
-// and missing markers' rows, in one product.
-Eigen::MatrixXd MarkerStrainGram(const PuppetRows& rows,
-                                 const Eigen::MatrixXd& gram,
-                                 const Eigen::MatrixXd& marker_gram,
-                                 double ratio,
-                                 const VisibilityMask& inliers,
-                                 int f) {
-  const int M = int(inliers.cols());
-  Eigen::MatrixXd out = gram + ratio * marker_gram;
+// Σ_k E_kᵀE_k over the markers that are not inliers at frame f (empty when every marker is one).
+Eigen::MatrixXd OutlierMarkerGram(const PuppetRows& rows, const VisibilityMask& inliers, int f) {
+  const int M = int(inliers.cols()), S = int(rows.strain_basis.cols());
   std::vector<int> out_rows;
   for (int k = 0; k < M; ++k)
     if (!inliers(f, k)) out_rows.push_back(k);
-  if (out_rows.empty()) return out;
-  Eigen::MatrixXd Em(3 * out_rows.size(), rows.strain_basis.cols());
+  if (out_rows.empty()) return Eigen::MatrixXd();
+  Eigen::MatrixXd Em(3 * out_rows.size(), S);
   for (size_t i = 0; i < out_rows.size(); ++i)
     Em.middleRows<3>(3 * i) = rows.strain_basis.middleRows<3>(3 * out_rows[i]);
-  out.noalias() -= ratio * (Em.transpose() * Em);
-  return out;
+  return Em.transpose() * Em;
 }
 
 void CheckSolveInputs(const Puppet& puppet, const SolveMarkers& markers, const LandmarkObservations* landmarks) {
@@ -575,6 +579,8 @@ struct WindowModels {
   PuppetRows solve_rows;
   Eigen::MatrixXd gram;  // EᵀE on the solve vertices
   StrainPriorTerm strain_prior;
+  bool window_prior = false;         // SolveSummary::window_prior
+  double window_prior_noise_mm = 0;  // σ of the markers the strain step reads (FitWindowStrainPrior)
   StrainWeights weights;
   Eigen::VectorXd lower, upper;  // strain bounds
   FitMeshOptions fit_options;
@@ -605,7 +611,9 @@ void MakeWindowModels(const Puppet& puppet,
   const std::vector<int> pose_target_ids = options.pose.target_weight > 0 ? fit.solve_ids : std::vector<int>();
   // The strain prior at its MAP weight σ² / M (StrainStepOptions::prior_weight), scaled per step.
   const double sigma = std::max(summary->marker_filter.noise_mm, options.strain.prior_noise_floor_mm);
-  m->strain_prior = MakeStrainPriorTerm(puppet, M > 0 ? sigma * sigma / M : 0.0, options.strain.prior_floor);
+  m->strain_prior = MakeStrainPriorTerm(puppet.strain_prior, M > 0 ? sigma * sigma / M : 0.0, options.strain.prior_floor);
+  m->window_prior_noise_mm = std::max(summary->marker_filter.kept_noise_fraction * summary->marker_filter.noise_mm,
+                                      options.strain.prior_noise_floor_mm);
   summary->strain_prior_weight = options.strain.prior_weight * m->strain_prior.weight;
   m->pose_model = MakePoseStepModel(puppet, pose_target_ids, markers.embeddings, options.pose.pose_sensitive_min_weight);
   summary->pose_vertices = int(m->pose_model.target_rows.size());
@@ -620,6 +628,11 @@ void MakeWindowModels(const Puppet& puppet,
     summary->strain_smoothness_weight *= (noise / noise_scale) * (noise / noise_scale);
   sw.smoothness = summary->strain_smoothness_weight * rate;
   m->strain_prior.Apply(options.strain.prior_weight, &sw);
+  summary->window_prior = options.strain.window_prior && m->strain_prior.weight > 0 &&
+                          options.strain.window_prior_weight > 0 &&
+                          summary->marker_filter.noise_mm >= options.strain.window_prior_min_noise_mm;
+  if (summary->window_prior) summary->strain_prior_weight = options.strain.window_prior_weight * m->strain_prior.weight;
+  m->window_prior = summary->window_prior;
   if (!solving) return;
 
   if (options.alternation_all_vertices && options.alternations > 0)
@@ -724,8 +737,13 @@ Eigen::MatrixXd SolveOneWindow(const Puppet& puppet,
   ws->pose_cost = pose.cost;
   ws->pose_time_s += Seconds(tw);
   Eigen::MatrixXd gamma = Eigen::MatrixXd::Zero(n, S);
-  std::vector<Eigen::MatrixXd> frame_grams(n);  // with markers: each frame's G (StrainFrameData::gram)
+  std::vector<Eigen::MatrixXd> outlier_grams(n);  // each frame's OutlierMarkerGram
+  for (int t = 0; t < n; ++t) outlier_grams[t] = OutlierMarkerGram(models.marker_strain_rows, fit.inliers, w.begin + t);
   const bool strains = options.solve_strains && S > 0;
+  const bool window_prior = models.window_prior;
+  StrainPrior prior = puppet.strain_prior;  // the window's, re-fitted each round from the last
+  StrainPriorTerm prior_term;
+  StrainWeights weights = models.weights;
   const PoseStepModel& round_model = models.round_model(options);
   for (int round = 0; strains && round <= options.alternations; ++round) {
     if (round > 0) {
@@ -745,24 +763,35 @@ Eigen::MatrixXd SolveOneWindow(const Puppet& puppet,
     }
     tw = std::chrono::steady_clock::now();
     std::vector<StrainFrameData> frames(n);
+    Eigen::MatrixXd marker_b(n, S);  // each frame's markers' Σ_k E_kᵀy_k, for the window's prior
     ParallelFor(0, n, options.threads, [&](int t) {
       frames[t].theta = pose.theta[t];
       const Eigen::VectorXd y =
           puppet.UnposedStrainTarget(models.solve_rows, pose.theta[t], fit.targets.row(w.begin + t).transpose());
       frames[t].b = models.solve_rows.strain_basis.transpose() * y;
       frames[t].yy = y.squaredNorm();
-      if (models.marker_ratio > 0) {
-        if (round == 0)
-          frame_grams[t] = MarkerStrainGram(models.marker_strain_rows, models.gram, models.marker_gram,
-                                            models.marker_ratio, fit.inliers, w.begin + t);
-        frames[t].gram = frame_grams[t];
-        AddMarkerStrainTerm(puppet, models.marker_strain_rows, models.marker_ratio, markers, fit.inliers,
-                            w.begin + t, &frames[t]);
+      if (models.marker_ratio > 0 || window_prior) {
+        Eigen::VectorXd b;
+        double yy = 0;
+        MarkerStrainData(puppet, models.marker_strain_rows, markers, fit.inliers, w.begin + t, pose.theta[t], &b, &yy);
+        marker_b.row(t) = b.transpose();
+        if (models.marker_ratio > 0) {
+          frames[t].gram = models.gram + models.marker_ratio * models.marker_gram;
+          if (outlier_grams[t].size() > 0) frames[t].gram -= models.marker_ratio * outlier_grams[t];
+          frames[t].b += models.marker_ratio * b;
+          frames[t].yy += models.marker_ratio * yy;
+        }
       }
     });
+    if (window_prior) {
+      prior = FitWindowStrainPrior(marker_b, models.marker_gram, outlier_grams, models.window_prior_noise_mm, prior,
+                                   options.strain.window_prior_floor, options.strain.window_prior_iterations);
+      prior_term = MakeStrainPriorTerm(prior, models.strain_prior.weight, options.strain.window_prior_floor);
+      prior_term.Apply(options.strain.window_prior_weight, &weights);
+    }
     // Round 0 starts from the linear solution, later rounds from the previous strains.
     const StrainWindowResult sr =
-        SolveStrainWindow(puppet, models.window_gram, frames, models.weights, models.lower, models.upper,
+        SolveStrainWindow(puppet, models.window_gram, frames, weights, models.lower, models.upper,
                           options.strain, round > 0 ? &gamma : nullptr, options.threads);
     gamma = sr.gamma;
     ws->strain_iterations += sr.iterations;

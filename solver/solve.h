@@ -150,6 +150,25 @@ struct StrainStepOptions {
   double prior_weight = 0.1;
   double prior_noise_floor_mm = 0.1;
   double prior_floor = 0.01;
+  // Each window's strain prior fitted to its own markers by empirical Bayes, in place of the
+  // training strains' Gaussian: FitWindowStrainPrior, window_prior_iterations EM steps from the
+  // training's Gaussian, with the markers' noise as the strain step reads them
+  // (MarkerFilterStats::kept_noise_fraction × the estimated noise, at least
+  // prior_noise_floor_mm), re-fitted at each round's pose; then w_p = window_prior_weight · σ²/M
+  // and ε = window_prior_floor × its mean variance. A performance moves a few of the dataset's
+  // expressions at a time and combines them in ways the dataset lacks, so the window's own
+  // Gaussian is both tighter and truer than the training's. EM run to convergence over-fits the
+  // window's noise (demo 3D rows 0.020 / 0.027 mm at 10 steps, 0.021 / 0.029 at 40). Only for
+  // markers whose estimated noise (MarkerFilterStats::noise_mm) is at least
+  // window_prior_min_noise_mm: precise markers determine the strains a window moves, and its
+  // Gaussian fitted to them adds its own estimation error (the end-to-end test's 0.025 mm
+  // triangulated markers: 0.032 against 0.026 mm). Chosen on both benchmarks (docs/solver.md,
+  // "The window's strain prior"). false: the training strains' Gaussian at prior_weight.
+  bool window_prior = true;
+  double window_prior_min_noise_mm = 0.08;
+  double window_prior_weight = 1.0;
+  double window_prior_floor = 1e-4;
+  int window_prior_iterations = 10;
   // The strain bounds: the training range widened by this fraction of its width on each side.
   // A dataset samples the actor's range of motion; a performance combines its actions, and a
   // curve that two actions both stretch goes past either one's range (on the ICT world held to
@@ -284,6 +303,7 @@ struct SolveSummary {
   // The strain step's smoothness weight after scaling by that noise (StrainStepOptions).
   double strain_smoothness_weight = 0;
   double strain_prior_weight = 0;  // w_p (0: no strain prior)
+  bool window_prior = false;        // the strain prior each window's own (StrainStepOptions::window_prior)
   double target_noise_mm = 0;       // the pseudo-inverse's σ_n
   // Per frame: mean distance (mm) of visible markers to the solved model's markers; −1 when none.
   std::vector<double> marker_residual_mm;

@@ -280,19 +280,56 @@ Eigen::VectorXd StrainFrameGradient(const Puppet& puppet,
   return gradient;
 }
 
-StrainPriorTerm MakeStrainPriorTerm(const Puppet& puppet, double weight, double floor) {
+namespace {
+// C + floor × mean(diag C) I.
+Eigen::MatrixXd FlooredCovariance(const Eigen::MatrixXd& C, double floor) {
+  Eigen::MatrixXd out = C;
+  out.diagonal().array() += floor * std::max(C.diagonal().mean(), 1e-12);
+  return out;
+}
+Eigen::MatrixXd SymmetricInverse(const Eigen::MatrixXd& A) {
+  Eigen::MatrixXd inv = A.llt().solve(Eigen::MatrixXd::Identity(A.rows(), A.cols()));
+  return 0.5 * (inv + inv.transpose());
+}
+}  // namespace
+
+StrainPriorTerm MakeStrainPriorTerm(const StrainPrior& prior, double weight, double floor) {
   StrainPriorTerm term;
-  const StrainPrior& prior = puppet.strain_prior;
   if (weight <= 0 || prior.empty()) return term;
-  const int S = int(prior.mean.size());
-  Eigen::MatrixXd C = prior.covariance;
-  const double eps = floor * std::max(C.diagonal().mean(), 1e-12);
-  C.diagonal().array() += eps;
-  term.precision = C.llt().solve(Eigen::MatrixXd::Identity(S, S));
-  term.precision = 0.5 * (term.precision + term.precision.transpose()).eval();
+  term.precision = SymmetricInverse(FlooredCovariance(prior.covariance, floor));
   term.mean = prior.mean;
   term.weight = weight;
   return term;
+}
+
+StrainPrior FitWindowStrainPrior(const Eigen::MatrixXd& b, const Eigen::MatrixXd& gram,
+                                 const std::vector<Eigen::MatrixXd>& missing, double noise_mm,
+                                 const StrainPrior& start, double floor, int iterations) {
+  const int n = int(b.rows()), S = int(b.cols());
+  SINEW_CHECK(noise_mm > 0 && gram.rows() == S && gram.cols() == S && start.mean.size() == S);
+  SINEW_CHECK(missing.empty() || int(missing.size()) == n);
+  StrainPrior prior{start.mean, FlooredCovariance(start.covariance, floor)};
+  if (n < 1) return prior;
+  const double w = 1.0 / (noise_mm * noise_mm);
+  Eigen::MatrixXd g = Eigen::MatrixXd::Zero(n, S);  // the frames' posterior means
+  for (int it = 0; it < iterations; ++it) {
+    // E-step: each frame's missing markers at A g_t of its last posterior mean, so its
+    // data is b_t + M_t g_t; then g_t = V (w (b_t + M_t g_t) + P μ), V = (w G + P)⁻¹.
+    Eigen::MatrixXd data = b;
+    if (!missing.empty())
+      for (int t = 0; t < n; ++t)
+        if (missing[t].size() > 0) data.row(t) += (missing[t] * g.row(t).transpose()).transpose();
+    const Eigen::MatrixXd P = SymmetricInverse(prior.covariance);
+    const Eigen::MatrixXd V = SymmetricInverse(w * gram + P);
+    const Eigen::VectorXd Pmu = P * prior.mean;
+    g = ((w * data).rowwise() + Pmu.transpose()) * V;  // V is symmetric: the rows' V (w b_t + P μ)
+    // M-step: μ the posterior means' mean, Σ their scatter plus the posterior covariance.
+    prior.mean = g.colwise().mean().transpose();
+    const Eigen::MatrixXd d = g.rowwise() - prior.mean.transpose();
+    prior.covariance.noalias() = d.transpose() * d / double(n);
+    prior.covariance += V;
+  }
+  return prior;
 }
 
 void StrainPriorTerm::Apply(double scale, StrainWeights* w) const {

@@ -94,7 +94,23 @@ struct StrainPriorTerm {
   // Points `w` at this term, which must outlive it, at `scale` times its weight.
   void Apply(double scale, StrainWeights* w) const;
 };
-StrainPriorTerm MakeStrainPriorTerm(const Puppet& puppet, double weight, double floor);
+// The term of `prior` (empty: none) at `weight`, its covariance floored by `floor` × its mean
+// variance before it is inverted.
+StrainPriorTerm MakeStrainPriorTerm(const StrainPrior& prior, double weight, double floor);
+
+// The window's strain prior by empirical Bayes (docs/solver.md, "The window's strain prior"):
+// the Gaussian N(μ, Σ) under which the window's marker observations are most likely, with
+// y_t = A_t γ_t + n, n ~ N(0, σ² I) and γ_t ~ N(μ, Σ), found by `iterations` steps of EM from
+// `start` (its covariance floored by `floor` × its mean variance). `b` holds each frame's A_tᵀ y_t
+// as a row (n × S) over the markers it sees, `gram` the Gram AᵀA of every marker and `missing`
+// (empty, or one per frame) each frame's Gram of the markers it lacks; EM takes their positions
+// as missing data, imputed from the frame's last posterior mean, so that every frame has the
+// posterior covariance (gram/σ² + Σ⁻¹)⁻¹ and one factorisation serves the window. The training
+// strains' Gaussian spans every expression of the dataset; a window's performance uses a few of
+// them, and combinations the dataset lacks.
+StrainPrior FitWindowStrainPrior(const Eigen::MatrixXd& b, const Eigen::MatrixXd& gram,
+                                 const std::vector<Eigen::MatrixXd>& missing, double noise_mm,
+                                 const StrainPrior& start, double floor, int iterations);
 
 struct StrainWindowResult {
   Eigen::MatrixXd gamma;  // n × S

@@ -80,6 +80,14 @@ TEST(IctWorldEndToEnd, DeliveryImportTrainSolveEval) {
   EXPECT_LT(s, f);
   EXPECT_LT(s, t);
   EXPECT_LT(f, 1.0);
+  // The markers' 0.2 mm noise is above the gate: each window fits its own strain prior, and that
+  // beats the training strains' Gaussian.
+  EXPECT_TRUE(ReadJson(JoinPath(root, "solve/solve_report.json"))["summary"]["window_prior"].get<bool>());
+  const Json training = solve_error("training_prior", "--no-window-prior");
+  ASSERT_TRUE(training.contains("solve_vertex_error"));
+  const double st = training["solve_vertex_error"]["mean_mm"].get<double>();
+  std::printf("strain prior: each window's %.3f mm, the training strains' %.3f mm\n", s, st);
+  EXPECT_LT(s, st);
   std::filesystem::remove_all(root);
 }
 

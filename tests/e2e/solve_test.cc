@@ -217,6 +217,14 @@ TEST(SolveEndToEnd, AccuracyThreadsAndSeams) {
                                              "--threads 2 --window 30 --overlap 8 --strain-bound-margin 0");
   std::printf("strain bounds: margin 0.5 %.4f mm, the training range %.4f mm\n", solve_mm, range_mm);
   EXPECT_LT(solve_mm, range_mm);
+  // Each window's own strain prior only for noisy markers: these triangulated ones (0.025 mm)
+  // keep the training strains' Gaussian (measured: 0.026 mm against 0.032 with the window's).
+  EXPECT_FALSE(report["summary"]["window_prior"].get<bool>());
+  const std::string forced = JoinPath(d.root, "solve_window_prior");
+  const double forced_mm = SolveVertexErrorMm(d, forced, "--threads 2 --window 30 --overlap 8 --window-prior-min-noise 0");
+  std::printf("strain prior: the training strains' %.4f mm, each window's %.4f mm\n", solve_mm, forced_mm);
+  EXPECT_TRUE(ReadJson(JoinPath(forced, "solve_report.json"))["summary"]["window_prior"].get<bool>());
+  EXPECT_NE(forced_mm, solve_mm);
   // The report's AE plausibility per frame. The puppet maps strains linearly (the default
   // strain mapping), so AE' is the identity in M and the solve's strains are unchanged by it
   // (with the autoencoder mapping a heavier AE prior kept them closer to what the autoencoders

@@ -608,7 +608,7 @@ TEST(StrainStep, StrainPriorMatchesFiniteDifferences) {
   p.strain_prior.mean = RandomGamma(S, &rng);
   const Eigen::MatrixXd L = Eigen::MatrixXd::Random(S, S);
   p.strain_prior.covariance = L * L.transpose() / S;
-  const StrainPriorTerm term = MakeStrainPriorTerm(p, 0.5, 0.01);
+  const StrainPriorTerm term = MakeStrainPriorTerm(p.strain_prior, 0.5, 0.01);
   ASSERT_EQ(term.precision.rows(), S);
   Eigen::MatrixXd C = p.strain_prior.covariance;
   C.diagonal().array() += 0.01 * C.diagonal().mean();
@@ -634,8 +634,74 @@ TEST(StrainStep, StrainPriorMatchesFiniteDifferences) {
   EXPECT_LT((StrainFrameGradient(p, G, frame, w, gamma, p.ProjectStrains(gamma, frame.theta)) - grad).norm(),
             1e-10 * (1 + grad.norm()));
   // No prior without a puppet prior or without weight.
-  EXPECT_EQ(MakeStrainPriorTerm(MakeTestPuppet(), 0.5, 0.01).weight, 0.0);
-  EXPECT_EQ(MakeStrainPriorTerm(p, 0.0, 0.01).weight, 0.0);
+  EXPECT_EQ(MakeStrainPriorTerm(MakeTestPuppet().strain_prior, 0.5, 0.01).weight, 0.0);
+  EXPECT_EQ(MakeStrainPriorTerm(p.strain_prior, 0.0, 0.01).weight, 0.0);
+}
+
+// The window's strain prior (FitWindowStrainPrior): frames whose strains are drawn from a
+// narrow Gaussian of their own, seen through a noisy linear map, give back that Gaussian from a
+// broad start, and the MAP strains under it are nearer the truth than under the start.
+TEST(StrainStep, WindowPriorIsTheWindowsOwnGaussian) {
+  const int S = 12, R = 30, n = 400, rank = 3;
+  const double noise = 0.1;
+  Random rng(21);
+  Eigen::MatrixXd A(R, S), L(S, rank);
+  for (int i = 0; i < R; ++i)
+    for (int j = 0; j < S; ++j) A(i, j) = rng.Normal();
+  for (int i = 0; i < S; ++i)
+    for (int j = 0; j < rank; ++j) L(i, j) = 0.3 * rng.Normal();
+  Eigen::VectorXd mu(S);
+  for (int i = 0; i < S; ++i) mu[i] = 0.2 * rng.Normal();
+  const Eigen::MatrixXd truth_cov = L * L.transpose();
+  Eigen::MatrixXd gamma(n, S), b(n, S);
+  for (int t = 0; t < n; ++t) {
+    Eigen::VectorXd z(rank), e(R);
+    for (int j = 0; j < rank; ++j) z[j] = rng.Normal();
+    for (int i = 0; i < R; ++i) e[i] = noise * rng.Normal();
+    gamma.row(t) = (mu + L * z).transpose();
+    b.row(t) = (A.transpose() * (A * gamma.row(t).transpose() + e)).transpose();
+  }
+  const Eigen::MatrixXd gram = A.transpose() * A;
+  StrainPrior start{Eigen::VectorXd::Zero(S), Eigen::MatrixXd::Identity(S, S)};
+  const StrainPrior fitted = FitWindowStrainPrior(b, gram, {}, noise, start, 1e-6, 30);
+  EXPECT_LT((fitted.mean - mu).norm(), 0.1 * mu.norm());
+  EXPECT_LT((fitted.covariance - truth_cov).norm(), 0.2 * truth_cov.norm());
+  // The MAP strains, (G/σ² + P)⁻¹(b/σ² + Pμ), under the fitted prior and under the start.
+  auto map_error = [&](const StrainPrior& prior) {
+    const Eigen::MatrixXd P = prior.covariance.inverse();
+    const Eigen::MatrixXd H = gram / (noise * noise) + P;
+    double sum = 0;
+    for (int t = 0; t < n; ++t) {
+      const Eigen::VectorXd g =
+          H.ldlt().solve(b.row(t).transpose() / (noise * noise) + P * prior.mean);
+      sum += (g - gamma.row(t).transpose()).norm();
+    }
+    return sum / n;
+  };
+  const double fitted_error = map_error(fitted), start_error = map_error(start);
+  EXPECT_LT(fitted_error, 0.5 * start_error) << fitted_error << " " << start_error;
+  // A fifth of each frame's rows missing: EM imputes them, and the prior is as good.
+  Eigen::MatrixXd b_seen(n, S);
+  std::vector<Eigen::MatrixXd> missing(n);
+  for (int t = 0; t < n; ++t) {
+    Eigen::VectorXd y = A * gamma.row(t).transpose();
+    for (int i = 0; i < R; ++i) y[i] += noise * rng.Normal();
+    Eigen::MatrixXd As = A;
+    missing[t] = Eigen::MatrixXd::Zero(S, S);
+    for (int i = 0; i < R; ++i)
+      if (rng.Uniform() < 0.2) {
+        missing[t] += A.row(i).transpose() * A.row(i);
+        As.row(i).setZero();
+      }
+    b_seen.row(t) = (As.transpose() * y).transpose();
+  }
+  const StrainPrior imputed = FitWindowStrainPrior(b_seen, gram, missing, noise, start, 1e-6, 30);
+  EXPECT_LT((imputed.mean - mu).norm(), 0.1 * mu.norm());
+  EXPECT_LT((imputed.covariance - truth_cov).norm(), 0.2 * truth_cov.norm());
+  // No frames, no steps: the start, floored.
+  const StrainPrior none = FitWindowStrainPrior(Eigen::MatrixXd(0, S), gram, {}, noise, start, 0.5, 10);
+  EXPECT_EQ(none.mean, start.mean);
+  EXPECT_TRUE(none.covariance.isApprox(1.5 * Eigen::MatrixXd::Identity(S, S)));
 }
 
 TEST(StrainStep, WindowRecoversStrainsOfTheLinearModel) {
@@ -792,6 +858,12 @@ TEST(SolveOptions, CheckRejectsBadValues) {
   o = SolveOptions();
   o.strain.hessian_interval = 0;
   EXPECT_INPUT_ERROR(o.Check(), "strain.hessian_interval");
+  o = SolveOptions();
+  o.strain.window_prior_iterations = -1;
+  EXPECT_INPUT_ERROR(o.Check(), "strain.window_prior_iterations");
+  o = SolveOptions();
+  o.strain.window_prior_floor = -1e-4;
+  EXPECT_INPUT_ERROR(o.Check(), "strain.window_prior_floor");
   o = SolveOptions();
   o.alternation_pose_iterations = 0;
   EXPECT_INPUT_ERROR(o.Check(), "alternation_pose_iterations");
