@@ -113,7 +113,7 @@ struct Args {
   bool floors = true;        // accuracy --no-floors: the solves only
   std::string variants;      // accuracy --variants 3d,outliers,...: these marker sets only
   std::string facs = "both";  // accuracy --facs both|posed|none: which FACS rigs to solve
-  // accuracy --set name=value: solve options (both solvers where they share one), see ApplySet
+  // accuracy and speed --set name=value: solve options (both solvers where they share one), see ApplySet
   std::vector<std::pair<std::string, double>> sets;
 };
 
@@ -361,6 +361,11 @@ void ApplySet(const std::vector<std::pair<std::string, double>>& sets, SolveOpti
     else if (k == "snoise") so->strain.smoothness_noise_mm = v;
     else if (k == "prior") so->strain.prior_weight = v;
     else if (k == "pfloor") so->strain.prior_noise_floor_mm = v;
+    else if (k == "wprior") so->strain.window_prior = v != 0;
+    else if (k == "wpit") so->strain.window_prior_iterations = int(v);
+    else if (k == "wpweight") so->strain.window_prior_weight = v;
+    else if (k == "wpfloor") so->strain.window_prior_floor = v;
+    else if (k == "wpgate") so->strain.window_prior_min_noise_mm = v;
     else if (k == "smarker") so->strain.marker_weight = v;
     else if (k == "starget") so->strain.target_weight = v;
     else if (k == "ridge") so->strain.ridge_weight = v;
@@ -766,6 +771,28 @@ FloorMarkers MakeFloorMarkers(const Puppet& puppet, const Actor& actor, const Ei
     for (int c = 0; c < int(head.cols()); ++c) m.noisy(f, c) += 0.2 * rng.Normal();
   return m;
 }
+// SINEW_BENCH_DUMP_FLOOR: the markers' floor problem of a shot as arrays, for studying priors
+// outside sinew: DIR/floor_SHOT_{jm,r_noisy,r_exact,theta}.npy (every frame at its true pose: Jm
+// stacked F·3M × S, the residuals at γ = 0, F × 3M, and θ, F × P).
+void DumpFloorProblem(const Args& a, const Puppet& puppet, const std::string& shot_dir, const std::string& name,
+                      const FloorMarkers& m, const Eigen::Vector3d* pivot) {
+  const MarkerRig rig = MakeMarkerRig(puppet, shot_dir, pivot, m.exact, {});
+  const int F = int(m.head.rows()), M = m.exact.num_markers(), S = puppet.num_strains();
+  Eigen::MatrixXd jm(F * 3 * M, S), rn(F, 3 * M), re(F, 3 * M), th(F, kNumPoseParameters);
+  ParallelFor(0, F, a.threads, [&](int f) {
+    const MarkerFrame n = EvaluateMarkerFrame(puppet, rig, m.exact, m.noisy, f);
+    const MarkerFrame e = EvaluateMarkerFrame(puppet, rig, m.exact, m.head, f);
+    jm.middleRows(f * 3 * M, 3 * M) = n.Jm;
+    rn.row(f) = n.r.transpose();
+    re.row(f) = e.r.transpose();
+    th.row(f) = rig.theta[f].transpose();
+  });
+  const std::string base = JoinPath(a.out, "floor_" + name + "_");
+  WriteNpy(base + "jm.npy", MatrixToNpy(jm));
+  WriteNpy(base + "r_noisy.npy", MatrixToNpy(rn, NpyDtype::kFloat64));
+  WriteNpy(base + "r_exact.npy", MatrixToNpy(re, NpyDtype::kFloat64));
+  WriteNpy(base + "theta.npy", MatrixToNpy(th, NpyDtype::kFloat64));
+}
 MarkerFloorRow MarkerFloors(const Args& a, const Puppet& puppet, const std::string& shot_dir,
                             const std::vector<Eigen::MatrixX3d>& truth, const FloorMarkers& m,
                             const Eigen::Vector3d* pivot) {
@@ -883,6 +910,8 @@ int RunAccuracy(const Args& a) {
       head = HeadSpaceTruthMarkers(ReadShot(shot_dir), F, M);
     }
     const FloorMarkers floor_markers = MakeFloorMarkers(puppet, actor, head, names, neutral_markers, fps, si);
+    if (std::getenv("SINEW_BENCH_DUMP_FLOOR"))
+      DumpFloorProblem(a, puppet, shot_dir, shot_name, floor_markers, Imported(a) ? &generator_pivot : nullptr);
     if (a.floors) {
     floors.push_back(
         RigFloor(puppet, shot_dir, truth, Imported(a) ? &generator_pivot : nullptr, a.threads));
@@ -1144,6 +1173,8 @@ int RunSpeed(const Args& a) {
                puppet.num_vertices(), puppet.num_strains());
   SolveOptions so;
   so.threads = a.threads;
+  FacsBaselineOptions unused;
+  ApplySet(a.sets, &so, &unused);
   t0 = std::chrono::steady_clock::now();
   const SolveResult sr = Solve(puppet, markers, so);
   const double solve_s = Since(t0);
