@@ -115,7 +115,7 @@ void AddSolveCommand(CLI::App& app) {
                   "least marker noise (mm) the strain prior's weight assumes")
       ->capture_default_str();
   cmd->add_option("--strain-prior-floor", a->solve.strain.prior_floor,
-                  "variance added to the strain prior, as a fraction of its mean strain variance")
+                  "variance added to the training strains' Gaussian, as a fraction of its mean strain variance")
       ->capture_default_str();
   cmd->add_flag("--no-window-prior", [a](int64_t) { a->solve.strain.window_prior = false; },
                 "use the training strains' Gaussian (--strain-prior) instead of each window's own strain prior");

@@ -162,7 +162,7 @@ struct StrainStepOptions {
   // markers whose estimated noise (MarkerFilterStats::noise_mm) is at least
   // window_prior_min_noise_mm: precise markers determine the strains a window moves, and its
   // Gaussian fitted to them adds its own estimation error (the end-to-end test's 0.025 mm
-  // triangulated markers: 0.032 against 0.026 mm). Chosen on both benchmarks (docs/solver.md,
+  // triangulated markers: 0.027 against 0.026 mm). Chosen on both benchmarks (docs/solver.md,
   // "The window's strain prior"). false: the training strains' Gaussian at prior_weight.
   bool window_prior = true;
   double window_prior_min_noise_mm = 0.08;

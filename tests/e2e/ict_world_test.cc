@@ -81,7 +81,7 @@ TEST(IctWorldEndToEnd, DeliveryImportTrainSolveEval) {
   EXPECT_LT(s, t);
   EXPECT_LT(f, 1.0);
   // The markers' 0.2 mm noise is above the gate: each window fits its own strain prior, and that
-  // beats the training strains' Gaussian.
+  // beats the training strains' Gaussian (measured: 0.118 against 0.125 mm).
   EXPECT_TRUE(ReadJson(JoinPath(root, "solve/solve_report.json"))["summary"]["window_prior"].get<bool>());
   const Json training = solve_error("training_prior", "--no-window-prior");
   ASSERT_TRUE(training.contains("solve_vertex_error"));

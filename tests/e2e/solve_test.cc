@@ -218,7 +218,7 @@ TEST(SolveEndToEnd, AccuracyThreadsAndSeams) {
   std::printf("strain bounds: margin 0.5 %.4f mm, the training range %.4f mm\n", solve_mm, range_mm);
   EXPECT_LT(solve_mm, range_mm);
   // Each window's own strain prior only for noisy markers: these triangulated ones (0.025 mm)
-  // keep the training strains' Gaussian (measured: 0.026 mm against 0.032 with the window's).
+  // keep the training strains' Gaussian (measured: 0.026 mm against 0.027 with the window's).
   EXPECT_FALSE(report["summary"]["window_prior"].get<bool>());
   const std::string forced = JoinPath(d.root, "solve_window_prior");
   const double forced_mm = SolveVertexErrorMm(d, forced, "--threads 2 --window 30 --overlap 8 --window-prior-min-noise 0");
