@@ -695,6 +695,43 @@ std::vector<PoseParameters> FitPoseStarts(const Puppet& puppet,
   return pose_start;
 }
 
+// The strain step's data of the window's frames (from `begin`) at the poses `theta`: the targets'
+// and, with markers in the strain step, the markers' at their weight relative to the targets
+// (frame Gram less the frame's outliers); with `marker_b`, each frame's markers alone as a row
+// Σ_k E_kᵀy_k (MarkerStrainData), for the window's strain prior.
+std::vector<StrainFrameData> StrainRoundData(const Puppet& puppet,
+                                             const SolveMarkers& markers,
+                                             const TargetFit& fit,
+                                             const WindowModels& models,
+                                             const std::vector<Eigen::MatrixXd>& outlier_grams,
+                                             int begin,
+                                             const std::vector<PoseParameters>& theta,
+                                             int threads,
+                                             Eigen::MatrixXd* marker_b) {
+  const int n = int(theta.size());
+  std::vector<StrainFrameData> frames(n);
+  if (marker_b != nullptr) marker_b->resize(n, puppet.num_strains());
+  ParallelFor(0, n, threads, [&](int t) {
+    frames[t].theta = theta[t];
+    const Eigen::VectorXd y =
+        puppet.UnposedStrainTarget(models.solve_rows, theta[t], fit.targets.row(begin + t).transpose());
+    frames[t].b = models.solve_rows.strain_basis.transpose() * y;
+    frames[t].yy = y.squaredNorm();
+    if (models.marker_ratio <= 0 && marker_b == nullptr) return;
+    Eigen::VectorXd b;
+    double yy = 0;
+    MarkerStrainData(puppet, models.marker_strain_rows, markers, fit.inliers, begin + t, theta[t], &b, &yy);
+    if (marker_b != nullptr) marker_b->row(t) = b.transpose();
+    if (models.marker_ratio > 0) {
+      frames[t].gram = models.gram + models.marker_ratio * models.marker_gram;
+      if (outlier_grams[t].size() > 0) frames[t].gram -= models.marker_ratio * outlier_grams[t];
+      frames[t].b += models.marker_ratio * b;
+      frames[t].yy += models.marker_ratio * yy;
+    }
+  });
+  return frames;
+}
+
 // 2–3. One window: the pose step, then strain steps alternating with pose re-fits. Returns the
 // window's values (n × channels: strains, then the pose).
 Eigen::MatrixXd SolveOneWindow(const Puppet& puppet,
@@ -762,27 +799,10 @@ Eigen::MatrixXd SolveOneWindow(const Puppet& puppet,
       ws->pose_time_s += Seconds(tw);
     }
     tw = std::chrono::steady_clock::now();
-    std::vector<StrainFrameData> frames(n);
-    Eigen::MatrixXd marker_b(n, S);  // each frame's markers' Σ_k E_kᵀy_k, for the window's prior
-    ParallelFor(0, n, options.threads, [&](int t) {
-      frames[t].theta = pose.theta[t];
-      const Eigen::VectorXd y =
-          puppet.UnposedStrainTarget(models.solve_rows, pose.theta[t], fit.targets.row(w.begin + t).transpose());
-      frames[t].b = models.solve_rows.strain_basis.transpose() * y;
-      frames[t].yy = y.squaredNorm();
-      if (models.marker_ratio > 0 || window_prior) {
-        Eigen::VectorXd b;
-        double yy = 0;
-        MarkerStrainData(puppet, models.marker_strain_rows, markers, fit.inliers, w.begin + t, pose.theta[t], &b, &yy);
-        marker_b.row(t) = b.transpose();
-        if (models.marker_ratio > 0) {
-          frames[t].gram = models.gram + models.marker_ratio * models.marker_gram;
-          if (outlier_grams[t].size() > 0) frames[t].gram -= models.marker_ratio * outlier_grams[t];
-          frames[t].b += models.marker_ratio * b;
-          frames[t].yy += models.marker_ratio * yy;
-        }
-      }
-    });
+    Eigen::MatrixXd marker_b;  // each frame's markers' Σ_k E_kᵀy_k, for the window's prior
+    const std::vector<StrainFrameData> frames = StrainRoundData(puppet, markers, fit, models, outlier_grams, w.begin,
+                                                                pose.theta, options.threads,
+                                                                window_prior ? &marker_b : nullptr);
     if (window_prior) {
       prior = FitWindowStrainPrior(marker_b, models.marker_gram, outlier_grams, models.window_prior_noise_mm, prior,
                                    options.strain.window_prior_floor, options.strain.window_prior_iterations);
