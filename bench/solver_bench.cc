@@ -781,10 +781,9 @@ void DumpFloorProblem(const Args& a, const Puppet& puppet, const std::string& sh
   Eigen::MatrixXd jm(F * 3 * M, S), rn(F, 3 * M), re(F, 3 * M), th(F, kNumPoseParameters);
   ParallelFor(0, F, a.threads, [&](int f) {
     const MarkerFrame n = EvaluateMarkerFrame(puppet, rig, m.exact, m.noisy, f);
-    const MarkerFrame e = EvaluateMarkerFrame(puppet, rig, m.exact, m.head, f);
     jm.middleRows(f * 3 * M, 3 * M) = n.Jm;
     rn.row(f) = n.r.transpose();
-    re.row(f) = e.r.transpose();
+    re.row(f) = rn.row(f) - (m.noisy.row(f) - m.head.row(f));  // r is the observation less the rig's
     th.row(f) = rig.theta[f].transpose();
   });
   const std::string base = JoinPath(a.out, "floor_" + name + "_");

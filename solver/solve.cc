@@ -697,13 +697,14 @@ std::vector<PoseParameters> FitPoseStarts(const Puppet& puppet,
 
 // The strain step's data of the window's frames (from `begin`) at the poses `theta`: the targets'
 // and, with markers in the strain step, the markers' at their weight relative to the targets
-// (frame Gram less the frame's outliers); with `marker_b`, each frame's markers alone as a row
-// Σ_k E_kᵀy_k (MarkerStrainData), for the window's strain prior.
+// (`frame_grams`: a frame's own G where it lacks markers, else empty for the window's); with
+// `marker_b`, each frame's markers alone as a row Σ_k E_kᵀy_k (MarkerStrainData), for the
+// window's strain prior.
 std::vector<StrainFrameData> StrainRoundData(const Puppet& puppet,
                                              const SolveMarkers& markers,
                                              const TargetFit& fit,
                                              const WindowModels& models,
-                                             const std::vector<Eigen::MatrixXd>& outlier_grams,
+                                             const std::vector<Eigen::MatrixXd>& frame_grams,
                                              int begin,
                                              const std::vector<PoseParameters>& theta,
                                              int threads,
@@ -723,8 +724,7 @@ std::vector<StrainFrameData> StrainRoundData(const Puppet& puppet,
     MarkerStrainData(puppet, models.marker_strain_rows, markers, fit.inliers, begin + t, theta[t], &b, &yy);
     if (marker_b != nullptr) marker_b->row(t) = b.transpose();
     if (models.marker_ratio > 0) {
-      frames[t].gram = models.gram + models.marker_ratio * models.marker_gram;
-      if (outlier_grams[t].size() > 0) frames[t].gram -= models.marker_ratio * outlier_grams[t];
+      frames[t].gram = frame_grams[t];
       frames[t].b += models.marker_ratio * b;
       frames[t].yy += models.marker_ratio * yy;
     }
@@ -774,8 +774,14 @@ Eigen::MatrixXd SolveOneWindow(const Puppet& puppet,
   ws->pose_cost = pose.cost;
   ws->pose_time_s += Seconds(tw);
   Eigen::MatrixXd gamma = Eigen::MatrixXd::Zero(n, S);
-  std::vector<Eigen::MatrixXd> outlier_grams(n);  // each frame's OutlierMarkerGram
-  for (int t = 0; t < n; ++t) outlier_grams[t] = OutlierMarkerGram(models.marker_strain_rows, fit.inliers, w.begin + t);
+  // Each frame's OutlierMarkerGram and, with markers in the strain step, its own G where it has
+  // outliers (empty: the window's G), both independent of the pose.
+  std::vector<Eigen::MatrixXd> outlier_grams(n), frame_grams(n);
+  for (int t = 0; t < n; ++t) {
+    outlier_grams[t] = OutlierMarkerGram(models.marker_strain_rows, fit.inliers, w.begin + t);
+    if (models.marker_ratio > 0 && outlier_grams[t].size() > 0)
+      frame_grams[t] = models.window_gram - models.marker_ratio * outlier_grams[t];
+  }
   const bool strains = options.solve_strains && S > 0;
   const bool window_prior = models.window_prior;
   StrainPrior prior = puppet.strain_prior;  // the window's, re-fitted each round from the last
@@ -800,7 +806,7 @@ Eigen::MatrixXd SolveOneWindow(const Puppet& puppet,
     }
     tw = std::chrono::steady_clock::now();
     Eigen::MatrixXd marker_b;  // each frame's markers' Σ_k E_kᵀy_k, for the window's prior
-    const std::vector<StrainFrameData> frames = StrainRoundData(puppet, markers, fit, models, outlier_grams, w.begin,
+    const std::vector<StrainFrameData> frames = StrainRoundData(puppet, markers, fit, models, frame_grams, w.begin,
                                                                 pose.theta, options.threads,
                                                                 window_prior ? &marker_b : nullptr);
     if (window_prior) {
